@@ -1,0 +1,36 @@
+// Image files. Every writer goes through a temporary file in the target's folder and a rename,
+// so a failed or interrupted write never leaves a partial file under the final name.
+#pragma once
+
+#include "march/render.h"
+
+#include <stdexcept>
+#include <string>
+
+namespace vdbm {
+
+class ImageError : public std::runtime_error {
+public:
+    using std::runtime_error::runtime_error;
+};
+
+/// RGBA float EXR (OpenEXR), ZIP compressed.
+void writeExr(const std::string& path, const Image& image);
+
+/// Reads an RGBA EXR into a float image (channels R, G, B, A must exist).
+Image readExr(const std::string& path);
+
+/// True when this build can write PNG previews.
+bool pngSupported();
+
+/// 8-bit sRGB PNG preview of the radiance scaled by 2^exposure, over black.
+void writePng(const std::string& path, const Image& image, float exposure);
+
+/// Writes `text` to `path` atomically.
+void writeTextFile(const std::string& path, const std::string& text);
+
+/// Temporary name beside `path` with the same extension, and the rename that publishes it.
+std::string temporaryPathFor(const std::string& path);
+void publish(const std::string& temporary, const std::string& path);
+
+}  // namespace vdbm

@@ -1,0 +1,390 @@
+#include "cli/scene.h"
+
+#include <nlohmann/json.hpp>
+
+#include <cmath>
+#include <fstream>
+#include <initializer_list>
+#include <sstream>
+
+namespace vdbm {
+
+namespace {
+
+using json = nlohmann::json;
+
+/// A JSON object being read, with the key path that error messages name. Unknown keys are
+/// errors: a misspelt key must not be silently ignored.
+class Reader {
+public:
+    Reader(const json& value, std::string path, const std::string& file)
+        : mValue(value), mPath(std::move(path)), mFile(file)
+    {
+        if (!mValue.is_object()) fail("expected an object");
+    }
+
+    [[noreturn]] void fail(const std::string& what) const { failAt(mPath, what); }
+    [[noreturn]] void failAt(const std::string& path, const std::string& what) const
+    {
+        throw SceneError(mFile + ": " + (path.empty() ? std::string() : path + ": ") + what);
+    }
+    Reader sub(const json& value, const std::string& path) const
+    {
+        return Reader(value, path, mFile);
+    }
+    std::string child(const std::string& key) const
+    {
+        return mPath.empty() ? key : mPath + "." + key;
+    }
+    bool has(const char* key) const { return mValue.contains(key); }
+    const json& raw(const char* key) const { return mValue.at(key); }
+
+    void allow(std::initializer_list<const char*> keys) const
+    {
+        for (auto it = mValue.begin(); it != mValue.end(); ++it) {
+            bool known = false;
+            for (const char* k : keys) known = known || it.key() == k;
+            if (!known) failAt(child(it.key()), "unknown key");
+        }
+    }
+
+    double number(const char* key, double fallback, double lo, double hi) const
+    {
+        if (!has(key)) return fallback;
+        return checkNumber(raw(key), child(key), lo, hi);
+    }
+    double requiredNumber(const char* key, double lo, double hi) const
+    {
+        if (!has(key)) fail(std::string("missing key '") + key + "'");
+        return number(key, 0.0, lo, hi);
+    }
+    int integer(const char* key, int fallback, int lo, int hi) const
+    {
+        if (!has(key)) return fallback;
+        const json& v = raw(key);
+        if (!v.is_number_integer() && !v.is_number_unsigned())
+            failAt(child(key), "expected an integer");
+        const double d = v.get<double>();
+        if (d < lo || d > hi)
+            failAt(child(key),
+                   "must be between " + std::to_string(lo) + " and " + std::to_string(hi));
+        return v.get<int>();
+    }
+    bool boolean(const char* key, bool fallback) const
+    {
+        if (!has(key)) return fallback;
+        if (!raw(key).is_boolean()) failAt(child(key), "expected true or false");
+        return raw(key).get<bool>();
+    }
+    std::string string(const char* key, const std::string& fallback) const
+    {
+        if (!has(key)) return fallback;
+        if (!raw(key).is_string()) failAt(child(key), "expected a string");
+        return raw(key).get<std::string>();
+    }
+    /// A vector given as [x, y, z]; with `scalarOk`, a single number stands for all three.
+    Vec3 vec3(const char* key, Vec3 fallback, double lo = -1e30, double hi = 1e30,
+              bool scalarOk = false) const
+    {
+        if (!has(key)) return fallback;
+        const json& v = raw(key);
+        const std::string p = child(key);
+        if (scalarOk && v.is_number()) return Vec3(float(checkNumber(v, p, lo, hi)));
+        if (!v.is_array() || v.size() != 3)
+            failAt(p, scalarOk ? "expected a number or an array of 3 numbers"
+                               : "expected an array of 3 numbers");
+        Vec3 out;
+        for (int i = 0; i < 3; ++i)
+            out[i] = float(checkNumber(v[i], p + "[" + std::to_string(i) + "]", lo, hi));
+        return out;
+    }
+    Vec3 requiredVec3(const char* key) const
+    {
+        if (!has(key)) fail(std::string("missing key '") + key + "'");
+        return vec3(key, Vec3());
+    }
+    template <class T>
+    T choice(const char* key, const std::string& fallback,
+             std::initializer_list<std::pair<const char*, T>> options) const
+    {
+        const std::string name = string(key, fallback);
+        std::string names;
+        for (const auto& o : options) {
+            if (name == o.first) return o.second;
+            names += std::string(names.empty() ? "" : ", ") + o.first;
+        }
+        failAt(child(key), "'" + name + "' is not one of: " + names);
+    }
+
+private:
+    double checkNumber(const json& v, const std::string& path, double lo, double hi) const
+    {
+        if (!v.is_number()) failAt(path, "expected a number");
+        const double d = v.get<double>();
+        if (!std::isfinite(d) || d < lo || d > hi) {
+            std::ostringstream os;
+            os << "must be between " << lo << " and " << hi;
+            failAt(path, os.str());
+        }
+        return d;
+    }
+
+    const json& mValue;
+    std::string mPath;
+    const std::string& mFile;
+};
+
+Camera readCamera(const Reader& r)
+{
+    r.allow({"type", "position", "lookat", "up", "fov", "frame"});
+    Camera c;
+    c.projection = r.choice<Projection>(
+        "type", "perspective",
+        {{"perspective", Projection::Perspective}, {"orthographic", Projection::Orthographic}});
+    c.position = r.vec3("position", c.position);
+    c.lookAt = r.vec3("lookat", c.lookAt);
+    c.up = r.vec3("up", c.up);
+    c.fovDegrees = float(r.number("fov", c.fovDegrees, 0.01, 179.0));
+    c.frameWidth = float(r.number("frame", c.frameWidth, 1e-6, 1e12));
+    const Vec3 forward = c.lookAt - c.position;
+    if (length(forward) == 0.0f) r.fail("position and lookat must differ");
+    if (length(cross(normalize(forward), c.up)) < 1e-6f)
+        r.fail("up must not be parallel to the view direction");
+    return c;
+}
+
+Light readLight(const Reader& r)
+{
+    r.allow({"type", "direction", "position", "color", "intensity"});
+    Light l;
+    l.type =
+        r.choice<LightType>("type", "directional",
+                            {{"directional", LightType::Directional}, {"point", LightType::Point}});
+    l.color = r.vec3("color", l.color, 0.0, 1e12, true);
+    l.intensity = float(r.number("intensity", l.intensity, 0.0, 1e12));
+    if (l.type == LightType::Directional) {
+        if (r.has("position"))
+            r.failAt(r.child("position"), "a directional light has no position (use direction)");
+        const Vec3 d = r.requiredVec3("direction");
+        if (length(d) == 0.0f) r.failAt(r.child("direction"), "must not be zero");
+        l.direction = normalize(d);
+    } else {
+        if (r.has("direction"))
+            r.failAt(r.child("direction"), "a point light has no direction (use position)");
+        l.position = r.requiredVec3("position");
+    }
+    return l;
+}
+
+Medium readMedium(const Reader& r)
+{
+    r.allow({"sigma_a", "sigma_s", "g"});
+    Medium m;
+    m.sigmaA = r.vec3("sigma_a", m.sigmaA, 0.0, 1e12, true);
+    m.sigmaS = r.vec3("sigma_s", m.sigmaS, 0.0, 1e12, true);
+    m.g = float(r.number("g", m.g, -0.999, 0.999));
+    return m;
+}
+
+Bounds readBox(const Reader& r)
+{
+    Bounds b{r.requiredVec3("min"), r.requiredVec3("max")};
+    if (b.lo.x >= b.hi.x || b.lo.y >= b.hi.y || b.lo.z >= b.hi.z)
+        r.fail("min must be below max on every axis");
+    return b;
+}
+
+FieldLeaf readField(const Reader& r)
+{
+    FieldLeaf f;
+    f.kind = r.choice<FieldKind>("type", "",
+                                 {{"box", FieldKind::ConstantBox},
+                                  {"sphere", FieldKind::ConstantSphere},
+                                  {"sphere-cutout", FieldKind::SphereCutout},
+                                  {"noise", FieldKind::Noise},
+                                  {"fog", FieldKind::LayeredFog},
+                                  {"ramp", FieldKind::LinearRamp}});
+    constexpr double kBig = 1e12;
+    switch (f.kind) {
+        case FieldKind::ConstantBox:
+            r.allow({"type", "min", "max", "density"});
+            f.box.box = readBox(r);
+            f.box.density = float(r.number("density", 1.0, 0.0, kBig));
+            break;
+        case FieldKind::ConstantSphere:
+            r.allow({"type", "center", "radius", "density"});
+            f.sphere.center = r.vec3("center", Vec3());
+            f.sphere.radius = float(r.requiredNumber("radius", 1e-9, kBig));
+            f.sphere.density = float(r.number("density", 1.0, 0.0, kBig));
+            break;
+        case FieldKind::SphereCutout:
+            r.allow({"type", "center", "radius", "cut_center", "cut_radius", "density", "edge"});
+            f.cutout.center = r.vec3("center", Vec3());
+            f.cutout.radius = float(r.requiredNumber("radius", 1e-9, kBig));
+            f.cutout.cutCenter = r.requiredVec3("cut_center");
+            f.cutout.cutRadius = float(r.requiredNumber("cut_radius", 0.0, kBig));
+            f.cutout.density = float(r.number("density", 1.0, 0.0, kBig));
+            f.cutout.edge = float(r.number("edge", 0.0, 0.0, kBig));
+            break;
+        case FieldKind::Noise:
+            r.allow({"type", "center", "radii", "density", "frequency", "octaves", "lacunarity",
+                     "gain", "amplitude", "threshold", "warp", "seed"});
+            f.noise.center = r.vec3("center", Vec3());
+            f.noise.radii = r.vec3("radii", Vec3(1.0f), 1e-9, kBig, true);
+            f.noise.density = float(r.number("density", 1.0, 0.0, kBig));
+            f.noise.frequency = float(r.number("frequency", f.noise.frequency, 0.0, 1e6));
+            f.noise.octaves = r.integer("octaves", f.noise.octaves, 1, 16);
+            f.noise.lacunarity = float(r.number("lacunarity", f.noise.lacunarity, 1.0, 16.0));
+            f.noise.gain = float(r.number("gain", f.noise.gain, 0.0, 1.0));
+            f.noise.amplitude = float(r.number("amplitude", f.noise.amplitude, 0.0, 100.0));
+            f.noise.threshold = float(r.number("threshold", f.noise.threshold, -100.0, 0.999));
+            f.noise.warp = float(r.number("warp", f.noise.warp, 0.0, 100.0));
+            f.noise.seed = uint32_t(r.integer("seed", 0, 0, 1 << 30));
+            break;
+        case FieldKind::LayeredFog: {
+            r.allow({"type", "min", "max", "layers"});
+            f.fog.box = readBox(r);
+            if (!r.has("layers") || !r.raw("layers").is_array() || r.raw("layers").empty())
+                r.failAt(r.child("layers"), "expected a non-empty array of layers");
+            const json& layers = r.raw("layers");
+            if (layers.size() > size_t(LayeredFog::kMaxLayers))
+                r.failAt(r.child("layers"), "at most 8 layers");
+            for (size_t i = 0; i < layers.size(); ++i) {
+                const Reader l =
+                    r.sub(layers[i], r.child("layers") + "[" + std::to_string(i) + "]");
+                l.allow({"density", "base", "falloff"});
+                FogLayer& layer = f.fog.layers[f.fog.count++];
+                layer.density = float(l.number("density", 0.1, 0.0, kBig));
+                layer.base = float(l.number("base", 0.0, -kBig, kBig));
+                layer.falloff = float(l.number("falloff", 1.0, 1e-6, kBig));
+            }
+            // exp(-(y - base) / falloff) must stay finite over the box.
+            for (int i = 0; i < f.fog.count; ++i)
+                if ((f.fog.layers[i].base - f.fog.box.lo.y) / f.fog.layers[i].falloff > 80.0f)
+                    r.failAt(r.child("layers"),
+                             "a layer's density overflows at the bottom of the box (base far above "
+                             "min.y)");
+            break;
+        }
+        case FieldKind::LinearRamp:
+            r.allow({"type", "min", "max", "offset", "gradient"});
+            f.ramp.box = readBox(r);
+            f.ramp.offset = float(r.number("offset", 0.0, -kBig, kBig));
+            f.ramp.gradient = r.vec3("gradient", f.ramp.gradient);
+            break;
+    }
+    if (f.bounds().empty()) r.fail("the field is empty");
+    return f;
+}
+
+void readRender(const Reader& r, Scene& scene)
+{
+    r.allow({"resolution", "steps", "step_size", "shadow_steps", "shadow_step_size", "attenuation",
+             "jitter", "spp", "seed", "cutoff", "exposure"});
+    RenderJob& job = scene.job;
+    if (r.has("resolution")) {
+        const json& res = r.raw("resolution");
+        const std::string p = r.child("resolution");
+        if (!res.is_array() || res.size() != 2 || !res[0].is_number_integer() ||
+            !res[1].is_number_integer())
+            r.failAt(p, "expected [width, height] as two integers");
+        const long w = res[0].get<long>(), h = res[1].get<long>();
+        if (w < 1 || h < 1 || w > 65536 || h > 65536)
+            r.failAt(p, "width and height must be between 1 and 65536");
+        job.width = int(w);
+        job.height = int(h);
+    }
+    MarchSettings& m = job.march;
+    m.steps = r.integer("steps", m.steps, 1, 100000000);
+    m.stepSize = float(r.number("step_size", 0.0, 0.0, 1e12));
+    m.shadowSteps = r.integer("shadow_steps", m.shadowSteps, 0, 100000000);
+    m.shadowStepSize = float(r.number("shadow_step_size", 0.0, 0.0, 1e12));
+    m.attenuation = r.choice<Attenuation>("attenuation", "optical-depth",
+                                          {{"incremental", Attenuation::Incremental},
+                                           {"powf", Attenuation::Powf},
+                                           {"pow", Attenuation::Pow},
+                                           {"optical-depth", Attenuation::OpticalDepth}});
+    m.jitter = r.boolean("jitter", false);
+    m.spp = r.integer("spp", 1, 1, 65536);
+    m.seed = uint32_t(r.integer("seed", 0, 0, 1 << 30));
+    m.cutoff = float(r.number("cutoff", 0.0, 0.0, 0.999));
+    scene.exposure = float(r.number("exposure", 0.0, -50.0, 50.0));
+}
+
+}  // namespace
+
+Scene parseScene(const std::string& text, const std::string& name)
+{
+    json root;
+    try {
+        root = json::parse(text);
+    } catch (const json::parse_error& e) {
+        // nlohmann's message carries the line and column of the fault.
+        std::string what = e.what();
+        const auto colon = what.find("parse error");
+        throw SceneError(
+            name + ": not valid JSON: " + (colon == std::string::npos ? what : what.substr(colon)));
+    }
+    const Reader r(root, "", name);
+    r.allow({"camera", "lights", "medium", "density", "render"});
+    Scene scene;
+    if (r.has("camera")) scene.job.camera = readCamera(Reader(r.raw("camera"), "camera", name));
+    if (r.has("lights")) {
+        const json& lights = r.raw("lights");
+        if (!lights.is_array()) r.failAt("lights", "expected an array");
+        if (lights.size() > 1024) r.failAt("lights", "at most 1024 lights");
+        for (size_t i = 0; i < lights.size(); ++i)
+            scene.job.lights.push_back(
+                readLight(Reader(lights[i], "lights[" + std::to_string(i) + "]", name)));
+    }
+    if (r.has("medium")) scene.job.medium = readMedium(Reader(r.raw("medium"), "medium", name));
+    if (!r.has("density")) r.fail("missing key 'density'");
+    const json& density = r.raw("density");
+    if (density.is_array()) {
+        if (density.empty() || density.size() > size_t(FieldSum::kMaxLeaves))
+            r.failAt("density", "expected 1 to 8 fields");
+        for (size_t i = 0; i < density.size(); ++i)
+            scene.density.leaves.push_back(
+                readField(Reader(density[i], "density[" + std::to_string(i) + "]", name)));
+    } else {
+        scene.density.leaves.push_back(readField(Reader(density, "density", name)));
+    }
+    if (r.has("render")) readRender(Reader(r.raw("render"), "render", name), scene);
+    return scene;
+}
+
+Scene loadScene(const std::string& path)
+{
+    std::ifstream in(path, std::ios::binary);
+    if (!in) throw SceneError(path + ": cannot open the file");
+    std::ostringstream text;
+    text << in.rdbuf();
+    if (in.bad()) throw SceneError(path + ": read error");
+    return parseScene(text.str(), path);
+}
+
+Attenuation attenuationFromName(const std::string& name)
+{
+    for (Attenuation a :
+         {Attenuation::Incremental, Attenuation::Powf, Attenuation::Pow, Attenuation::OpticalDepth})
+        if (name == attenuationName(a)) return a;
+    throw std::invalid_argument("unknown attenuation '" + name +
+                                "' (incremental, powf, pow, optical-depth)");
+}
+
+const char* attenuationName(Attenuation a)
+{
+    switch (a) {
+        case Attenuation::Incremental:
+            return "incremental";
+        case Attenuation::Powf:
+            return "powf";
+        case Attenuation::Pow:
+            return "pow";
+        case Attenuation::OpticalDepth:
+            return "optical-depth";
+    }
+    return "?";
+}
+
+}  // namespace vdbm

@@ -1,0 +1,164 @@
+// The single-scattering ray-march integrator (design.md, "The physics"): written once, run by
+// the TBB loop on the CPU and by the CUDA kernel on the GPU.
+//
+// Primary ray over its segment [t0, t1] (the ray clipped to the field's bounds), N steps of
+// length dt, samples at t0 + (i + u) dt (u = 0.5, or a hashed per-ray offset with jitter):
+//     L += T_i * (1 - exp(-sigma_t rho_i dt)) * albedo * sum_l phase_l * E_l * Tshadow_l(x_i)
+// where T_i is the transmittance from the camera to the start of step i. Alpha = 1 - T.
+#pragma once
+
+#include "march/attenuation.h"
+#include "march/scene.h"
+
+namespace vdbm {
+
+/// Everything a ray needs besides the density: flat, copyable to the device as it is.
+struct SceneView {
+    CameraFrame camera;
+    Medium medium;
+    MarchSettings march;
+    const Light* lights = nullptr;
+    int lightCount = 0;
+    int width = 0, height = 0;
+};
+
+struct RaySample {
+    Vec3 radiance{0.0f};
+    Vec3 transmittance{1.0f};
+    uint64_t densitySamples = 0;  ///< density evaluations, primary and shadow
+};
+
+/// Light arriving at x from light l: E_l * Tshadow, and the direction toward the light.
+/// Tshadow marches `shadowSteps` steps from x to where the ray leaves the field (or reaches a
+/// point light), with the same attenuation variant as the primary ray.
+template <Attenuation A, class Density>
+VDBM_HOSTDEV inline Vec3 lightArriving(const Density& density, const SceneView& s,
+                                       const Light& light, Vec3 x, uint32_t key, Vec3& toLight,
+                                       uint64_t& samples)
+{
+    float tmax = kInf;
+    Vec3 e = light.color * light.intensity;
+    if (light.type == LightType::Point) {
+        const Vec3 d = light.position - x;
+        const float dist2 = dot(d, d);
+        tmax = sqrtf(dist2);
+        toLight = d / tmax;
+        e = e * (1.0f / dist2);
+    } else {
+        toLight = light.direction;
+    }
+    const int m = s.march.shadowSteps;
+    if (m <= 0 && s.march.shadowStepSize <= 0.0f) return e;
+    const Ray shadow{x, toLight};
+    Interval seg;
+    if (!density.clip(shadow, 0.0f, tmax, seg)) return e;
+    const int n = stepsFor(seg.length, m, s.march.shadowStepSize);
+    const float dt = seg.length / float(n);
+    const float t0 = seg.t0;
+    const float u = s.march.jitter ? hashToUnit(key) : 0.5f;
+    Transmittance<A> tr;
+    tr.begin(s.medium.sigmaT(), dt);
+    for (int j = 0; j < n; ++j) {
+        const float rho = density(shadow.at(t0 + (float(j) + u) * dt));
+        if (rho > 0.0f) tr.add(rho);
+    }
+    samples += uint64_t(n);
+    return e * tr.value();
+}
+
+/// Sums every light's in-scattered contribution at x, one light after another (the `inline`
+/// shadow strategy). Returns sum_l phase(cos) * E_l * Tshadow_l.
+struct AllLights {
+    template <Attenuation A, class Density>
+    VDBM_HOSTDEV Vec3 operator()(const Density& density, const SceneView& s, Vec3 x, Vec3 rayDir,
+                                 uint32_t key, uint64_t& samples) const
+    {
+        Vec3 sum{0.0f};
+        for (int l = 0; l < s.lightCount; ++l) {
+            Vec3 toLight;
+            const Vec3 e = lightArriving<A>(density, s, s.lights[l], x,
+                                            hashCombine(key, uint32_t(l)), toLight, samples);
+            sum += e * phaseHG(dot(toLight, rayDir), s.medium.g);
+        }
+        return sum;
+    }
+};
+
+/// Marches one primary ray. `key` seeds the jitter hash of this ray.
+template <Attenuation A, class Density, class Lights = AllLights>
+VDBM_HOSTDEV inline RaySample marchRay(const Density& density, const SceneView& s, const Ray& ray,
+                                       uint32_t key, const Lights& lights = Lights{})
+{
+    RaySample out;
+    Interval seg;
+    if (!density.clip(ray, 0.0f, kInf, seg)) return out;
+    const int n = stepsFor(seg.length, s.march.steps, s.march.stepSize);
+    if (n <= 0) return out;
+    const float dt = seg.length / float(n);
+    const float t0 = seg.t0;
+    const float u = s.march.jitter ? hashToUnit(key) : 0.5f;
+    const Vec3 sigmaT = s.medium.sigmaT();
+    const Vec3 albedo = s.medium.albedo();
+    Transmittance<A> tr;
+    tr.begin(sigmaT, dt);
+    Vec3 radiance{0.0f};
+    int i = 0;
+    for (; i < n; ++i) {
+        const Vec3 x = ray.at(t0 + (float(i) + u) * dt);
+        const float rho = density(x);
+        if (!(rho > 0.0f)) continue;
+        const Vec3 t = tr.value();
+        if (s.march.cutoff > 0.0f && maxComponent(t) < s.march.cutoff) {
+            ++i;
+            break;
+        }
+        if (s.lightCount > 0) {
+            const Vec3 stepAlpha{-expm1f(-sigmaT.x * rho * dt), -expm1f(-sigmaT.y * rho * dt),
+                                 -expm1f(-sigmaT.z * rho * dt)};
+            const Vec3 inscatter = lights.template operator()<A>(
+                density, s, x, ray.dir, hashCombine(key, uint32_t(i) + 1u), out.densitySamples);
+            radiance += t * stepAlpha * albedo * inscatter;
+        }
+        tr.add(rho);
+    }
+    out.densitySamples += uint64_t(i);
+    out.radiance = radiance;
+    out.transmittance = tr.value();
+    return out;
+}
+
+/// Key of the hash sequence for pixel (x, y), sample `sample`: the same on every backend.
+VDBM_HOSTDEV VDBM_FORCEINLINE uint32_t pixelKey(int x, int y, int sample, uint32_t seed)
+{
+    return hashCombine(hashCombine(hashCombine(seed, uint32_t(x)), uint32_t(y)), uint32_t(sample));
+}
+
+/// The colour of one pixel: RGBA with alpha = 1 - mean transmittance, averaged over spp samples
+/// (pixel centre for one sample, hashed sub-pixel positions for more).
+template <Attenuation A, class Density, class Lights = AllLights>
+VDBM_HOSTDEV inline void shadePixel(const Density& density, const SceneView& s, int x, int y,
+                                    float* rgba, uint64_t& samples, const Lights& lights = Lights{})
+{
+    Vec3 sumL{0.0f}, sumT{0.0f};
+    const int spp = s.march.spp > 0 ? s.march.spp : 1;
+    for (int k = 0; k < spp; ++k) {
+        const uint32_t key = pixelKey(x, y, k, s.march.seed);
+        float ox = 0.5f, oy = 0.5f;
+        if (spp > 1) {
+            ox = hashToUnit(hashCombine(key, 0x51u));
+            oy = hashToUnit(hashCombine(key, 0xa7u));
+        }
+        const RaySample r = marchRay<A>(
+            density, s, s.camera.ray(float(x) + ox, float(y) + oy, s.width, s.height), key, lights);
+        sumL += r.radiance;
+        sumT += r.transmittance;
+        samples += r.densitySamples;
+    }
+    const float inv = 1.0f / float(spp);
+    rgba[0] = sumL.x * inv;
+    rgba[1] = sumL.y * inv;
+    rgba[2] = sumL.z * inv;
+    rgba[3] = 1.0f - (sumT.x + sumT.y + sumT.z) * inv / 3.0f;
+}
+
+}  // namespace vdbm

@@ -1,0 +1,119 @@
+#include "march/render.h"
+
+#include <tbb/blocked_range2d.h>
+#include <tbb/enumerable_thread_specific.h>
+#include <tbb/global_control.h>
+#include <tbb/parallel_for.h>
+
+#include <atomic>
+#include <chrono>
+#include <memory>
+#include <mutex>
+#include <stdexcept>
+#include <string>
+#include <thread>
+
+namespace vdbm {
+
+void validateJob(const RenderJob& job)
+{
+    auto fail = [](const std::string& what) { throw std::invalid_argument(what); };
+    if (job.width <= 0 || job.height <= 0 || job.width > 65536 || job.height > 65536)
+        fail("resolution must be between 1x1 and 65536x65536");
+    const MarchSettings& m = job.march;
+    if (m.stepSize <= 0.0f && (m.steps < 1 || m.steps > 100000000))
+        fail("steps must be between 1 and 1e8");
+    if (m.shadowSteps < 0 || m.shadowSteps > 100000000)
+        fail("shadow steps must be between 0 and 1e8");
+    if (!(m.stepSize >= 0.0f) || !(m.shadowStepSize >= 0.0f)) fail("step sizes must be >= 0");
+    if (m.spp < 1 || m.spp > 65536) fail("samples per pixel must be between 1 and 65536");
+    if (!(m.cutoff >= 0.0f && m.cutoff < 1.0f)) fail("cutoff must be in [0, 1)");
+    if (!(job.medium.g > -1.0f && job.medium.g < 1.0f)) fail("medium g must be in (-1, 1)");
+    if (minComponent(job.medium.sigmaA) < 0.0f || minComponent(job.medium.sigmaS) < 0.0f)
+        fail("sigma_a and sigma_s must be >= 0");
+}
+
+SceneView makeSceneView(const RenderJob& job, const Light* lights)
+{
+    SceneView s;
+    s.camera = CameraFrame::make(job.camera, job.width, job.height);
+    s.medium = job.medium;
+    s.march = job.march;
+    s.lights = lights;
+    s.lightCount = int(job.lights.size());
+    s.width = job.width;
+    s.height = job.height;
+    return s;
+}
+
+namespace {
+
+constexpr int kTile = 16;
+
+template <Attenuation A, class Field>
+uint64_t renderTiles(const Field& field, const SceneView& view, Image& image,
+                     const ProgressFn& progress)
+{
+    tbb::enumerable_thread_specific<uint64_t> samples(0);
+    const int tilesX = (view.width + kTile - 1) / kTile, tilesY = (view.height + kTile - 1) / kTile;
+    const int totalTiles = tilesX * tilesY;
+    std::atomic<int> done{0};
+    std::mutex progressMutex;
+    tbb::parallel_for(
+        tbb::blocked_range2d<int>(0, tilesY, 1, 0, tilesX, 1),
+        [&](const tbb::blocked_range2d<int>& r) {
+            const auto& density = makeSampler(field);
+            uint64_t& local = samples.local();
+            for (int ty = r.rows().begin(); ty < r.rows().end(); ++ty) {
+                for (int tx = r.cols().begin(); tx < r.cols().end(); ++tx) {
+                    const int y1 = std::min(view.height, (ty + 1) * kTile),
+                              x1 = std::min(view.width, (tx + 1) * kTile);
+                    for (int y = ty * kTile; y < y1; ++y)
+                        for (int x = tx * kTile; x < x1; ++x)
+                            shadePixel<A>(density, view, x, y,
+                                          &image.rgba[(size_t(y) * view.width + x) * 4], local);
+                    const int finished = ++done;
+                    if (progress) {
+                        std::unique_lock<std::mutex> lock(progressMutex, std::try_to_lock);
+                        if (lock.owns_lock()) progress(double(finished) / totalTiles);
+                    }
+                }
+            }
+        });
+    uint64_t total = 0;
+    for (uint64_t v : samples) total += v;
+    return total;
+}
+
+}  // namespace
+
+RenderStats renderCpu(const DensitySpec& density, const RenderJob& job, Image& image,
+                      const ProgressFn& progress, int threads)
+{
+    validateJob(job);
+    const int cores = int(std::max(1u, std::thread::hardware_concurrency()));
+    const int used = threads > 0 ? threads : cores;
+    std::unique_ptr<tbb::global_control> limit;
+    if (threads > 0)
+        limit = std::make_unique<tbb::global_control>(tbb::global_control::max_allowed_parallelism,
+                                                      size_t(threads));
+    image.width = job.width;
+    image.height = job.height;
+    image.rgba.assign(size_t(job.width) * job.height * 4, 0.0f);
+
+    const auto start = std::chrono::steady_clock::now();
+    RenderStats stats;
+    stats.backend = "cpu";
+    stats.device = std::to_string(used) + " thread" + (used == 1 ? "" : "s");
+    stats.densitySamples = dispatchField(density, [&](const auto& field) {
+        const SceneView view = makeSceneView(job, job.lights.data());
+        return dispatchAttenuation(job.march.attenuation, [&](auto a) {
+            return renderTiles<decltype(a)::value>(field, view, image, progress);
+        });
+    });
+    stats.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    if (progress) progress(1.0);
+    return stats;
+}
+
+}  // namespace vdbm

@@ -1,0 +1,113 @@
+// The flat, device-copyable description of what is rendered: camera, lights, medium and the
+// march settings. Built on the host from a scene file; nothing here allocates.
+#pragma once
+
+#include "march/attenuation.h"
+#include "march/math.h"
+
+namespace vdbm {
+
+enum class Projection : uint8_t { Perspective, Orthographic };
+
+/// Pinhole or orthographic camera. `fovDegrees` is horizontal; `frameWidth` is the orthographic
+/// view's width in world units. The image's vertical extent follows from the aspect ratio.
+struct Camera {
+    Projection projection = Projection::Perspective;
+    Vec3 position{0, 0, 5};
+    Vec3 lookAt{0, 0, 0};
+    Vec3 up{0, 1, 0};
+    float fovDegrees = 40.0f;
+    float frameWidth = 2.0f;
+};
+
+/// The camera reduced to what ray generation needs.
+struct CameraFrame {
+    Projection projection = Projection::Perspective;
+    Vec3 origin, forward, right, up;
+    float halfWidth = 1.0f;  // tan(fov/2) for perspective, frame/2 for orthographic
+    float halfHeight = 1.0f;
+
+    static CameraFrame make(const Camera& c, int width, int height)
+    {
+        CameraFrame f;
+        f.projection = c.projection;
+        f.origin = c.position;
+        f.forward = normalize(c.lookAt - c.position);
+        f.right = normalize(cross(f.forward, c.up));
+        f.up = cross(f.right, f.forward);
+        f.halfWidth = c.projection == Projection::Perspective
+                          ? tanf(0.5f * c.fovDegrees * kPi / 180.0f)
+                          : 0.5f * c.frameWidth;
+        f.halfHeight = f.halfWidth * float(height) / float(width);
+        return f;
+    }
+
+    /// Ray through image position (px, py) in pixels, measured from the top-left corner.
+    VDBM_HOSTDEV Ray ray(float px, float py, int width, int height) const
+    {
+        const float u = (2.0f * px / float(width) - 1.0f) * halfWidth;
+        const float v = (1.0f - 2.0f * py / float(height)) * halfHeight;
+        if (projection == Projection::Orthographic) return {origin + right * u + up * v, forward};
+        return {origin, normalize(forward + right * u + up * v)};
+    }
+};
+
+enum class LightType : uint8_t { Directional, Point };
+
+/// A light. Directional: `direction` points from the scene toward the light (as vdb_render's
+/// -lightdir), irradiance color * intensity. Point: radiant intensity color * intensity,
+/// falling off with the inverse square of the distance.
+struct Light {
+    LightType type = LightType::Directional;
+    Vec3 direction{0, 1, 0};  // unit, toward the light
+    Vec3 position;
+    Vec3 color{1, 1, 1};
+    float intensity = 1.0f;
+};
+
+/// Extinction and scattering per unit density, per RGB channel, and the Henyey-Greenstein g.
+struct Medium {
+    Vec3 sigmaA{0.0f};
+    Vec3 sigmaS{1.0f};
+    float g = 0.0f;
+    VDBM_HOSTDEV Vec3 sigmaT() const { return sigmaA + sigmaS; }
+    VDBM_HOSTDEV Vec3 albedo() const
+    {
+        const Vec3 t = sigmaT();
+        return {t.x > 0 ? sigmaS.x / t.x : 0.0f, t.y > 0 ? sigmaS.y / t.y : 0.0f,
+                t.z > 0 ? sigmaS.z / t.z : 0.0f};
+    }
+};
+
+/// Henyey-Greenstein phase function; cosTheta between the light's travel direction and the
+/// scattered direction. Integrates to 1 over the sphere.
+VDBM_HOSTDEV inline float phaseHG(float cosTheta, float g)
+{
+    const float denom = 1.0f + g * g - 2.0f * g * cosTheta;
+    return (1.0f - g * g) / (4.0f * kPi * denom * sqrtf(denom));
+}
+
+/// How rays are marched.
+struct MarchSettings {
+    int steps = 128;              ///< primary steps per segment (used when stepSize == 0)
+    float stepSize = 0.0f;        ///< primary step length in world units; > 0 overrides steps
+    int shadowSteps = 32;         ///< steps per shadow ray; 0 renders without shadows
+    float shadowStepSize = 0.0f;  ///< shadow step length in world units; > 0 overrides shadowSteps
+    Attenuation attenuation = Attenuation::OpticalDepth;
+    bool jitter = false;  ///< hashed per-ray offset of the sample positions instead of midpoints
+    float cutoff = 0.0f;  ///< stop a ray when every channel of T falls below this (0: never)
+    int spp = 1;          ///< samples per pixel
+    uint32_t seed = 0;
+};
+
+/// Steps of a segment of length `len`: a count, or a step length when one is given.
+VDBM_HOSTDEV inline int stepsFor(float len, int count, float stepSize)
+{
+    if (stepSize > 0.0f) {
+        const float n = ceilf(len / stepSize);
+        return n < 1.0f ? 1 : (n > 1e9f ? 1000000000 : int(n));
+    }
+    return count;
+}
+
+}  // namespace vdbm

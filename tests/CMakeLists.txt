@@ -1,0 +1,15 @@
+find_package(GTest REQUIRED)
+include(GoogleTest)
+
+add_executable(vdbmarch_tests
+  test_transmittance.cpp
+  test_integrator.cpp
+  test_density.cpp
+  test_scene.cpp
+  test_cli.cpp)
+target_link_libraries(vdbmarch_tests PRIVATE vdbmarch_cli GTest::gtest_main)
+target_compile_definitions(vdbmarch_tests PRIVATE
+  VDBMARCH_EXE="$<TARGET_FILE:vdbmarch>"
+  VDBMARCH_DATA="${PROJECT_SOURCE_DIR}/data")
+add_dependencies(vdbmarch_tests vdbmarch)
+gtest_discover_tests(vdbmarch_tests DISCOVERY_TIMEOUT 60)

@@ -1,0 +1,138 @@
+// The single-scattering integrator against closed forms.
+#include "density/procedural.h"
+#include "march/render.h"
+#include "test_util.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+namespace vdbm {
+namespace {
+
+// Phase function should integrate to 1 over the sphere (midpoint rule in cos theta).
+TEST(Phase, HenyeyGreensteinIntegratesToOne)
+{
+    for (float g : {-0.9f, -0.3f, 0.0f, 0.5f, 0.9f}) {
+        const int n = 200000;
+        double sum = 0.0;
+        for (int i = 0; i < n; ++i) sum += phaseHG(-1.0f + 2.0f * (i + 0.5f) / n, g);
+        EXPECT_NEAR(sum * 2.0 / n * 2.0 * M_PI, 1.0, 2e-3) << "g=" << g;
+    }
+}
+
+/// Homogeneous slab of thickness D seen orthographically along the light direction, light
+/// behind the camera, isotropic phase: L = E albedo / (4 pi) * (1 - exp(-2 sigma_t D)) / 2.
+TEST(Integrator, SingleScatteringSlabMatchesClosedForm)
+{
+    for (float sigmaT : {0.1f, 1.0f, 4.0f}) {
+        const float D = 0.8f, albedo = 0.7f, E = 3.0f;
+        ConstantBox slab{Bounds{Vec3(-50.0f, -50.0f, -D), Vec3(50.0f, 50.0f, 0.0f)}, 1.0f};
+        RenderJob job;
+        job.width = 4;
+        job.height = 4;
+        job.camera.projection = Projection::Orthographic;
+        job.camera.position = Vec3(0, 0, 10);
+        job.camera.lookAt = Vec3(0, 0, 0);
+        job.camera.frameWidth = 1.0f;
+        job.medium.sigmaS = Vec3(albedo * sigmaT);
+        job.medium.sigmaA = Vec3((1.0f - albedo) * sigmaT);
+        job.lights.push_back(Light{LightType::Directional, Vec3(0, 0, 1), Vec3(), Vec3(1.0f), E});
+        job.march.steps = 4096;
+        job.march.shadowSteps = 64;
+        for (Attenuation a : test::kAllVariants) {
+            job.march.attenuation = a;
+            Image image;
+            DensitySpec spec;
+            spec.leaves.push_back(FieldLeaf{});
+            spec.leaves[0].kind = FieldKind::ConstantBox;
+            spec.leaves[0].box = slab;
+            renderCpu(spec, job, image, {}, 1);
+            const double exact =
+                E * albedo / (4.0 * M_PI) * (1.0 - std::exp(-2.0 * sigmaT * D)) / 2.0;
+            for (int p = 0; p < job.width * job.height; ++p) {
+                EXPECT_NEAR(image.rgba[p * 4] / exact, 1.0, 1e-3)
+                    << "sigma_t=" << sigmaT << " variant=" << int(a);
+                EXPECT_NEAR(image.rgba[p * 4 + 3], 1.0 - std::exp(-sigmaT * D), 1e-5);
+            }
+        }
+    }
+}
+
+/// No light: no radiance, and no shadow samples are taken.
+TEST(Integrator, WithoutLightsTakesOnlyPrimarySamples)
+{
+    ConstantSphere sphere{Vec3(), 1.0f, 2.0f};
+    SceneView s = test::transmittanceView(50);
+    s.march.shadowSteps = 10;
+    const RaySample r =
+        marchRay<Attenuation::OpticalDepth>(sphere, s, Ray{Vec3(0, 0, -5), Vec3(0, 0, 1)}, 0u);
+    EXPECT_EQ(r.densitySamples, 50u);
+    EXPECT_EQ(r.radiance.x, 0.0f);
+    EXPECT_NEAR(r.transmittance.x, std::exp(-4.0f), 1e-6);
+}
+
+/// Each lit sample with density casts one shadow ray of M steps per light.
+TEST(Integrator, CountsShadowSamplesPerLight)
+{
+    ConstantBox box{Bounds{Vec3(-1.0f), Vec3(1.0f)}, 1.0f};
+    SceneView s = test::transmittanceView(20);
+    s.march.shadowSteps = 7;
+    const Light lights[2] = {Light{LightType::Directional, Vec3(0, 1, 0), Vec3(), Vec3(1.0f), 1.0f},
+                             Light{LightType::Point, Vec3(), Vec3(0, 3, 0), Vec3(1.0f), 1.0f}};
+    s.lights = lights;
+    s.lightCount = 2;
+    const RaySample r =
+        marchRay<Attenuation::OpticalDepth>(box, s, Ray{Vec3(0, 0, -5), Vec3(0, 0, 1)}, 0u);
+    EXPECT_EQ(r.densitySamples, 20u + 20u * 2u * 7u);
+    EXPECT_GT(r.radiance.x, 0.0f);
+}
+
+/// The transmittance cutoff stops a ray early (biased, off by default): fewer samples, and a
+/// transmittance no larger than the cutoff.
+TEST(Integrator, CutoffStopsOpaqueRaysEarly)
+{
+    ConstantBox box{Bounds{Vec3(-1.0f), Vec3(1.0f)}, 5.0f};
+    SceneView s = test::transmittanceView(1000);
+    const Ray ray{Vec3(0, 0, -5), Vec3(0, 0, 1)};
+    const RaySample full = marchRay<Attenuation::OpticalDepth>(box, s, ray, 0u);
+    s.march.cutoff = 0.01f;
+    const RaySample cut = marchRay<Attenuation::OpticalDepth>(box, s, ray, 0u);
+    EXPECT_EQ(full.densitySamples, 1000u);
+    EXPECT_LT(cut.densitySamples, 500u);
+    EXPECT_LE(cut.transmittance.x, 0.0101f);
+}
+
+/// Jittered positions are still unbiased for a constant field, and differ between seeds.
+TEST(Integrator, JitterKeepsHomogeneousTransmittance)
+{
+    ConstantSphere sphere{Vec3(), 1.0f, 1.0f};
+    SceneView s = test::transmittanceView(64);
+    s.march.jitter = true;
+    const Ray ray{Vec3(0, 0.3f, -5), Vec3(0, 0, 1)};
+    const float chord = 2.0f * std::sqrt(1.0f - 0.09f);
+    const RaySample a = marchRay<Attenuation::OpticalDepth>(sphere, s, ray, 1u);
+    const RaySample b = marchRay<Attenuation::OpticalDepth>(sphere, s, ray, 2u);
+    EXPECT_NEAR(a.transmittance.x, std::exp(-chord), 1e-5);
+    EXPECT_NEAR(b.transmittance.x, std::exp(-chord), 1e-5);
+}
+
+TEST(Render, RejectsAbsurdJobs)
+{
+    DensitySpec spec;
+    spec.leaves.push_back(FieldLeaf{});
+    spec.leaves[0].box = ConstantBox{Bounds{Vec3(-1.0f), Vec3(1.0f)}, 1.0f};
+    Image image;
+    RenderJob job;
+    job.width = 0;
+    EXPECT_THROW(renderCpu(spec, job, image), std::invalid_argument);
+    job = RenderJob{};
+    job.march.spp = 0;
+    EXPECT_THROW(renderCpu(spec, job, image), std::invalid_argument);
+    job = RenderJob{};
+    job.medium.g = 1.0f;
+    EXPECT_THROW(renderCpu(spec, job, image), std::invalid_argument);
+}
+
+}  // namespace
+}  // namespace vdbm

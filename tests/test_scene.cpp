@@ -1,0 +1,132 @@
+// Scene files: each kind of malformed scene gives its own error, naming the key path.
+#include "cli/scene.h"
+
+#include <gtest/gtest.h>
+
+#include <string>
+
+namespace vdbm {
+namespace {
+
+const std::string kDensity = R"("density": {"type": "sphere", "radius": 1})";
+
+std::string errorOf(const std::string& text)
+{
+    try {
+        parseScene(text, "scene.json");
+    } catch (const SceneError& e) {
+        return e.what();
+    }
+    return "(no error)";
+}
+
+TEST(Scene, ParsesAFullScene)
+{
+    const Scene s = parseScene(R"({
+      "camera": {"type": "orthographic", "position": [0, 0, 5], "lookat": [0, 0, 0], "frame": 3},
+      "lights": [{"type": "directional", "direction": [0, 2, 0], "intensity": 2},
+                 {"type": "point", "position": [1, 2, 3], "color": [1, 0.5, 0.25]}],
+      "medium": {"sigma_a": [0.1, 0.2, 0.3], "sigma_s": 2, "g": 0.5},
+      "density": [{"type": "noise", "radii": [1, 2, 3], "octaves": 3},
+                  {"type": "fog", "min": [-1, 0, -1], "max": [1, 1, 1], "layers": [{"density": 0.2, "falloff": 0.5}]}],
+      "render": {"resolution": [320, 200], "steps": 99, "shadow_steps": 0, "attenuation": "powf", "jitter": true}
+    })",
+                               "scene.json");
+    EXPECT_EQ(s.job.camera.projection, Projection::Orthographic);
+    EXPECT_FLOAT_EQ(s.job.camera.frameWidth, 3.0f);
+    ASSERT_EQ(s.job.lights.size(), 2u);
+    EXPECT_FLOAT_EQ(s.job.lights[0].direction.y, 1.0f);  // normalized
+    EXPECT_EQ(s.job.lights[1].type, LightType::Point);
+    EXPECT_FLOAT_EQ(s.job.medium.sigmaS.z, 2.0f);
+    ASSERT_EQ(s.density.leaves.size(), 2u);
+    EXPECT_EQ(s.density.leaves[0].noise.octaves, 3);
+    EXPECT_FLOAT_EQ(s.density.leaves[1].fog.layers[0].falloff, 0.5f);
+    EXPECT_EQ(s.job.width, 320);
+    EXPECT_EQ(s.job.march.steps, 99);
+    EXPECT_EQ(s.job.march.shadowSteps, 0);
+    EXPECT_EQ(s.job.march.attenuation, Attenuation::Powf);
+    EXPECT_TRUE(s.job.march.jitter);
+}
+
+TEST(Scene, MalformedScenesNameTheKeyAndTheProblem)
+{
+    struct Case {
+        std::string text, message;
+    };
+    const Case cases[] = {
+        {"{", "scene.json: not valid JSON: parse error"},
+        {"[1, 2]", "scene.json: expected an object"},
+        {"{}", "scene.json: missing key 'density'"},
+        {"{" + kDensity +
+             R"(, "lights": [{"type": "point", "position": [0,0,0]}, {"direction": [0,1,0], "intensity": "x"}]})",
+         "scene.json: lights[1].intensity: expected a number"},
+        {"{" + kDensity + R"(, "lights": {}})", "scene.json: lights: expected an array"},
+        {"{" + kDensity + R"(, "lights": [{"type": "spot", "direction": [0,1,0]}]})",
+         "scene.json: lights[0].type: 'spot' is not one of: directional, point"},
+        {"{" + kDensity + R"(, "lights": [{"type": "directional"}]})",
+         "scene.json: lights[0]: missing key 'direction'"},
+        {"{" + kDensity + R"(, "lights": [{"direction": [0, 0, 0]}]})",
+         "scene.json: lights[0].direction: must not be zero"},
+        {"{" + kDensity + R"(, "lights": [{"direction": [0, 1]}]})",
+         "scene.json: lights[0].direction: expected an array of 3 numbers"},
+        {"{" + kDensity + R"(, "lights": [{"direction": [0, 1, 0], "intensity": -1}]})",
+         "scene.json: lights[0].intensity: must be between 0 and"},
+        {"{" + kDensity + R"(, "camera": {"fov": 200}})",
+         "scene.json: camera.fov: must be between"},
+        {"{" + kDensity + R"(, "camera": {"position": [0,0,0], "lookat": [0,0,0]}})",
+         "scene.json: camera: position and lookat must differ"},
+        {"{" + kDensity + R"(, "camera": {"position": [0,5,0], "lookat": [0,0,0], "up": [0,1,0]}})",
+         "scene.json: camera: up must not be parallel"},
+        {"{" + kDensity + R"(, "camera": {"zoom": 2}})", "scene.json: camera.zoom: unknown key"},
+        {"{" + kDensity + R"(, "colour": 1})", "scene.json: colour: unknown key"},
+        {"{" + kDensity + R"(, "medium": {"sigma_s": [1, 2]}})",
+         "scene.json: medium.sigma_s: expected a number or an array of 3 numbers"},
+        {"{" + kDensity + R"(, "medium": {"g": 1}})", "scene.json: medium.g: must be between"},
+        {R"({"density": {"type": "cube"}})", "scene.json: density.type: 'cube' is not one of"},
+        {R"({"density": {"type": "sphere"}})", "scene.json: density: missing key 'radius'"},
+        {R"({"density": {"type": "box", "min": [0,0,0], "max": [1,0,1]}})",
+         "scene.json: density: min must be below max on every axis"},
+        {R"({"density": []})", "scene.json: density: expected 1 to 8 fields"},
+        {R"({"density": [{"type": "sphere", "radius": 1}, {"type": "noise", "octaves": 2.5}]})",
+         "scene.json: density[1].octaves: expected an integer"},
+        {R"({"density": {"type": "fog", "min": [0,0,0], "max": [1,1,1], "layers": [{"density": 1, "height": 2}]}})",
+         "scene.json: density.layers[0].height: unknown key"},
+        {R"({"density": {"type": "fog", "min": [0,0,0], "max": [1,1,1]}})",
+         "scene.json: density.layers: expected a non-empty array"},
+        {"{" + kDensity + R"(, "render": {"resolution": [0, 10]}})",
+         "scene.json: render.resolution: width and height must be between 1 and 65536"},
+        {"{" + kDensity + R"(, "render": {"steps": 0}})",
+         "scene.json: render.steps: must be between 1 and"},
+        {"{" + kDensity + R"(, "render": {"attenuation": "fast"}})",
+         "scene.json: render.attenuation: 'fast' is not one of: incremental, powf, pow, "
+         "optical-depth"},
+        {"{" + kDensity + R"(, "render": {"jitter": 1}})",
+         "scene.json: render.jitter: expected true or false"},
+    };
+    for (const Case& c : cases) {
+        const std::string error = errorOf(c.text);
+        EXPECT_EQ(error.rfind(c.message, 0), 0u)
+            << "scene: " << c.text << "\n  got: " << error << "\n  want: " << c.message;
+    }
+}
+
+TEST(Scene, MissingFileIsNamed)
+{
+    try {
+        loadScene("/nonexistent/scene.json");
+        FAIL() << "no error";
+    } catch (const SceneError& e) {
+        EXPECT_STREQ(e.what(), "/nonexistent/scene.json: cannot open the file");
+    }
+}
+
+TEST(Scene, BundledScenesParse)
+{
+    for (const char* name : {"cloud.json", "cutout.json", "fog.json"}) {
+        const std::string path = std::string(VDBMARCH_DATA) + "/scenes/" + name;
+        EXPECT_NO_THROW(loadScene(path)) << path;
+    }
+}
+
+}  // namespace
+}  // namespace vdbm
