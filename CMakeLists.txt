@@ -22,6 +22,7 @@ add_compile_options($<$<COMPILE_LANGUAGE:CXX>:-Wall> $<$<COMPILE_LANGUAGE:CXX>:-
 
 add_subdirectory(density)
 add_subdirectory(march)
+add_subdirectory(volume)
 add_subdirectory(cli)
 if(VDBMARCH_TESTS)
   enable_testing()

@@ -20,9 +20,35 @@ struct RenderOptions {
     std::string resolution, attenuation, camera, translate, lookat, up;
     std::optional<int> steps, shadowSteps, spp, seed;
     std::optional<float> fov, frame, exposure, cutoff;
-    bool jitter = false, quiet = false;
+    std::optional<float> stepVoxels, shadowStepVoxels;
+    std::string gridName;
+    bool jitter = false, quiet = false, nanToZero = false, noSkip = false;
     int threads = 0;
 };
+
+bool isGridFile(const std::string& path)
+{
+    auto ends = [&](const char* ext) {
+        const std::string e(ext);
+        return path.size() >= e.size() && path.compare(path.size() - e.size(), e.size(), e) == 0;
+    };
+    return ends(".vdb") || ends(".nvdb");
+}
+
+SceneOptions sceneOptions(bool nanToZero, bool noSkip)
+{
+    SceneOptions o;
+    o.grid.nan = nanToZero ? NanPolicy::ReplaceWithZero : NanPolicy::Refuse;
+    o.skipEmpty = !noSkip;
+    return o;
+}
+
+void printWarnings(const std::string& file, const std::vector<std::string>& warnings, bool quiet)
+{
+    if (quiet) return;
+    for (const std::string& w : warnings)
+        std::fprintf(stderr, "vdbmarch: warning: %s: %s\n", file.c_str(), w.c_str());
+}
 
 Vec3 parseVec3(const std::string& text, const char* flag)
 {
@@ -47,8 +73,16 @@ void applyOverrides(const RenderOptions& o, Scene& scene)
         job.width = w;
         job.height = h;
     }
-    if (o.steps) job.march.steps = *o.steps, job.march.stepSize = 0.0f;
-    if (o.shadowSteps) job.march.shadowSteps = *o.shadowSteps, job.march.shadowStepSize = 0.0f;
+    if (o.steps) job.march.steps = *o.steps, job.march.stepSize = 0.0f, scene.stepVoxels = 0.0f;
+    if (o.shadowSteps)
+        job.march.shadowSteps = *o.shadowSteps, job.march.shadowStepSize = 0.0f,
+        scene.shadowStepVoxels = 0.0f;
+    if (o.stepVoxels || o.shadowStepVoxels) {
+        if (!scene.grid) throw std::invalid_argument("--step-voxels needs a grid density");
+        if (o.stepVoxels) scene.stepVoxels = *o.stepVoxels;
+        if (o.shadowStepVoxels) scene.shadowStepVoxels = *o.shadowStepVoxels;
+        applyVoxelSteps(scene);
+    }
     if (o.spp) job.march.spp = *o.spp;
     if (o.seed) job.march.seed = uint32_t(*o.seed);
     if (o.cutoff) job.march.cutoff = *o.cutoff;
@@ -93,7 +127,10 @@ std::string statsJson(const RenderStats& stats, const Scene& scene)
 
 int runRender(const RenderOptions& o)
 {
-    Scene scene = loadScene(o.input);
+    const SceneOptions so = sceneOptions(o.nanToZero, o.noSkip);
+    Scene scene =
+        isGridFile(o.input) ? sceneForGrid(o.input, o.gridName, so) : loadScene(o.input, so);
+    printWarnings(o.input, scene.warnings, o.quiet);
     try {
         applyOverrides(o, scene);
         validateJob(scene.job);
@@ -122,6 +159,32 @@ int runRender(const RenderOptions& o)
     return 0;
 }
 
+std::string formatBytes(uint64_t b)
+{
+    char buf[64];
+    if (b >= (1u << 20))
+        std::snprintf(buf, sizeof buf, "%.1f MiB", double(b) / (1 << 20));
+    else
+        std::snprintf(buf, sizeof buf, "%.1f KiB", double(b) / 1024);
+    return buf;
+}
+
+void printInfo(const GridInfo& g)
+{
+    std::printf("grid '%s': %s, class %s%s\n", g.name.c_str(), g.type.c_str(), g.gridClass.c_str(),
+                g.isFloat ? "" : " (not renderable: not a float grid)");
+    std::printf("  voxel size   %g %g %g\n", g.voxelSize[0], g.voxelSize[1], g.voxelSize[2]);
+    if (!g.transform.empty()) std::printf("  transform    %s\n", g.transform.c_str());
+    std::printf("  active       %llu voxels\n", (unsigned long long)g.activeVoxels);
+    std::printf("  index bbox   [%lld %lld %lld] .. [%lld %lld %lld]\n", (long long)g.indexMin[0],
+                (long long)g.indexMin[1], (long long)g.indexMin[2], (long long)g.indexMax[0],
+                (long long)g.indexMax[1], (long long)g.indexMax[2]);
+    std::printf("  world bbox   [%g %g %g] .. [%g %g %g]\n", g.worldMin[0], g.worldMin[1],
+                g.worldMin[2], g.worldMax[0], g.worldMax[1], g.worldMax[2]);
+    if (g.isFloat) std::printf("  values       %g .. %g\n", g.minValue, g.maxValue);
+    std::printf("  memory       %s\n", formatBytes(g.memoryBytes).c_str());
+}
+
 }  // namespace
 
 int main(int argc, char** argv)
@@ -133,7 +196,8 @@ int main(int argc, char** argv)
 
     RenderOptions ro;
     CLI::App* render = app.add_subcommand("render", "render a scene to EXR");
-    render->add_option("scene", ro.input, "scene file (.json)")->required();
+    render->add_option("scene", ro.input, "scene file (.json) or grid file (.vdb, .nvdb)")
+        ->required();
     render
         ->add_option("-o,--output", ro.output, "output EXR (RGBA float, alpha = 1 - transmittance)")
         ->required();
@@ -165,7 +229,44 @@ int main(int argc, char** argv)
     render->add_option("--exposure", ro.exposure, "PNG preview exposure in stops")
         ->check(CLI::Range(-50.0, 50.0));
     render->add_option("--stats-json", ro.statsJson, "write run statistics as JSON");
+    render->add_option("--step-voxels", ro.stepVoxels, "primary step length in voxels (grids)")
+        ->check(CLI::Range(1e-6, 1e9));
+    render
+        ->add_option("--shadow-step-voxels", ro.shadowStepVoxels,
+                     "shadow step length in voxels (grids)")
+        ->check(CLI::Range(1e-6, 1e9));
+    render->add_option("--grid", ro.gridName,
+                       "grid to render from a .vdb/.nvdb file (default: first float grid)");
+    render->add_flag("--nan-to-zero", ro.nanToZero,
+                     "replace NaN/Inf voxels with 0 (with a warning) instead of refusing");
+    render->add_flag("--no-skip", ro.noSkip, "march empty space too (no empty-space skipping)");
     render->add_flag("-q,--quiet", ro.quiet, "print nothing but errors");
+
+    std::string infoFile;
+    CLI::App* info = app.add_subcommand("info", "describe the grids of a .vdb or .nvdb file");
+    info->add_option("file", infoFile, "grid file")->required();
+
+    std::string convIn, convOut, convGrid;
+    bool convNan = false;
+    CLI::App* convert =
+        app.add_subcommand("convert", "convert a float grid of a .vdb file to .nvdb");
+    convert->add_option("input", convIn, ".vdb file")->required();
+    convert->add_option("output", convOut, ".nvdb file")->required();
+    convert->add_option("--grid", convGrid, "grid name (default: first float grid)");
+    convert->add_flag("--nan-to-zero", convNan,
+                      "replace NaN/Inf voxels with 0 instead of refusing");
+
+    std::string bakeScene, bakeOut;
+    double voxelSize = 0.0;
+    bool bakeQuiet = false;
+    CLI::App* bake =
+        app.add_subcommand("bake", "voxelize a scene's procedural density into a VDB fog grid");
+    bake->add_option("scene", bakeScene, "scene file (.json)")->required();
+    bake->add_option("output", bakeOut, ".vdb file")->required();
+    bake->add_option("--voxel-size", voxelSize, "voxel size in world units")
+        ->required()
+        ->check(CLI::PositiveNumber);
+    bake->add_flag("-q,--quiet", bakeQuiet, "print nothing but errors");
 
     try {
         app.parse(argc, argv);
@@ -178,6 +279,30 @@ int main(int argc, char** argv)
     }
     try {
         if (*render) return runRender(ro);
+        if (*info) {
+            for (const GridInfo& g : describeFile(infoFile)) printInfo(g);
+            return 0;
+        }
+        if (*convert) {
+            LoadOptions lo;
+            lo.gridName = convGrid;
+            lo.nan = convNan ? NanPolicy::ReplaceWithZero : NanPolicy::Refuse;
+            const GridInfo g = convertToNanoVdb(convIn, convOut, lo);
+            std::fprintf(stderr, "vdbmarch: %s: grid '%s' (%llu voxels) written to %s\n",
+                         convIn.c_str(), g.name.c_str(), (unsigned long long)g.activeVoxels,
+                         convOut.c_str());
+            return 0;
+        }
+        if (*bake) {
+            const Scene scene = loadScene(bakeScene);
+            const GridInfo g = bakeToVdb(scene.density, voxelSize, bakeOut);
+            if (!bakeQuiet)
+                std::fprintf(stderr,
+                             "vdbmarch: %s: %llu active voxels, values %g..%g, written to %s\n",
+                             bakeScene.c_str(), (unsigned long long)g.activeVoxels, g.minValue,
+                             g.maxValue, bakeOut.c_str());
+            return 0;
+        }
         std::cout << app.help();
         return 2;
     } catch (const std::exception& e) {

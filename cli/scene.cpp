@@ -3,6 +3,7 @@
 #include <nlohmann/json.hpp>
 
 #include <cmath>
+#include <filesystem>
 #include <fstream>
 #include <initializer_list>
 #include <sstream>
@@ -277,10 +278,37 @@ FieldLeaf readField(const Reader& r)
     return f;
 }
 
+/// A "grid" density: {"type": "grid", "file": "x.vdb", "grid": "density", "scale": 1, "skip_empty":
+/// true}.
+void readGridField(const Reader& r, const std::string& sceneFile, const SceneOptions& options,
+                   Scene& scene)
+{
+    r.allow({"type", "file", "grid", "scale", "skip_empty"});
+    const std::string file = r.string("file", "");
+    if (file.empty()) r.fail("missing key 'file'");
+    const std::filesystem::path base = std::filesystem::path(sceneFile).parent_path();
+    const std::string path =
+        std::filesystem::path(file).is_absolute() ? file : (base / file).string();
+    LoadOptions lo = options.grid;
+    lo.gridName = r.string("grid", "");
+    const float scale = float(r.number("scale", 1.0, 0.0, 1e12));
+    const bool skip = r.boolean("skip_empty", options.skipEmpty) && options.skipEmpty;
+    try {
+        scene.grid = loadGrid(path, lo);
+    } catch (const VolumeError& e) {
+        r.failAt(r.child("file"), e.what());
+    }
+    scene.warnings = scene.grid->warnings;
+    scene.density.hasGrid = true;
+    scene.density.grid = makeGridField(*scene.grid, scale, skip);
+    scene.density.gridOwner = scene.grid;
+}
+
 void readRender(const Reader& r, Scene& scene)
 {
-    r.allow({"resolution", "steps", "step_size", "shadow_steps", "shadow_step_size", "attenuation",
-             "jitter", "spp", "seed", "cutoff", "exposure"});
+    r.allow({"resolution", "steps", "step_size", "step_size_voxels", "shadow_steps",
+             "shadow_step_size", "shadow_step_size_voxels", "attenuation", "jitter", "spp", "seed",
+             "cutoff", "exposure"});
     RenderJob& job = scene.job;
     if (r.has("resolution")) {
         const json& res = r.raw("resolution");
@@ -299,6 +327,14 @@ void readRender(const Reader& r, Scene& scene)
     m.stepSize = float(r.number("step_size", 0.0, 0.0, 1e12));
     m.shadowSteps = r.integer("shadow_steps", m.shadowSteps, 0, 100000000);
     m.shadowStepSize = float(r.number("shadow_step_size", 0.0, 0.0, 1e12));
+    scene.stepVoxels = float(r.number("step_size_voxels", 0.0, 0.0, 1e9));
+    scene.shadowStepVoxels = float(r.number("shadow_step_size_voxels", 0.0, 0.0, 1e9));
+    if (scene.stepVoxels > 0.0f && m.stepSize > 0.0f)
+        r.fail("give step_size or step_size_voxels, not both");
+    if (scene.shadowStepVoxels > 0.0f && m.shadowStepSize > 0.0f)
+        r.fail("give shadow_step_size or shadow_step_size_voxels, not both");
+    if ((scene.stepVoxels > 0.0f || scene.shadowStepVoxels > 0.0f) && !scene.density.hasGrid)
+        r.fail("steps in voxels need a grid density");
     m.attenuation = r.choice<Attenuation>("attenuation", "optical-depth",
                                           {{"incremental", Attenuation::Incremental},
                                            {"powf", Attenuation::Powf},
@@ -313,7 +349,7 @@ void readRender(const Reader& r, Scene& scene)
 
 }  // namespace
 
-Scene parseScene(const std::string& text, const std::string& name)
+Scene parseScene(const std::string& text, const std::string& name, const SceneOptions& options)
 {
     json root;
     try {
@@ -340,27 +376,79 @@ Scene parseScene(const std::string& text, const std::string& name)
     if (r.has("medium")) scene.job.medium = readMedium(Reader(r.raw("medium"), "medium", name));
     if (!r.has("density")) r.fail("missing key 'density'");
     const json& density = r.raw("density");
-    if (density.is_array()) {
+    if (density.is_object() && density.contains("type") && density["type"] == "grid") {
+        readGridField(Reader(density, "density", name), name, options, scene);
+    } else if (density.is_array()) {
         if (density.empty() || density.size() > size_t(FieldSum::kMaxLeaves))
             r.failAt("density", "expected 1 to 8 fields");
-        for (size_t i = 0; i < density.size(); ++i)
-            scene.density.leaves.push_back(
-                readField(Reader(density[i], "density[" + std::to_string(i) + "]", name)));
+        for (size_t i = 0; i < density.size(); ++i) {
+            const Reader leaf(density[i], "density[" + std::to_string(i) + "]", name);
+            if (leaf.has("type") && leaf.raw("type") == "grid")
+                leaf.failAt(leaf.child("type"), "a grid cannot be summed with other fields");
+            scene.density.leaves.push_back(readField(leaf));
+        }
     } else {
         scene.density.leaves.push_back(readField(Reader(density, "density", name)));
     }
     if (r.has("render")) readRender(Reader(r.raw("render"), "render", name), scene);
+    applyVoxelSteps(scene);
     return scene;
 }
 
-Scene loadScene(const std::string& path)
+void applyVoxelSteps(Scene& scene)
+{
+    if (!scene.grid) return;
+    // The smallest voxel dimension: a step of one voxel never skips a voxel along any axis.
+    const double* vs = scene.grid->info.voxelSize;
+    const float voxel = float(std::min(vs[0], std::min(vs[1], vs[2])));
+    if (scene.stepVoxels > 0.0f) scene.job.march.stepSize = scene.stepVoxels * voxel;
+    if (scene.shadowStepVoxels > 0.0f)
+        scene.job.march.shadowStepSize = scene.shadowStepVoxels * voxel;
+}
+
+Scene sceneForGrid(const std::string& path, const std::string& gridName,
+                   const SceneOptions& options)
+{
+    Scene scene;
+    LoadOptions lo = options.grid;
+    lo.gridName = gridName;
+    scene.grid = loadGrid(path, lo);
+    scene.warnings = scene.grid->warnings;
+    scene.density.hasGrid = true;
+    scene.density.grid = makeGridField(*scene.grid, 1.0f, options.skipEmpty);
+    scene.density.gridOwner = scene.grid;
+    const Bounds b = scene.density.grid.worldBox;
+    const Vec3 center = (b.lo + b.hi) * 0.5f;
+    const Vec3 size = b.hi - b.lo;
+    const float radius = 0.5f * length(size);
+    Camera& cam = scene.job.camera;
+    cam.fovDegrees = 40.0f;
+    cam.lookAt = center;
+    const float distance = 1.15f * radius / std::tan(0.5f * cam.fovDegrees * kPi / 180.0f);
+    cam.position = center + normalize(Vec3(0.35f, 0.25f, 1.0f)) * distance;
+    scene.job.lights.push_back(
+        Light{LightType::Directional, normalize(Vec3(0.5f, 1.0f, 0.3f)), Vec3(), Vec3(1.0f), 4.0f});
+    // Optical depth about 6 across the smallest extent at the grid's largest density.
+    const float maxDensity = std::max(scene.density.grid.maxValue, 1e-12f);
+    const float extent = std::max(minComponent(size), 1e-12f);
+    const float sigmaT = 6.0f / (maxDensity * extent);
+    scene.job.medium.sigmaS = Vec3(0.95f * sigmaT);
+    scene.job.medium.sigmaA = Vec3(0.05f * sigmaT);
+    scene.job.medium.g = 0.3f;
+    scene.stepVoxels = 1.0f;
+    scene.shadowStepVoxels = 2.0f;
+    applyVoxelSteps(scene);
+    return scene;
+}
+
+Scene loadScene(const std::string& path, const SceneOptions& options)
 {
     std::ifstream in(path, std::ios::binary);
     if (!in) throw SceneError(path + ": cannot open the file");
     std::ostringstream text;
     text << in.rdbuf();
     if (in.bad()) throw SceneError(path + ": read error");
-    return parseScene(text.str(), path);
+    return parseScene(text.str(), path, options);
 }
 
 Attenuation attenuationFromName(const std::string& name)

@@ -4,6 +4,7 @@
 
 #include "density/field.h"
 #include "march/render.h"
+#include "volume/volume.h"
 
 #include <nlohmann/json_fwd.hpp>
 
@@ -21,14 +22,34 @@ public:
 struct Scene {
     RenderJob job;
     DensitySpec density;
-    float exposure = 0.0f;  ///< stops applied to the PNG preview
+    std::shared_ptr<LoadedGrid> grid;  ///< the grid a "grid" density loaded, if any
+    float exposure = 0.0f;             ///< stops applied to the PNG preview
+    float stepVoxels = 0.0f;           ///< primary step in voxels (0: not given in voxels)
+    float shadowStepVoxels = 0.0f;
+    std::vector<std::string> warnings;  ///< from loading the grid
 };
 
-/// Reads and validates a scene file.
-Scene loadScene(const std::string& path);
+/// How grids named by a scene are read.
+struct SceneOptions {
+    LoadOptions grid;       ///< NaN policy (the grid name comes from the scene)
+    bool skipEmpty = true;  ///< empty-space skipping on grid densities
+};
 
-/// Parses a scene from JSON text; `name` is used in error messages.
-Scene parseScene(const std::string& text, const std::string& name);
+/// Reads and validates a scene file. Grid files are found relative to the scene's folder.
+Scene loadScene(const std::string& path, const SceneOptions& options = {});
+
+/// Parses a scene from JSON text; `name` is used in error messages and gives the folder that
+/// grid paths are relative to.
+Scene parseScene(const std::string& text, const std::string& name,
+                 const SceneOptions& options = {});
+
+/// A scene for a bare grid file: a camera framing its bounding box, a sun, a scattering medium
+/// scaled to the grid's size and densities.
+Scene sceneForGrid(const std::string& path, const std::string& gridName,
+                   const SceneOptions& options = {});
+
+/// Turns steps given in voxels into world units (needs a grid density).
+void applyVoxelSteps(Scene& scene);
 
 /// Attenuation variant from its name (incremental, powf, pow, optical-depth); throws
 /// std::invalid_argument naming the choices.

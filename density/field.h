@@ -3,8 +3,10 @@
 // TBB loop instantiated from it contains only the code of the field the scene holds.
 #pragma once
 
+#include "density/grid.h"
 #include "density/procedural.h"
 
+#include <memory>
 #include <stdexcept>
 #include <vector>
 
@@ -110,15 +112,23 @@ struct FieldSum {
     }
 };
 
-/// What a scene's density is, on the host: one or more procedural leaves (summed).
+/// What a scene's density is, on the host: one or more procedural leaves (summed), or one grid.
 struct DensitySpec {
     std::vector<FieldLeaf> leaves;
+    bool hasGrid = false;
+    GridField grid;                         ///< host pointers
+    std::shared_ptr<const void> gridOwner;  ///< keeps the grid's buffer alive
 };
 
 /// Calls f(field) with the concrete field type: a single leaf as its own type, several as a sum.
 template <class F>
 decltype(auto) dispatchField(const DensitySpec& spec, F&& f)
 {
+    if (spec.hasGrid) {
+        if (!spec.leaves.empty())
+            throw std::invalid_argument("a grid cannot be summed with other fields");
+        return f(spec.grid);
+    }
     if (spec.leaves.empty()) throw std::invalid_argument("the scene has no density field");
     if (spec.leaves.size() == 1) return spec.leaves.front().visit(f);
     if (spec.leaves.size() > size_t(FieldSum::kMaxLeaves))

@@ -10,6 +10,8 @@
 #include "march/attenuation.h"
 #include "march/scene.h"
 
+#include <type_traits>
+
 namespace vdbm {
 
 /// Everything a ray needs besides the density: flat, copyable to the device as it is.
@@ -21,6 +23,33 @@ struct SceneView {
     int lightCount = 0;
     int width = 0, height = 0;
 };
+
+/// Densities that can tell how far an empty region reaches (grids) skip it: the march jumps to
+/// the first sample index past it, so skipping changes no sample position, only which zero
+/// samples are taken.
+template <class D, class = void>
+struct SkipsEmptySpace : std::false_type {
+};
+template <class D>
+struct SkipsEmptySpace<D, std::void_t<decltype(std::declval<const D&>().emptyUntil(Ray{}, 0.0f))>>
+    : std::true_type {
+};
+
+/// Sample index to continue from after a zero sample at index i (position t0 + (i + u) dt).
+template <class Density>
+VDBM_HOSTDEV VDBM_FORCEINLINE int nextSample(const Density& density, const Ray& ray, float t0,
+                                             float dt, float u, int i)
+{
+    if constexpr (SkipsEmptySpace<Density>::value) {
+        const float t = t0 + (float(i) + u) * dt;
+        const float end = density.emptyUntil(ray, t);
+        if (end > t) {
+            const float k = ceilf((end - t0) / dt - u);
+            if (k > float(i + 1)) return k > 2e9f ? 2000000000 : int(k);
+        }
+    }
+    return i + 1;
+}
 
 struct RaySample {
     Vec3 radiance{0.0f};
@@ -58,11 +87,18 @@ VDBM_HOSTDEV inline Vec3 lightArriving(const Density& density, const SceneView& 
     const float u = s.march.jitter ? hashToUnit(key) : 0.5f;
     Transmittance<A> tr;
     tr.begin(s.medium.sigmaT(), dt);
-    for (int j = 0; j < n; ++j) {
+    uint64_t taken = 0;
+    for (int j = 0; j < n;) {
         const float rho = density(shadow.at(t0 + (float(j) + u) * dt));
-        if (rho > 0.0f) tr.add(rho);
+        ++taken;
+        if (rho > 0.0f) {
+            tr.add(rho);
+            ++j;
+        } else {
+            j = nextSample(density, shadow, t0, dt, u, j);
+        }
     }
-    samples += uint64_t(n);
+    samples += taken;
     return e * tr.value();
 }
 
@@ -102,16 +138,17 @@ VDBM_HOSTDEV inline RaySample marchRay(const Density& density, const SceneView& 
     Transmittance<A> tr;
     tr.begin(sigmaT, dt);
     Vec3 radiance{0.0f};
-    int i = 0;
-    for (; i < n; ++i) {
+    uint64_t taken = 0;
+    for (int i = 0; i < n;) {
         const Vec3 x = ray.at(t0 + (float(i) + u) * dt);
         const float rho = density(x);
-        if (!(rho > 0.0f)) continue;
-        const Vec3 t = tr.value();
-        if (s.march.cutoff > 0.0f && maxComponent(t) < s.march.cutoff) {
-            ++i;
-            break;
+        ++taken;
+        if (!(rho > 0.0f)) {
+            i = nextSample(density, ray, t0, dt, u, i);
+            continue;
         }
+        const Vec3 t = tr.value();
+        if (s.march.cutoff > 0.0f && maxComponent(t) < s.march.cutoff) break;
         if (s.lightCount > 0) {
             const Vec3 stepAlpha{-expm1f(-sigmaT.x * rho * dt), -expm1f(-sigmaT.y * rho * dt),
                                  -expm1f(-sigmaT.z * rho * dt)};
@@ -120,8 +157,9 @@ VDBM_HOSTDEV inline RaySample marchRay(const Density& density, const SceneView& 
             radiance += t * stepAlpha * albedo * inscatter;
         }
         tr.add(rho);
+        ++i;
     }
-    out.densitySamples += uint64_t(i);
+    out.densitySamples += taken;
     out.radiance = radiance;
     out.transmittance = tr.value();
     return out;

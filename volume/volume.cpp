@@ -1,0 +1,508 @@
+#include "volume/volume.h"
+
+#include <openvdb/openvdb.h>
+#include <openvdb/tools/Count.h>
+#include <openvdb/tools/Dense.h>
+#include <openvdb/tools/LevelSetUtil.h>
+
+#include <nanovdb/util/GridChecksum.h>
+#include <nanovdb/util/GridStats.h>
+#include <nanovdb/util/GridValidator.h>
+#include <nanovdb/util/IO.h>
+#include <nanovdb/util/OpenToNanoVDB.h>
+
+#include <tbb/parallel_for.h>
+
+#include <unistd.h>
+
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+#include <fstream>
+#include <mutex>
+#include <sstream>
+
+namespace vdbm {
+
+namespace {
+
+constexpr double kMaxIndexExtent = double(1 << 24);  // voxels per axis
+constexpr double kMaxWorldExtent = 1e12;
+
+[[noreturn]] void fail(const std::string& path, const std::string& what)
+{
+    throw VolumeError(path + ": " + what);
+}
+
+enum class FileKind { OpenVdb, NanoVdb };
+
+FileKind sniff(const std::string& path)
+{
+    std::ifstream in(path, std::ios::binary);
+    if (!in) fail(path, std::string("cannot open the file: ") + std::strerror(errno));
+    unsigned char magic[8] = {};
+    in.read(reinterpret_cast<char*>(magic), 8);
+    if (in.gcount() < 8) fail(path, "not a VDB or NanoVDB file (too short)");
+    uint32_t vdb = 0;
+    std::memcpy(&vdb, magic, 4);
+    if (vdb == uint32_t(openvdb::OPENVDB_MAGIC)) return FileKind::OpenVdb;
+    uint64_t nano = 0;
+    std::memcpy(&nano, magic, 8);
+    if (nano == NANOVDB_MAGIC_NUMBER) return FileKind::NanoVdb;
+    fail(path, "not a VDB or NanoVDB file");
+}
+
+void initOpenVdb()
+{
+    static std::once_flag once;
+    std::call_once(once, [] { openvdb::initialize(); });
+}
+
+std::string transformText(const openvdb::math::Transform& xform)
+{
+    std::ostringstream os;
+    os << xform.mapType();
+    if (const auto affine = xform.baseMap()->getAffineMap()) {
+        const openvdb::Mat4d m = affine->getMat4();
+        os << " [";
+        for (int r = 0; r < 4; ++r)
+            for (int c = 0; c < 4; ++c) os << (r || c ? " " : "") << m(r, c);
+        os << "]";
+    }
+    return os.str();
+}
+
+/// Transform checks: affine and invertible, with a finite, sane extent.
+void checkTransform(const std::string& path, const std::string& name,
+                    const openvdb::math::Transform& xform)
+{
+    if (!xform.isLinear())
+        fail(path, "grid '" + name + "' has a non-affine transform (" + xform.mapType() +
+                       "); not supported");
+    const openvdb::Mat4d m = xform.baseMap()->getAffineMap()->getMat4();
+    const double det = m.getMat3().det();
+    bool finite = true;
+    for (int r = 0; r < 4; ++r)
+        for (int c = 0; c < 4; ++c) finite = finite && std::isfinite(m(r, c));
+    if (!finite) fail(path, "grid '" + name + "' has a transform with NaN or Inf entries");
+    if (!(std::fabs(det) > 1e-300))
+        fail(path, "grid '" + name + "' has a zero or non-invertible transform");
+}
+
+void fillInfo(GridInfo& info, const openvdb::GridBase& grid)
+{
+    info.name = grid.getName();
+    info.type = grid.valueType();
+    info.gridClass = openvdb::GridBase::gridClassToString(grid.getGridClass());
+    info.isFloat = grid.isType<openvdb::FloatGrid>();
+    const openvdb::Vec3d vs = grid.voxelSize();
+    for (int i = 0; i < 3; ++i) info.voxelSize[i] = vs[i];
+    info.transform = transformText(grid.constTransform());
+    info.activeVoxels = grid.activeVoxelCount();
+    const openvdb::CoordBBox bbox = grid.evalActiveVoxelBoundingBox();
+    if (!bbox.empty()) {
+        const openvdb::BBoxd world = grid.constTransform().indexToWorld(bbox);
+        for (int i = 0; i < 3; ++i) {
+            info.indexMin[i] = bbox.min()[i];
+            info.indexMax[i] = bbox.max()[i];
+            info.worldMin[i] = world.min()[i];
+            info.worldMax[i] = world.max()[i];
+        }
+    }
+    info.memoryBytes = grid.memUsage();
+    if (const auto* f = dynamic_cast<const openvdb::FloatGrid*>(&grid)) {
+        if (info.activeVoxels > 0) {
+            const auto mm = openvdb::tools::minMax(f->tree());
+            info.minValue = mm.min();
+            info.maxValue = mm.max();
+        }
+    }
+}
+
+std::string gridList(const openvdb::GridPtrVec& grids)
+{
+    std::string s;
+    for (const auto& g : grids)
+        s += (s.empty() ? "" : ", ") + g->getName() + " (" + g->valueType() + ")";
+    return s.empty() ? "none" : s;
+}
+
+openvdb::GridPtrVecPtr readAllGrids(const std::string& path)
+{
+    initOpenVdb();
+    try {
+        openvdb::io::File file(path);
+        file.open(false);  // no delayed loading: the whole file is read and checked now
+        openvdb::GridPtrVecPtr grids = file.getGrids();
+        file.close();
+        return grids;
+    } catch (const std::bad_alloc&) {
+        fail(path, "corrupt VDB file (an impossible size was read)");
+    } catch (const std::exception& e) {
+        fail(path, std::string("cannot read VDB file: ") + e.what());
+    }
+}
+
+/// Fixes or refuses NaN/Inf and negative voxel values; zeroes inactive values.
+void sanitize(const std::string& path, openvdb::FloatGrid& grid, const LoadOptions& options,
+              std::vector<std::string>& warnings)
+{
+    uint64_t nonFinite = 0, negative = 0;
+    openvdb::Coord firstBad;
+    for (auto it = grid.tree().beginValueOn(); it; ++it) {
+        const float v = *it;
+        if (!std::isfinite(v)) {
+            if (nonFinite++ == 0) firstBad = it.getCoord();
+            if (options.nan == NanPolicy::ReplaceWithZero) it.setValue(0.0f);
+        } else if (v < 0.0f) {
+            ++negative;
+            it.setValue(0.0f);
+        }
+    }
+    if (nonFinite > 0 && options.nan == NanPolicy::Refuse) {
+        std::ostringstream os;
+        os << "grid '" << grid.getName() << "' has " << nonFinite << " NaN or Inf voxel"
+           << (nonFinite > 1 ? "s" : "") << " (first at " << firstBad
+           << "); use --nan-to-zero to replace them with 0";
+        fail(path, os.str());
+    }
+    if (nonFinite > 0)
+        warnings.push_back(std::to_string(nonFinite) + " NaN or Inf voxels replaced with 0");
+    if (negative > 0)
+        warnings.push_back(std::to_string(negative) + " negative voxels clamped to 0");
+    uint64_t inactive = 0;
+    for (auto it = grid.tree().beginValueOff(); it; ++it) {
+        if (*it != 0.0f) {
+            it.setValue(0.0f);
+            ++inactive;
+        }
+    }
+    if (inactive > 0)
+        warnings.push_back(std::to_string(inactive) + " inactive non-zero values set to 0");
+    if (grid.background() != 0.0f) {
+        openvdb::tools::changeBackground(grid.tree(), 0.0f);
+        warnings.push_back("background set to 0");
+    }
+}
+
+void checkExtent(const std::string& path, const GridInfo& info)
+{
+    for (int i = 0; i < 3; ++i) {
+        const double idx = double(info.indexMax[i]) - double(info.indexMin[i]) + 1.0;
+        const double world = info.worldMax[i] - info.worldMin[i];
+        if (idx > kMaxIndexExtent || !std::isfinite(world) || world > kMaxWorldExtent ||
+            std::fabs(info.worldMin[i]) > kMaxWorldExtent ||
+            std::fabs(info.worldMax[i]) > kMaxWorldExtent) {
+            std::ostringstream os;
+            os << "grid '" << info.name << "' has an absurdly large bounding box (" << idx
+               << " voxels, " << world << " world units along axis "
+               << "xyz"[i] << ")";
+            fail(path, os.str());
+        }
+    }
+}
+
+std::shared_ptr<LoadedGrid> loadOpenVdb(const std::string& path, const LoadOptions& options)
+{
+    const openvdb::GridPtrVecPtr grids = readAllGrids(path);
+    if (grids->empty()) fail(path, "the file holds no grids");
+    openvdb::GridBase::Ptr chosen;
+    if (!options.gridName.empty()) {
+        for (const auto& g : *grids)
+            if (g->getName() == options.gridName) chosen = g;
+        if (!chosen)
+            fail(path,
+                 "no grid named '" + options.gridName + "' (grids: " + gridList(*grids) + ")");
+        if (!chosen->isType<openvdb::FloatGrid>())
+            fail(path, "grid '" + options.gridName + "' holds " + chosen->valueType() +
+                           " values; expected a float grid");
+    } else {
+        for (const auto& g : *grids)
+            if (!chosen && g->isType<openvdb::FloatGrid>()) chosen = g;
+        if (!chosen) fail(path, "no float grid (grids: " + gridList(*grids) + ")");
+    }
+    auto grid = openvdb::gridPtrCast<openvdb::FloatGrid>(chosen);
+    const std::string name = grid->getName();
+    checkTransform(path, name, grid->constTransform());
+    auto out = std::make_shared<LoadedGrid>();
+    if (grid->activeVoxelCount() == 0)
+        fail(path, "grid '" + name + "' is empty (no active voxels)");
+    if (grid->getGridClass() == openvdb::GRID_LEVEL_SET) {
+        openvdb::tools::sdfToFogVolume(*grid);
+        out->warnings.push_back("level set '" + name + "' converted to a fog volume");
+    }
+    sanitize(path, *grid, options, out->warnings);
+    if (grid->activeVoxelCount() == 0)
+        fail(path, "grid '" + name + "' is empty (no active voxels)");
+    fillInfo(out->info, *grid);
+    checkExtent(path, out->info);
+    try {
+        out->handle =
+            nanovdb::openToNanoVDB(*grid, nanovdb::StatsMode::All, nanovdb::ChecksumMode::Partial);
+    } catch (const std::exception& e) {
+        fail(path, std::string("cannot convert grid '") + name + "' to NanoVDB: " + e.what());
+    }
+    out->info.memoryBytes = out->handle.size();
+    return out;
+}
+
+std::shared_ptr<LoadedGrid> loadNanoVdb(const std::string& path, const LoadOptions& options)
+{
+    auto out = std::make_shared<LoadedGrid>();
+    try {
+        if (options.gridName.empty()) {
+            // The first float grid.
+            const auto meta = nanovdb::io::readGridMetaData(path);
+            if (meta.empty()) fail(path, "the file holds no grids");
+            int64_t index = -1;
+            std::string list;
+            for (size_t i = 0; i < meta.size(); ++i) {
+                list += (list.empty() ? "" : ", ") + meta[i].gridName + " (" +
+                        nanovdb::toStr(meta[i].gridType) + ")";
+                if (index < 0 && meta[i].gridType == nanovdb::GridType::Float) index = int64_t(i);
+            }
+            if (index < 0) fail(path, "no float grid (grids: " + list + ")");
+            out->handle = nanovdb::io::readGrid(path, uint64_t(index));
+        } else {
+            if (!nanovdb::io::hasGrid(path, options.gridName))
+                fail(path, "no grid named '" + options.gridName + "'");
+            out->handle = nanovdb::io::readGrid(path, options.gridName);
+        }
+    } catch (const VolumeError&) {
+        throw;
+    } catch (const std::bad_alloc&) {
+        fail(path, "corrupt NanoVDB file (an impossible size was read)");
+    } catch (const std::exception& e) {
+        fail(path, std::string("cannot read NanoVDB file: ") + e.what());
+    }
+    const nanovdb::GridMetaData* meta = out->handle.gridMetaData();
+    if (!meta) fail(path, "corrupt NanoVDB file (no grid)");
+    nanovdb::FloatGrid* grid = out->handle.grid<float>();
+    if (!grid)
+        fail(path, std::string("grid '") + meta->shortGridName() + "' holds " +
+                       nanovdb::toStr(meta->gridType()) + " values; expected a float grid");
+    const std::string name = grid->gridName();
+    if (!nanovdb::isValid(*grid, true, false))
+        fail(path, "grid '" + name + "' is corrupt (NanoVDB validation or checksum failed)");
+    if (grid->activeVoxelCount() == 0)
+        fail(path, "grid '" + name + "' is empty (no active voxels)");
+    const nanovdb::Map& map = grid->map();
+    double det = 0.0;
+    {
+        const double* m = map.mMatD;
+        det = m[0] * (m[4] * m[8] - m[5] * m[7]) - m[1] * (m[3] * m[8] - m[5] * m[6]) +
+              m[2] * (m[3] * m[7] - m[4] * m[6]);
+    }
+    if (!(std::fabs(det) > 1e-300) || !std::isfinite(det))
+        fail(path, "grid '" + name + "' has a zero or non-invertible transform");
+    // NaN, Inf and negative voxels, in the leaves (tiles carry no such values in a valid fog grid).
+    uint64_t nonFinite = 0, negative = 0;
+    auto* leaf = grid->tree().getFirstNode<0>();
+    for (uint32_t l = 0; l < grid->tree().nodeCount(0); ++l, ++leaf) {
+        for (uint32_t i = 0; i < 512; ++i) {
+            if (!leaf->isActive(i)) continue;
+            const float v = leaf->getValue(i);
+            if (!std::isfinite(v)) {
+                ++nonFinite;
+                if (options.nan == NanPolicy::ReplaceWithZero) leaf->setValueOnly(i, 0.0f);
+            } else if (v < 0.0f) {
+                ++negative;
+                leaf->setValueOnly(i, 0.0f);
+            }
+        }
+    }
+    if (nonFinite > 0 && options.nan == NanPolicy::Refuse)
+        fail(path, "grid '" + name + "' has " + std::to_string(nonFinite) +
+                       " NaN or Inf voxels; use --nan-to-zero to replace them with 0");
+    if (nonFinite > 0)
+        out->warnings.push_back(std::to_string(nonFinite) + " NaN or Inf voxels replaced with 0");
+    if (negative > 0)
+        out->warnings.push_back(std::to_string(negative) + " negative voxels clamped to 0");
+    if (nonFinite > 0 || negative > 0) {
+        nanovdb::gridStats(*grid, nanovdb::StatsMode::All);
+        nanovdb::updateChecksum(*grid, nanovdb::ChecksumMode::Partial);
+    }
+    GridInfo& info = out->info;
+    info.name = name;
+    info.type = "float";
+    info.gridClass = nanovdb::toStr(grid->gridClass());
+    info.isFloat = true;
+    const nanovdb::Vec3R vs = grid->voxelSize();
+    for (int i = 0; i < 3; ++i) info.voxelSize[i] = vs[i];
+    info.transform = "affine";
+    info.activeVoxels = grid->activeVoxelCount();
+    const auto ib = grid->indexBBox();
+    const auto wb = grid->worldBBox();
+    for (int i = 0; i < 3; ++i) {
+        info.indexMin[i] = ib.min()[i];
+        info.indexMax[i] = ib.max()[i];
+        info.worldMin[i] = wb.min()[i];
+        info.worldMax[i] = wb.max()[i];
+    }
+    info.minValue = grid->tree().root().minimum();
+    info.maxValue = grid->tree().root().maximum();
+    info.memoryBytes = out->handle.size();
+    checkExtent(path, info);
+    return out;
+}
+
+}  // namespace
+
+std::shared_ptr<LoadedGrid> loadGrid(const std::string& path, const LoadOptions& options)
+{
+    return sniff(path) == FileKind::OpenVdb ? loadOpenVdb(path, options)
+                                            : loadNanoVdb(path, options);
+}
+
+std::vector<GridInfo> describeFile(const std::string& path)
+{
+    std::vector<GridInfo> out;
+    if (sniff(path) == FileKind::NanoVdb) {
+        std::vector<nanovdb::io::GridMetaData> meta;
+        try {
+            meta = nanovdb::io::readGridMetaData(path);
+        } catch (const std::exception& e) {
+            fail(path, std::string("cannot read NanoVDB file: ") + e.what());
+        }
+        for (const auto& m : meta) {
+            if (m.gridType == nanovdb::GridType::Float) {
+                LoadOptions o;
+                o.gridName = m.gridName;
+                o.nan = NanPolicy::ReplaceWithZero;
+                out.push_back(loadNanoVdb(path, o)->info);
+                continue;
+            }
+            GridInfo info;
+            info.name = m.gridName;
+            info.type = nanovdb::toStr(m.gridType);
+            info.gridClass = nanovdb::toStr(m.gridClass);
+            info.activeVoxels = m.voxelCount;
+            for (int i = 0; i < 3; ++i) {
+                info.indexMin[i] = m.indexBBox.min()[i];
+                info.indexMax[i] = m.indexBBox.max()[i];
+                info.worldMin[i] = m.worldBBox.min()[i];
+                info.worldMax[i] = m.worldBBox.max()[i];
+                info.voxelSize[i] = m.voxelSize[i];
+            }
+            info.memoryBytes = m.gridSize;
+            out.push_back(info);
+        }
+        return out;
+    }
+    const openvdb::GridPtrVecPtr grids = readAllGrids(path);
+    for (const auto& g : *grids) {
+        GridInfo info;
+        fillInfo(info, *g);
+        out.push_back(info);
+    }
+    return out;
+}
+
+namespace {
+
+std::string temporaryBeside(const std::string& path)
+{
+    const auto slash = path.find_last_of('/');
+    const std::string dir = slash == std::string::npos ? "" : path.substr(0, slash + 1);
+    const std::string base = slash == std::string::npos ? path : path.substr(slash + 1);
+    return dir + "." + base + ".tmp" + std::to_string(::getpid());
+}
+
+void publishFile(const std::string& tmp, const std::string& path)
+{
+    if (std::rename(tmp.c_str(), path.c_str()) != 0) {
+        const std::string why = std::strerror(errno);
+        std::remove(tmp.c_str());
+        fail(path, "cannot write: " + why);
+    }
+}
+
+}  // namespace
+
+GridInfo convertToNanoVdb(const std::string& in, const std::string& out, const LoadOptions& options)
+{
+    const auto grid = loadGrid(in, options);
+    const std::string tmp = temporaryBeside(out);
+    try {
+        nanovdb::io::writeGrid(tmp, grid->handle, nanovdb::io::Codec::NONE);
+    } catch (const std::exception& e) {
+        std::remove(tmp.c_str());
+        fail(out, std::string("cannot write: ") + e.what());
+    }
+    publishFile(tmp, out);
+    return grid->info;
+}
+
+GridInfo bakeToVdb(const DensitySpec& density, double voxelSize, const std::string& out)
+{
+    if (!(voxelSize > 0.0) || !std::isfinite(voxelSize)) fail(out, "voxel size must be > 0");
+    if (density.hasGrid) fail(out, "bake takes a procedural density, not a grid");
+    const Bounds b = dispatchField(density, [](const auto& f) { return f.bounds(); });
+    openvdb::Coord lo, hi;
+    double count = 1.0;
+    for (int i = 0; i < 3; ++i) {
+        lo[i] = int(std::floor(b.lo[i] / voxelSize)) - 1;
+        hi[i] = int(std::ceil(b.hi[i] / voxelSize)) + 1;
+        count *= double(hi[i] - lo[i] + 1);
+    }
+    if (count > double(1u << 30))
+        fail(out, "the field's bounds hold " + std::to_string(uint64_t(count)) +
+                      " voxels at this voxel size (at most 2^30)");
+    initOpenVdb();
+    const openvdb::CoordBBox bbox(lo, hi);
+    openvdb::tools::Dense<float, openvdb::tools::LayoutXYZ> dense(bbox, 0.0f);
+    dispatchField(density, [&](const auto& field) {
+        tbb::parallel_for(lo.x(), hi.x() + 1, [&](int x) {
+            const auto& sample = makeSampler(field);
+            for (int y = lo.y(); y <= hi.y(); ++y)
+                for (int z = lo.z(); z <= hi.z(); ++z) {
+                    const Vec3 p{float(x * voxelSize), float(y * voxelSize), float(z * voxelSize)};
+                    dense.setValue(openvdb::Coord(x, y, z), sample(p));
+                }
+        });
+        return 0;
+    });
+    auto grid = openvdb::FloatGrid::create(0.0f);
+    openvdb::tools::copyFromDense(dense, *grid, 0.0f);  // values > 0 become active voxels
+    grid->setTransform(openvdb::math::Transform::createLinearTransform(voxelSize));
+    grid->setName("density");
+    grid->setGridClass(openvdb::GRID_FOG_VOLUME);
+    if (grid->activeVoxelCount() == 0)
+        fail(out, "the baked grid is empty (voxel size too large for the field?)");
+    const std::string tmp = temporaryBeside(out);
+    try {
+        openvdb::io::File file(tmp);
+        file.write({grid});
+        file.close();
+    } catch (const std::exception& e) {
+        std::remove(tmp.c_str());
+        fail(out, std::string("cannot write: ") + e.what());
+    }
+    publishFile(tmp, out);
+    GridInfo info;
+    fillInfo(info, *grid);
+    return info;
+}
+
+GridField makeGridField(const LoadedGrid& loaded, float scale, bool skipEmpty)
+{
+    GridField f;
+    f.grid = loaded.grid();
+    f.scale = scale;
+    f.skipEmpty = skipEmpty;
+    f.maxValue = float(f.grid->tree().root().maximum()) * scale;
+    const auto ib = f.grid->indexBBox();
+    f.indexBox =
+        Bounds{Vec3(float(ib.min()[0] - 1), float(ib.min()[1] - 1), float(ib.min()[2] - 1)),
+               Vec3(float(ib.max()[0] + 1), float(ib.max()[1] + 1), float(ib.max()[2] + 1))};
+    for (int c = 0; c < 8; ++c) {
+        const nanovdb::Vec3f q((c & 1) ? f.indexBox.hi.x : f.indexBox.lo.x,
+                               (c & 2) ? f.indexBox.hi.y : f.indexBox.lo.y,
+                               (c & 4) ? f.indexBox.hi.z : f.indexBox.lo.z);
+        const nanovdb::Vec3f w = f.grid->indexToWorldF(q);
+        f.worldBox = f.worldBox.merged(Bounds{Vec3(w[0], w[1], w[2]), Vec3(w[0], w[1], w[2])});
+    }
+    return f;
+}
+
+}  // namespace vdbm

@@ -1,0 +1,69 @@
+// Grid files: OpenVDB .vdb and NanoVDB .nvdb reading, validation, conversion, baking and stats.
+// The only part of vdbmarch that includes OpenVDB; everything it returns is NanoVDB.
+#pragma once
+
+#include "density/field.h"
+
+#include <nanovdb/util/GridHandle.h>
+#include <nanovdb/util/HostBuffer.h>
+
+#include <cstdint>
+#include <memory>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+namespace vdbm {
+
+/// A grid file that cannot be used; what() is "<file>: <reason>".
+class VolumeError : public std::runtime_error {
+public:
+    using std::runtime_error::runtime_error;
+};
+
+enum class NanPolicy { Refuse, ReplaceWithZero };
+
+struct LoadOptions {
+    std::string gridName;  ///< empty: the first float grid
+    NanPolicy nan = NanPolicy::Refuse;
+};
+
+/// Statistics of one grid in a file.
+struct GridInfo {
+    std::string name, type, gridClass;
+    bool isFloat = false;
+    double voxelSize[3] = {0, 0, 0};
+    std::string transform;  ///< map type and matrix, as text
+    uint64_t activeVoxels = 0;
+    int64_t indexMin[3] = {0, 0, 0}, indexMax[3] = {0, 0, 0};
+    double worldMin[3] = {0, 0, 0}, worldMax[3] = {0, 0, 0};
+    double minValue = 0, maxValue = 0;
+    uint64_t memoryBytes = 0;  ///< in memory as NanoVDB (or OpenVDB's estimate for non-float grids)
+};
+
+/// A float grid ready to render: a NanoVDB buffer on the host.
+struct LoadedGrid {
+    nanovdb::GridHandle<nanovdb::HostBuffer> handle;
+    GridInfo info;
+    std::vector<std::string> warnings;  ///< what was changed on load (level set, NaN, negatives)
+    const nanovdb::FloatGrid* grid() const { return handle.grid<float>(); }
+};
+
+/// Reads a float grid from a .vdb or .nvdb file and validates it. Throws VolumeError.
+std::shared_ptr<LoadedGrid> loadGrid(const std::string& path, const LoadOptions& options = {});
+
+/// Every grid in a file, float or not (`vdbmarch info`).
+std::vector<GridInfo> describeFile(const std::string& path);
+
+/// .vdb (float grid) to .nvdb, written atomically. Returns what was converted.
+GridInfo convertToNanoVdb(const std::string& in, const std::string& out,
+                          const LoadOptions& options = {});
+
+/// Voxelizes a procedural density into a VDB fog grid named "density" with the given voxel
+/// size (world units), written atomically. Samples voxel centres; keeps values > 0 active.
+GridInfo bakeToVdb(const DensitySpec& density, double voxelSize, const std::string& out);
+
+/// The render-ready field of a loaded grid (host pointers).
+GridField makeGridField(const LoadedGrid& grid, float scale, bool skipEmpty);
+
+}  // namespace vdbm
