@@ -1,5 +1,6 @@
 #include "volume/volume.h"
 
+#include <openvdb/io/Stream.h>
 #include <openvdb/openvdb.h>
 #include <openvdb/tools/Count.h>
 #include <openvdb/tools/Dense.h>
@@ -13,7 +14,13 @@
 
 #include <tbb/parallel_for.h>
 
+#include <fcntl.h>
+#include <sys/resource.h>
+#include <sys/wait.h>
 #include <unistd.h>
+
+#include <csignal>
+#include <filesystem>
 
 #include <cmath>
 #include <cstdio>
@@ -62,7 +69,13 @@ std::string transformText(const openvdb::math::Transform& xform)
 {
     std::ostringstream os;
     os << xform.mapType();
-    if (const auto affine = xform.baseMap()->getAffineMap()) {
+    openvdb::math::AffineMap::Ptr affine;
+    try {
+        affine = xform.baseMap()->getAffineMap();
+    } catch (const openvdb::ArithmeticError&) {
+        return os.str() + " (singular)";
+    }
+    if (affine) {
         const openvdb::Mat4d m = affine->getMat4();
         os << " [";
         for (int r = 0; r < 4; ++r)
@@ -79,7 +92,12 @@ void checkTransform(const std::string& path, const std::string& name,
     if (!xform.isLinear())
         fail(path, "grid '" + name + "' has a non-affine transform (" + xform.mapType() +
                        "); not supported");
-    const openvdb::Mat4d m = xform.baseMap()->getAffineMap()->getMat4();
+    openvdb::Mat4d m;
+    try {
+        m = xform.baseMap()->getAffineMap()->getMat4();
+    } catch (const openvdb::ArithmeticError&) {
+        fail(path, "grid '" + name + "' has a zero or non-invertible transform");
+    }
     const double det = m.getMat3().det();
     bool finite = true;
     for (int r = 0; r < 4; ++r)
@@ -127,17 +145,103 @@ std::string gridList(const openvdb::GridPtrVec& grids)
     return s.empty() ? "none" : s;
 }
 
+/// Parses a VDB file in a child process. OpenVDB trusts the sizes and counts it reads, so a
+/// truncated or corrupted file can make it crash, hang or allocate without bound; the child
+/// runs under a memory and time limit, checks that the file was read to its end, and sends the
+/// grids back re-serialized by OpenVDB itself (uncompressed), which the parent then parses
+/// safely. The child does only serial work (no TBB), so forking a threaded process is safe.
+std::string parseInChild(const std::string& path, uint64_t fileSize)
+{
+    int fds[2];
+    if (::pipe(fds) != 0) fail(path, std::string("cannot read: pipe: ") + std::strerror(errno));
+    std::fflush(nullptr);
+    const pid_t pid = ::fork();
+    if (pid < 0) fail(path, std::string("cannot read: fork: ") + std::strerror(errno));
+    if (pid == 0) {
+        ::close(fds[0]);
+        // glibc's heap-corruption reports would only repeat what the parent says.
+        const int devnull = ::open("/dev/null", O_WRONLY);
+        if (devnull >= 0) ::dup2(devnull, 2);
+        const rlim_t limit = rlim_t(2ull << 30) + rlim_t(fileSize) * 64;
+        const struct rlimit as {
+            limit, limit
+        };
+        ::setrlimit(RLIMIT_AS, &as);
+        ::alarm(unsigned(30 + fileSize / (8 << 20)));
+        auto send = [&](char tag, const std::string& body) {
+            std::string msg(1, tag);
+            msg += body;
+            size_t off = 0;
+            while (off < msg.size()) {
+                const ssize_t n = ::write(fds[1], msg.data() + off, msg.size() - off);
+                if (n <= 0) break;
+                off += size_t(n);
+            }
+            ::close(fds[1]);
+            ::_exit(0);
+        };
+        try {
+            std::ifstream in(path, std::ios::binary);
+            in.exceptions(std::ios::failbit | std::ios::badbit);
+            openvdb::io::Stream stream(in, false);
+            openvdb::GridPtrVecPtr grids = stream.getGrids();
+            const auto pos = in.tellg();
+            if (pos < 0 || uint64_t(pos) != fileSize)
+                send('E', "truncated or corrupt VDB file (read " + std::to_string(int64_t(pos)) +
+                              " of " + std::to_string(fileSize) + " bytes)");
+            std::ostringstream os(std::ios::binary);
+            openvdb::io::Stream out(os);
+            out.setCompression(openvdb::io::COMPRESS_NONE);
+            out.write(*grids);
+            send('D', os.str());
+        } catch (const std::ios_base::failure&) {
+            send('E', "truncated or corrupt VDB file (read past its end)");
+        } catch (const std::bad_alloc&) {
+            send('E', "corrupt VDB file (an impossible size was read)");
+        } catch (const std::exception& e) {
+            send('E', std::string("corrupt or unreadable VDB file: ") + e.what());
+        } catch (...) {
+            send('E', "cannot read VDB file");
+        }
+        ::_exit(0);
+    }
+    ::close(fds[1]);
+    std::string data;
+    char buf[1 << 16];
+    for (;;) {
+        const ssize_t n = ::read(fds[0], buf, sizeof buf);
+        if (n < 0 && errno == EINTR) continue;
+        if (n <= 0) break;
+        data.append(buf, size_t(n));
+    }
+    ::close(fds[0]);
+    int status = 0;
+    while (::waitpid(pid, &status, 0) < 0 && errno == EINTR) {
+    }
+    if (WIFSIGNALED(status)) {
+        const int sig = WTERMSIG(status);
+        fail(path, std::string("corrupt VDB file (the reader ") +
+                       (sig == SIGALRM   ? "timed out"
+                        : sig == SIGKILL ? "ran out of memory"
+                                         : "crashed") +
+                       ", signal " + std::to_string(sig) + ")");
+    }
+    if (data.empty()) fail(path, "corrupt VDB file (the reader stopped without an answer)");
+    if (data[0] == 'E') fail(path, data.substr(1));
+    return data.substr(1);
+}
+
 openvdb::GridPtrVecPtr readAllGrids(const std::string& path)
 {
     initOpenVdb();
+    std::error_code ec;
+    const uint64_t size = std::filesystem::file_size(path, ec);
+    if (ec) fail(path, "cannot open the file: " + ec.message());
+    const std::string data = parseInChild(path, size);
     try {
-        openvdb::io::File file(path);
-        file.open(false);  // no delayed loading: the whole file is read and checked now
-        openvdb::GridPtrVecPtr grids = file.getGrids();
-        file.close();
-        return grids;
-    } catch (const std::bad_alloc&) {
-        fail(path, "corrupt VDB file (an impossible size was read)");
+        std::istringstream in(data, std::ios::binary);
+        openvdb::io::Stream stream(in, false);
+        return stream.getGrids();
     } catch (const std::exception& e) {
         fail(path, std::string("cannot read VDB file: ") + e.what());
     }
@@ -238,7 +342,7 @@ std::shared_ptr<LoadedGrid> loadOpenVdb(const std::string& path, const LoadOptio
     checkExtent(path, out->info);
     try {
         out->handle =
-            nanovdb::openToNanoVDB(*grid, nanovdb::StatsMode::All, nanovdb::ChecksumMode::Partial);
+            nanovdb::openToNanoVDB(*grid, nanovdb::StatsMode::All, nanovdb::ChecksumMode::Full);
     } catch (const std::exception& e) {
         fail(path, std::string("cannot convert grid '") + name + "' to NanoVDB: " + e.what());
     }
@@ -320,7 +424,7 @@ std::shared_ptr<LoadedGrid> loadNanoVdb(const std::string& path, const LoadOptio
         out->warnings.push_back(std::to_string(negative) + " negative voxels clamped to 0");
     if (nonFinite > 0 || negative > 0) {
         nanovdb::gridStats(*grid, nanovdb::StatsMode::All);
-        nanovdb::updateChecksum(*grid, nanovdb::ChecksumMode::Partial);
+        nanovdb::updateChecksum(*grid, nanovdb::ChecksumMode::Full);
     }
     GridInfo& info = out->info;
     info.name = name;
@@ -350,8 +454,14 @@ std::shared_ptr<LoadedGrid> loadNanoVdb(const std::string& path, const LoadOptio
 
 std::shared_ptr<LoadedGrid> loadGrid(const std::string& path, const LoadOptions& options)
 {
-    return sniff(path) == FileKind::OpenVdb ? loadOpenVdb(path, options)
-                                            : loadNanoVdb(path, options);
+    try {
+        return sniff(path) == FileKind::OpenVdb ? loadOpenVdb(path, options)
+                                                : loadNanoVdb(path, options);
+    } catch (const VolumeError&) {
+        throw;
+    } catch (const std::exception& e) {
+        fail(path, e.what());
+    }
 }
 
 std::vector<GridInfo> describeFile(const std::string& path)

@@ -1,0 +1,471 @@
+// Grid files: rendering grids against procedural fields and closed forms, empty-space skipping,
+// conversion, and every kind of bad input (each with its own message, no crash, no output).
+#include "cli/scene.h"
+#include "march/render.h"
+#include "test_util.h"
+#include "volume/volume.h"
+
+#include <gtest/gtest.h>
+#include <openvdb/openvdb.h>
+#include <openvdb/tools/LevelSetSphere.h>
+
+#include <unistd.h>
+
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <random>
+
+namespace vdbm {
+namespace {
+
+namespace fs = std::filesystem;
+
+class Volume : public ::testing::Test {
+protected:
+    static void SetUpTestSuite() { openvdb::initialize(); }
+    void SetUp() override
+    {
+        dir = fs::temp_directory_path() /
+              ("vdbmarch-volume-" + std::to_string(::getpid()) + "-" +
+               ::testing::UnitTest::GetInstance()->current_test_info()->name());
+        fs::create_directories(dir);
+    }
+    void TearDown() override { fs::remove_all(dir); }
+
+    std::string path(const std::string& name) const { return (dir / name).string(); }
+
+    static void write(const std::string& file, openvdb::GridPtrVec grids)
+    {
+        openvdb::io::File f(file);
+        f.write(grids);
+        f.close();
+    }
+
+    /// A grid with value `v` on the voxels of [lo, hi] (inclusive), a `voxel`-sized linear map.
+    static openvdb::FloatGrid::Ptr boxGrid(int lo, int hi, float v, double voxel = 0.1)
+    {
+        auto g = openvdb::FloatGrid::create(0.0f);
+        g->fill(openvdb::CoordBBox(openvdb::Coord(lo), openvdb::Coord(hi)), v, true);
+        g->tree().voxelizeActiveTiles();
+        g->setTransform(openvdb::math::Transform::createLinearTransform(voxel));
+        g->setName("density");
+        g->setGridClass(openvdb::GRID_FOG_VOLUME);
+        return g;
+    }
+
+    std::string errorOf(const std::string& file, LoadOptions o = {})
+    {
+        try {
+            loadGrid(file, o);
+        } catch (const VolumeError& e) {
+            return e.what();
+        }
+        return "(no error)";
+    }
+
+    fs::path dir;
+};
+
+Image renderSpec(const DensitySpec& spec, const RenderJob& job, RenderStats* stats = nullptr)
+{
+    Image image;
+    const RenderStats s = renderCpu(spec, job, image, {}, 0);
+    if (stats) *stats = s;
+    return image;
+}
+
+RenderJob smallJob()
+{
+    RenderJob job;
+    job.width = 40;
+    job.height = 30;
+    job.camera.position = Vec3(0.3f, 0.4f, 4.0f);
+    job.camera.lookAt = Vec3(0.0f);
+    job.camera.fovDegrees = 45.0f;
+    job.medium.sigmaS = Vec3(3.0f);
+    job.medium.sigmaA = Vec3(0.2f);
+    job.lights.push_back(
+        Light{LightType::Directional, normalize(Vec3(0.4f, 1.0f, 0.3f)), Vec3(), Vec3(1.0f), 3.0f});
+    job.march.stepSize = 0.01f;
+    job.march.shadowStepSize = 0.03f;
+    return job;
+}
+
+DensitySpec gridSpec(const std::shared_ptr<LoadedGrid>& g, bool skip = true)
+{
+    DensitySpec spec;
+    spec.hasGrid = true;
+    spec.grid = makeGridField(*g, 1.0f, skip);
+    spec.gridOwner = g;
+    return spec;
+}
+
+/// A grid baked from a procedural field renders like the field itself.
+TEST_F(Volume, BakedGridRendersLikeItsProceduralField)
+{
+    DensitySpec proc;
+    FieldLeaf leaf;
+    leaf.kind = FieldKind::SphereCutout;
+    leaf.cutout =
+        SphereCutout{Vec3(0.1f, 0.0f, 0.0f), 1.0f, Vec3(0.5f, 0.4f, 0.5f), 0.6f, 1.0f, 0.2f};
+    proc.leaves.push_back(leaf);
+    bakeToVdb(proc, 0.02, path("baked.vdb"));
+    const auto grid = loadGrid(path("baked.vdb"));
+    const RenderJob job = smallJob();
+    const Image a = renderSpec(proc, job), b = renderSpec(gridSpec(grid), job);
+    double err = 0.0, ref = 0.0, alphaErr = 0.0;
+    for (size_t i = 0; i < a.rgba.size(); ++i) {
+        if (i % 4 == 3) {
+            alphaErr = std::max(alphaErr, double(std::fabs(a.rgba[i] - b.rgba[i])));
+        } else {
+            err += std::pow(a.rgba[i] - b.rgba[i], 2.0);
+            ref += std::pow(a.rgba[i], 2.0);
+        }
+    }
+    EXPECT_LT(std::sqrt(err / ref), 0.02) << "relative RMS radiance difference";
+    EXPECT_LT(alphaErr, 0.03);
+    EXPECT_GT(ref, 0.0);
+}
+
+/// A constant grid (value 1 on voxels [0, 39]^3) under a rotated, scaled, translated transform.
+/// Trilinear density is 1 on [0, 39] and ramps linearly to 0 over one voxel outside, so a ray
+/// crossing only faces (not edges) integrates to the chord of the box [-0.5, 39.5]^3 in index
+/// space; T = exp(-sigma_t * that chord in world units).
+TEST_F(Volume, HomogeneousGridMatchesChordUnderAffineTransform)
+{
+    auto g = boxGrid(0, 39, 1.0f);
+    openvdb::math::Mat4d m = openvdb::math::Mat4d::identity();
+    m.preScale(openvdb::Vec3d(0.05, 0.08, 0.03));
+    m.postRotate(openvdb::math::Z_AXIS, 0.6);
+    m.postRotate(openvdb::math::X_AXIS, -0.4);
+    m.postTranslate(openvdb::Vec3d(1.0, -2.0, 0.5));
+    g->setTransform(openvdb::math::Transform::createLinearTransform(m));
+    write(path("box.vdb"), {g});
+    const auto grid = loadGrid(path("box.vdb"));
+    const GridField field = makeGridField(*grid, 1.0f, true);
+    const GridSampler sampler(field);
+    std::mt19937 rng(4);
+    std::uniform_real_distribution<double> u(8.0, 31.0);
+    int tested = 0;
+    for (int k = 0; k < 400 && tested < 60; ++k) {
+        // A random index-space chord through the box's interior; keep it only if it enters and
+        // leaves through faces more than 2 voxels from any edge.
+        const openvdb::Vec3d p(u(rng), u(rng), u(rng));
+        const Vec3 d = test::randomUnit(rng);
+        const openvdb::Vec3d dir(d.x, d.y, d.z);
+        double t0 = -1e30, t1 = 1e30;
+        for (int a = 0; a < 3; ++a) {
+            double s0 = (-0.5 - p[a]) / dir[a], s1 = (39.5 - p[a]) / dir[a];
+            if (s0 > s1) std::swap(s0, s1);
+            t0 = std::max(t0, s0);
+            t1 = std::min(t1, s1);
+        }
+        auto onFace = [&](const openvdb::Vec3d& q) {
+            int inside = 0;
+            for (int a = 0; a < 3; ++a) inside += q[a] > 1.5 && q[a] < 37.5;
+            return inside >= 2;
+        };
+        if (!onFace(p + dir * t0) || !onFace(p + dir * t1)) continue;
+        // World-space ray and chord.
+        const openvdb::Vec3d w0 = g->indexToWorld(p + dir * (t0 - 3.0));
+        const openvdb::Vec3d w1 = g->indexToWorld(p + dir * (t1 + 3.0));
+        const openvdb::Vec3d wdir = (w1 - w0).unit();
+        const double chord =
+            (g->indexToWorld(p + dir * t1) - g->indexToWorld(p + dir * t0)).length();
+        const Ray ray{Vec3(float(w0.x()), float(w0.y()), float(w0.z())),
+                      Vec3(float(wdir.x()), float(wdir.y()), float(wdir.z()))};
+        SceneView s = test::transmittanceView(4096, Vec3(2.0f));
+        const Vec3 t = test::transmittance(sampler, s, ray, Attenuation::OpticalDepth);
+        EXPECT_NEAR(std::log(double(t.x)) / (-2.0 * chord), 1.0, 2e-4) << "chord " << chord;
+        ++tested;
+    }
+    EXPECT_GE(tested, 30);
+}
+
+/// A sparse grid (two small blobs far apart): skipping empty nodes gives the same image with
+/// far fewer density samples.
+TEST_F(Volume, SkippingEmptySpaceKeepsTheImageAndTakesFewerSamples)
+{
+    auto g = openvdb::FloatGrid::create(0.0f);
+    auto acc = g->getAccessor();
+    std::mt19937 rng(9);
+    std::uniform_real_distribution<float> val(0.2f, 1.0f);
+    for (int x = 0; x < 12; ++x)
+        for (int y = 0; y < 12; ++y)
+            for (int z = 0; z < 12; ++z) {
+                acc.setValue(openvdb::Coord(x - 150, y, z), val(rng));
+                acc.setValue(openvdb::Coord(x + 140, y + 30, z - 100), val(rng));
+            }
+    g->setTransform(openvdb::math::Transform::createLinearTransform(0.01));
+    write(path("sparse.vdb"), {g});
+    const auto grid = loadGrid(path("sparse.vdb"));
+    RenderJob job = smallJob();
+    job.camera.position = Vec3(0.0f, 0.2f, 5.0f);
+    job.camera.lookAt = Vec3(0.0f, 0.15f, -0.5f);
+    job.march.stepSize = 0.005f;
+    RenderStats on, off;
+    const Image a = renderSpec(gridSpec(grid, true), job, &on);
+    const Image b = renderSpec(gridSpec(grid, false), job, &off);
+    double maxDiff = 0.0, sum = 0.0;
+    for (size_t i = 0; i < a.rgba.size(); ++i) {
+        maxDiff = std::max(maxDiff, double(std::fabs(a.rgba[i] - b.rgba[i])));
+        sum += b.rgba[i];
+    }
+    EXPECT_GT(sum, 0.0) << "the blobs are not in view";
+    EXPECT_LE(maxDiff, 1e-6);
+    EXPECT_LT(on.densitySamples * 5, off.densitySamples)
+        << "skipping took " << on.densitySamples << " samples, marching " << off.densitySamples;
+}
+
+/// No sample in an empty span has density: emptyUntil is conservative for trilinear sampling.
+TEST_F(Volume, EmptySpansAreConservative)
+{
+    const auto grid = loadGrid(std::string(VDBMARCH_DATA) + "/grids/cloud.vdb");
+    const GridField field = makeGridField(*grid, 1.0f, true);
+    const GridSampler sampler(field);
+    std::mt19937 rng(2);
+    const Bounds b = field.worldBox;
+    std::uniform_real_distribution<float> u(0.0f, 1.0f);
+    int skipped = 0;
+    for (int k = 0; k < 3000; ++k) {
+        const Vec3 p = b.lo + (b.hi - b.lo) * Vec3(u(rng), u(rng), u(rng));
+        const Ray ray{p, test::randomUnit(rng)};
+        const float end = sampler.emptyUntil(ray, 0.0f);
+        if (end <= 0.0f) continue;
+        ++skipped;
+        for (int j = 0; j <= 64; ++j) ASSERT_EQ(sampler(ray.at(end * j / 64.0f * 0.999f)), 0.0f);
+    }
+    EXPECT_GT(skipped, 100);
+}
+
+TEST_F(Volume, NanoVdbRoundTripRendersTheSame)
+{
+    const std::string vdb = std::string(VDBMARCH_DATA) + "/grids/cloud.vdb";
+    convertToNanoVdb(vdb, path("cloud.nvdb"));
+    const RenderJob job = smallJob();
+    const Image a = renderSpec(gridSpec(loadGrid(vdb)), job);
+    const Image b = renderSpec(gridSpec(loadGrid(path("cloud.nvdb"))), job);
+    ASSERT_EQ(a.rgba.size(), b.rgba.size());
+    for (size_t i = 0; i < a.rgba.size(); ++i) ASSERT_EQ(a.rgba[i], b.rgba[i]) << i;
+}
+
+TEST_F(Volume, InfoDescribesEveryGrid)
+{
+    auto vec = openvdb::Vec3SGrid::create();
+    vec->tree().setValue(openvdb::Coord(1, 2, 3), openvdb::Vec3f(1, 0, 0));
+    vec->setName("vel");
+    write(path("two.vdb"), {boxGrid(0, 3, 0.5f), vec});
+    const auto info = describeFile(path("two.vdb"));
+    ASSERT_EQ(info.size(), 2u);
+    EXPECT_EQ(info[0].name, "density");
+    EXPECT_TRUE(info[0].isFloat);
+    EXPECT_EQ(info[0].activeVoxels, 64u);
+    EXPECT_EQ(info[0].indexMax[2], 3);
+    EXPECT_DOUBLE_EQ(info[0].maxValue, 0.5);
+    EXPECT_NEAR(info[0].worldMax[0], 0.3, 1e-9);
+    EXPECT_EQ(info[1].name, "vel");
+    EXPECT_FALSE(info[1].isFloat);
+}
+
+// ---- bad input: each its own message ----
+
+TEST_F(Volume, MissingAndNonVdbFiles)
+{
+    EXPECT_NE(errorOf(path("none.vdb")).find("none.vdb: cannot open the file"), std::string::npos);
+    std::ofstream(path("text.vdb")) << "this is not a grid file at all";
+    EXPECT_EQ(errorOf(path("text.vdb")), path("text.vdb") + ": not a VDB or NanoVDB file");
+    std::ofstream(path("tiny.vdb")) << "x";
+    EXPECT_NE(errorOf(path("tiny.vdb")).find("not a VDB or NanoVDB file (too short)"),
+              std::string::npos);
+}
+
+TEST_F(Volume, TruncatedAndCorruptedFiles)
+{
+    const std::string src = std::string(VDBMARCH_DATA) + "/grids/cloud.vdb";
+    std::ifstream in(src, std::ios::binary);
+    const std::string bytes((std::istreambuf_iterator<char>(in)), {});
+    for (size_t cut : {size_t(8), size_t(200), bytes.size() / 2, bytes.size() - 1}) {
+        std::ofstream(path("cut.vdb"), std::ios::binary) << bytes.substr(0, cut);
+        const std::string e = errorOf(path("cut.vdb"));
+        EXPECT_NE(e.find("cut.vdb: truncated or corrupt VDB file"), std::string::npos)
+            << cut << ": " << e;
+    }
+    // Flipped bytes in the header and in the data: an error or a valid grid, never a crash.
+    std::mt19937 rng(1);
+    int refused = 0;
+    for (int k = 0; k < 12; ++k) {
+        std::string b = bytes;
+        const size_t pos = k < 6 ? 8 + rng() % 400 : 8 + rng() % (b.size() - 16);
+        for (int j = 0; j < 4; ++j) b[pos + j] = char(~b[pos + j]);
+        std::ofstream(path("flip.vdb"), std::ios::binary) << b;
+        const std::string e = errorOf(path("flip.vdb"));
+        if (e != "(no error)") {
+            ++refused;
+            EXPECT_EQ(e.rfind(path("flip.vdb") + ": ", 0), 0u) << e;
+        }
+    }
+    EXPECT_GE(refused, 2);
+    // A NanoVDB file with a flipped byte fails its checksum; a truncated one is refused.
+    convertToNanoVdb(src, path("c.nvdb"));
+    std::ifstream nin(path("c.nvdb"), std::ios::binary);
+    std::string nano((std::istreambuf_iterator<char>(nin)), {});
+    std::ofstream(path("cut.nvdb"), std::ios::binary) << nano.substr(0, nano.size() / 2);
+    EXPECT_NE(errorOf(path("cut.nvdb")).find("cut.nvdb: "), std::string::npos);
+    EXPECT_EQ(errorOf(path("cut.nvdb")).find("(no error)"), std::string::npos);
+    nano[nano.size() / 2] = char(~nano[nano.size() / 2]);
+    std::ofstream(path("flip.nvdb"), std::ios::binary) << nano;
+    EXPECT_NE(errorOf(path("flip.nvdb")).find("is corrupt (NanoVDB validation or checksum failed)"),
+              std::string::npos)
+        << errorOf(path("flip.nvdb"));
+}
+
+TEST_F(Volume, WrongGridTypesAndNames)
+{
+    auto vec = openvdb::Vec3SGrid::create();
+    vec->tree().setValue(openvdb::Coord(0), openvdb::Vec3f(1, 0, 0));
+    vec->setName("vel");
+    auto ints = openvdb::Int32Grid::create();
+    ints->tree().setValue(openvdb::Coord(0), 3);
+    ints->setName("ids");
+    auto bools = openvdb::BoolGrid::create();
+    bools->tree().setValue(openvdb::Coord(0), true);
+    bools->setName("mask");
+    write(path("nofloat.vdb"), {vec, ints, bools});
+    EXPECT_NE(errorOf(path("nofloat.vdb"))
+                  .find("no float grid (grids: vel (vec3s), ids (int32), mask (bool))"),
+              std::string::npos)
+        << errorOf(path("nofloat.vdb"));
+    LoadOptions named;
+    named.gridName = "vel";
+    EXPECT_NE(errorOf(path("nofloat.vdb"), named)
+                  .find("grid 'vel' holds vec3s values; expected a float grid"),
+              std::string::npos);
+    named.gridName = "ids";
+    EXPECT_NE(errorOf(path("nofloat.vdb"), named).find("grid 'ids' holds int32 values"),
+              std::string::npos);
+    named.gridName = "mask";
+    EXPECT_NE(errorOf(path("nofloat.vdb"), named).find("grid 'mask' holds bool values"),
+              std::string::npos);
+    named.gridName = "smoke";
+    EXPECT_NE(errorOf(path("nofloat.vdb"), named).find("no grid named 'smoke'"), std::string::npos);
+}
+
+TEST_F(Volume, EmptyGrid)
+{
+    auto g = openvdb::FloatGrid::create(0.0f);
+    g->setName("density");
+    write(path("empty.vdb"), {g});
+    EXPECT_NE(errorOf(path("empty.vdb")).find("grid 'density' is empty"), std::string::npos);
+    write(path("nogrids.vdb"), {});
+    EXPECT_NE(errorOf(path("nogrids.vdb")).find("the file holds no grids"), std::string::npos);
+}
+
+TEST_F(Volume, NanAndInfVoxelsAreRefusedOrReplaced)
+{
+    auto g = boxGrid(0, 7, 1.0f);
+    g->tree().setValue(openvdb::Coord(2, 3, 4), std::nanf(""));
+    g->tree().setValue(openvdb::Coord(5, 5, 5), INFINITY);
+    write(path("nan.vdb"), {g});
+    EXPECT_NE(errorOf(path("nan.vdb"))
+                  .find("has 2 NaN or Inf voxels (first at [2, 3, 4]); use --nan-to-zero"),
+              std::string::npos)
+        << errorOf(path("nan.vdb"));
+    LoadOptions fix;
+    fix.nan = NanPolicy::ReplaceWithZero;
+    const auto grid = loadGrid(path("nan.vdb"), fix);
+    ASSERT_EQ(grid->warnings.size(), 1u);
+    EXPECT_EQ(grid->warnings[0], "2 NaN or Inf voxels replaced with 0");
+    EXPECT_EQ(grid->grid()->getAccessor().getValue(nanovdb::Coord(2, 3, 4)), 0.0f);
+    EXPECT_EQ(grid->info.maxValue, 1.0);
+}
+
+TEST_F(Volume, NegativeDensitiesAreClampedWithAWarning)
+{
+    auto g = boxGrid(0, 7, 1.0f);
+    g->tree().setValue(openvdb::Coord(1, 1, 1), -0.5f);
+    write(path("neg.vdb"), {g});
+    const auto grid = loadGrid(path("neg.vdb"));
+    ASSERT_EQ(grid->warnings.size(), 1u);
+    EXPECT_EQ(grid->warnings[0], "1 negative voxels clamped to 0");
+    EXPECT_EQ(grid->grid()->getAccessor().getValue(nanovdb::Coord(1, 1, 1)), 0.0f);
+    EXPECT_GE(grid->info.minValue, 0.0);
+}
+
+TEST_F(Volume, LevelSetsAreConvertedToFog)
+{
+    auto g =
+        openvdb::tools::createLevelSetSphere<openvdb::FloatGrid>(1.0f, openvdb::Vec3f(0.0f), 0.1f);
+    g->setName("density");
+    write(path("ls.vdb"), {g});
+    const auto grid = loadGrid(path("ls.vdb"));
+    ASSERT_FALSE(grid->warnings.empty());
+    EXPECT_EQ(grid->warnings[0], "level set 'density' converted to a fog volume");
+}
+
+/// A transform that maps everything to a point cannot be inverted. OpenVDB refuses to build
+/// one, so the file's scale is patched to 0 after writing.
+TEST_F(Volume, ZeroTransformIsRefused)
+{
+    auto g = boxGrid(0, 7, 1.0f, 0.123456789);
+    write(path("zero.vdb"), {g});
+    std::ifstream in(path("zero.vdb"), std::ios::binary);
+    std::string bytes((std::istreambuf_iterator<char>(in)), {});
+    in.close();
+    const double from = 0.123456789, to = 0.0;
+    std::string pattern(reinterpret_cast<const char*>(&from), 8),
+        repl(reinterpret_cast<const char*>(&to), 8);
+    int patched = 0;
+    for (size_t pos = bytes.find(pattern); pos != std::string::npos;
+         pos = bytes.find(pattern, pos + 8)) {
+        bytes.replace(pos, 8, repl);
+        ++patched;
+    }
+    ASSERT_GT(patched, 0);
+    std::ofstream(path("zero.vdb"), std::ios::binary) << bytes;
+    const std::string e = errorOf(path("zero.vdb"));
+    EXPECT_NE(e.find("zero.vdb: "), std::string::npos) << e;
+    EXPECT_TRUE(e.find("non-invertible transform") != std::string::npos ||
+                e.find("NaN or Inf entries") != std::string::npos ||
+                e.find("corrupt") != std::string::npos)
+        << e;
+}
+
+TEST_F(Volume, AbsurdlyLargeBoundingBoxIsRefused)
+{
+    auto g = boxGrid(0, 1, 1.0f, 1e9);
+    g->tree().setValue(openvdb::Coord(1 << 20, 0, 0), 1.0f);
+    write(path("huge.vdb"), {g});
+    EXPECT_NE(errorOf(path("huge.vdb")).find("has an absurdly large bounding box"),
+              std::string::npos)
+        << errorOf(path("huge.vdb"));
+}
+
+/// Scene files name grids relative to themselves; steps can be given in voxels.
+TEST_F(Volume, SceneReferencesGridRelativeToItselfWithVoxelSteps)
+{
+    fs::create_directories(dir / "grids");
+    write(path("grids/box.vdb"), {boxGrid(0, 9, 1.0f, 0.05)});
+    std::ofstream(path("scene.json")) << R"({"density": {"type": "grid", "file": "grids/box.vdb"},
+        "render": {"step_size_voxels": 0.5, "shadow_step_size_voxels": 2}})";
+    const Scene s = loadScene(path("scene.json"));
+    EXPECT_TRUE(s.density.hasGrid);
+    EXPECT_FLOAT_EQ(s.job.march.stepSize, 0.025f);
+    EXPECT_FLOAT_EQ(s.job.march.shadowStepSize, 0.1f);
+    std::ofstream(path("bad.json")) << R"({"density": {"type": "grid", "file": "grids/none.vdb"}})";
+    try {
+        loadScene(path("bad.json"));
+        FAIL();
+    } catch (const SceneError& e) {
+        EXPECT_NE(std::string(e.what()).find("bad.json: density.file: "), std::string::npos)
+            << e.what();
+        EXPECT_NE(std::string(e.what()).find("none.vdb: cannot open the file"), std::string::npos)
+            << e.what();
+    }
+    std::ofstream(path("vox.json"))
+        << R"({"density": {"type": "sphere", "radius": 1}, "render": {"step_size_voxels": 1}})";
+    EXPECT_THROW(loadScene(path("vox.json")), SceneError);
+}
+
+}  // namespace
+}  // namespace vdbm
