@@ -150,4 +150,19 @@ VDBM_HOSTDEV const Field& makeSampler(const Field& f)
     return f;
 }
 
+/// A density sampled along one ray by its parameter t. Procedural fields evaluate the world
+/// point; grids (grid.h) march in index space.
+template <class Density>
+struct FieldRaySampler {
+    const Density& density;
+    Ray ray;
+    VDBM_HOSTDEV float operator()(float t) const { return density(ray.at(t)); }
+};
+
+template <class Density>
+VDBM_HOSTDEV FieldRaySampler<Density> alongRay(const Density& d, const Ray& r)
+{
+    return {d, r};
+}
+
 }  // namespace vdbm

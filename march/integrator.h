@@ -7,6 +7,7 @@
 // where T_i is the transmittance from the camera to the start of step i. Alpha = 1 - T.
 #pragma once
 
+#include "density/field.h"
 #include "march/attenuation.h"
 #include "march/scene.h"
 
@@ -31,18 +32,18 @@ template <class D, class = void>
 struct SkipsEmptySpace : std::false_type {
 };
 template <class D>
-struct SkipsEmptySpace<D, std::void_t<decltype(std::declval<const D&>().emptyUntil(Ray{}, 0.0f))>>
+struct SkipsEmptySpace<D, std::void_t<decltype(std::declval<const D&>().emptyUntil(0.0f))>>
     : std::true_type {
 };
 
 /// Sample index to continue from after a zero sample at index i (position t0 + (i + u) dt).
-template <class Density>
-VDBM_HOSTDEV VDBM_FORCEINLINE int nextSample(const Density& density, const Ray& ray, float t0,
-                                             float dt, float u, int i)
+template <class RaySampler>
+VDBM_HOSTDEV VDBM_FORCEINLINE int nextSample(const RaySampler& density, float t0, float dt, float u,
+                                             int i)
 {
-    if constexpr (SkipsEmptySpace<Density>::value) {
+    if constexpr (SkipsEmptySpace<RaySampler>::value) {
         const float t = t0 + (float(i) + u) * dt;
-        const float end = density.emptyUntil(ray, t);
+        const float end = density.emptyUntil(t);
         if (end > t) {
             const float k = ceilf((end - t0) / dt - u);
             if (k > float(i + 1)) return k > 2e9f ? 2000000000 : int(k);
@@ -87,15 +88,19 @@ VDBM_HOSTDEV inline Vec3 lightArriving(const Density& density, const SceneView& 
     const float u = s.march.jitter ? hashToUnit(key) : 0.5f;
     Transmittance<A> tr;
     tr.begin(s.medium.sigmaT(), dt);
+    const auto along = alongRay(density, shadow);
+    const bool cutoff = s.march.cutoff > 0.0f;
     uint64_t taken = 0;
     for (int j = 0; j < n;) {
-        const float rho = density(shadow.at(t0 + (float(j) + u) * dt));
+        const float rho = along(t0 + (float(j) + u) * dt);
         ++taken;
         if (rho > 0.0f) {
             tr.add(rho);
             ++j;
+            // The (biased) cutoff ends shadow rays too; checked every 8 steps, T costs an exp.
+            if (cutoff && (j & 7) == 0 && maxComponent(tr.value()) < s.march.cutoff) break;
         } else {
-            j = nextSample(density, shadow, t0, dt, u, j);
+            j = nextSample(along, t0, dt, u, j);
         }
     }
     samples += taken;
@@ -138,15 +143,17 @@ VDBM_HOSTDEV inline RaySample marchRay(const Density& density, const SceneView& 
     Transmittance<A> tr;
     tr.begin(sigmaT, dt);
     Vec3 radiance{0.0f};
+    const auto along = alongRay(density, ray);
     uint64_t taken = 0;
     for (int i = 0; i < n;) {
-        const Vec3 x = ray.at(t0 + (float(i) + u) * dt);
-        const float rho = density(x);
+        const float ti = t0 + (float(i) + u) * dt;
+        const float rho = along(ti);
         ++taken;
         if (!(rho > 0.0f)) {
-            i = nextSample(density, ray, t0, dt, u, i);
+            i = nextSample(along, t0, dt, u, i);
             continue;
         }
+        const Vec3 x = ray.at(ti);
         const Vec3 t = tr.value();
         if (s.march.cutoff > 0.0f && maxComponent(t) < s.march.cutoff) break;
         if (s.lightCount > 0) {

@@ -231,7 +231,7 @@ TEST_F(Volume, EmptySpansAreConservative)
     for (int k = 0; k < 3000; ++k) {
         const Vec3 p = b.lo + (b.hi - b.lo) * Vec3(u(rng), u(rng), u(rng));
         const Ray ray{p, test::randomUnit(rng)};
-        const float end = sampler.emptyUntil(ray, 0.0f);
+        const float end = alongRay(sampler, ray).emptyUntil(0.0f);
         if (end <= 0.0f) continue;
         ++skipped;
         for (int j = 0; j <= 64; ++j) ASSERT_EQ(sampler(ray.at(end * j / 64.0f * 0.999f)), 0.0f);
