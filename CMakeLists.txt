@@ -18,12 +18,37 @@ find_package(OpenEXR REQUIRED)
 find_package(nlohmann_json REQUIRED)
 find_package(CLI11 REQUIRED)
 
-add_compile_options($<$<COMPILE_LANGUAGE:CXX>:-Wall> $<$<COMPILE_LANGUAGE:CXX>:-Wextra>)
+add_compile_options($<$<COMPILE_LANGUAGE:CXX>:-Wall> $<$<COMPILE_LANGUAGE:CXX>:-Wextra>
+                    # Compensated sums and products must round as written (march/attenuation.h).
+                    $<$<COMPILE_LANGUAGE:CXX>:-ffp-contract=off>)
+
+# CUDA is optional: on when nvcc is found. The GPU build is compiled (and linked) in CI, which
+# has no GPU; its tests skip there with a visible reason.
+include(CheckLanguage)
+check_language(CUDA)
+if(NOT DEFINED CMAKE_CUDA_COMPILER AND EXISTS /usr/local/cuda/bin/nvcc)
+  set(CMAKE_CUDA_COMPILER /usr/local/cuda/bin/nvcc)
+endif()
+set(_cuda_default OFF)
+if(CMAKE_CUDA_COMPILER)
+  set(_cuda_default ON)
+endif()
+option(VDBMARCH_CUDA "Build the CUDA backend" ${_cuda_default})
+if(VDBMARCH_CUDA)
+  set(CMAKE_CUDA_ARCHITECTURES 90 CACHE STRING "CUDA architectures (90: H100/H200)")
+  set(CMAKE_CUDA_STANDARD 17)
+  set(CMAKE_CUDA_STANDARD_REQUIRED ON)
+  enable_language(CUDA)
+  find_package(CUDAToolkit REQUIRED)
+endif()
 
 add_subdirectory(density)
 add_subdirectory(march)
 add_subdirectory(volume)
 add_subdirectory(cli)
+if(VDBMARCH_BENCH)
+  add_subdirectory(bench)
+endif()
 if(VDBMARCH_TESTS)
   enable_testing()
   add_subdirectory(tests)

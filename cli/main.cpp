@@ -22,6 +22,7 @@ struct RenderOptions {
     std::optional<float> fov, frame, exposure, cutoff;
     std::optional<float> stepVoxels, shadowStepVoxels;
     std::string gridName;
+    std::string backend = "auto", shadowStrategy = "inline";
     bool jitter = false, quiet = false, nanToZero = false, noSkip = false;
     int threads = 0;
 };
@@ -119,7 +120,9 @@ std::string statsJson(const RenderStats& stats, const Scene& scene)
     j["attenuation"] = attenuationName(job.march.attenuation);
     j["jitter"] = job.march.jitter;
     j["density_samples"] = stats.densitySamples;
+    j["shadow_samples"] = stats.shadowSamples;
     j["seconds"] = stats.seconds;
+    j["setup_seconds"] = stats.setupSeconds;
     j["samples_per_second"] =
         stats.seconds > 0 ? double(stats.densitySamples) / stats.seconds : 0.0;
     return j.dump(2) + "\n";
@@ -143,8 +146,20 @@ int runRender(const RenderOptions& o)
     RenderStats stats;
     {
         ProgressBar bar("rendering", !o.quiet);
-        stats = renderCpu(
-            scene.density, scene.job, image, [&](double f) { bar.update(f); }, o.threads);
+        const auto progress = [&](double f) { bar.update(f); };
+        bool cuda = o.backend == "cuda";
+        if (o.backend == "auto") {
+            const CudaDevice dev = probeCuda();
+            cuda = dev.available;
+            if (!o.quiet)
+                std::fprintf(
+                    stderr, "vdbmarch: backend auto: %s\n",
+                    cuda ? ("cuda (" + dev.name + ")").c_str() : ("cpu; " + dev.reason).c_str());
+        }
+        const ShadowStrategy strategy =
+            o.shadowStrategy == "per-light" ? ShadowStrategy::PerLight : ShadowStrategy::Inline;
+        stats = cuda ? renderCuda(scene.density, scene.job, image, strategy, progress)
+                     : renderCpu(scene.density, scene.job, image, progress, o.threads);
     }
     writeExr(o.output, image);
     if (!o.png.empty()) writePng(o.png, image, scene.exposure);
@@ -240,6 +255,14 @@ int main(int argc, char** argv)
     render->add_flag("--nan-to-zero", ro.nanToZero,
                      "replace NaN/Inf voxels with 0 (with a warning) instead of refusing");
     render->add_flag("--no-skip", ro.noSkip, "march empty space too (no empty-space skipping)");
+    render
+        ->add_option("--backend", ro.backend, "auto | cpu | cuda (auto: cuda when a device exists)")
+        ->check(CLI::IsMember({"auto", "cpu", "cuda"}));
+    render
+        ->add_option(
+            "--shadow-strategy", ro.shadowStrategy,
+            "CUDA shadow rays: inline (one thread per pixel) | per-light (a lane per light)")
+        ->check(CLI::IsMember({"inline", "per-light"}));
     render->add_flag("-q,--quiet", ro.quiet, "print nothing but errors");
 
     std::string infoFile;

@@ -50,6 +50,10 @@ struct FieldLeaf {
         }
         return f(box);
     }
+    VDBM_HOSTDEV float operator()(Vec3 p) const
+    {
+        return visit([&](const auto& s) { return s(p); });
+    }
     VDBM_HOSTDEV Bounds bounds() const
     {
         return visit([](const auto& s) { return s.bounds(); });

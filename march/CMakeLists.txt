@@ -1,3 +1,14 @@
-add_library(vdbmarch_march STATIC render_cpu.cpp)
+if(VDBMARCH_CUDA)
+  add_library(vdbmarch_march STATIC render_cpu.cpp render_cuda.cu)
+  target_link_libraries(vdbmarch_march PUBLIC CUDA::cudart_static)
+  set_target_properties(vdbmarch_march PROPERTIES CUDA_SEPARABLE_COMPILATION OFF)
+  # --expt-relaxed-constexpr: std::numeric_limits and friends in NanoVDB's headers;
+  # -Xptxas -v prints registers and spills per kernel (see docs/results/gpu.md).
+  target_compile_options(vdbmarch_march PRIVATE
+    $<$<COMPILE_LANGUAGE:CUDA>:--expt-relaxed-constexpr --extended-lambda -lineinfo>)
+  target_compile_definitions(vdbmarch_march PUBLIC VDBMARCH_HAVE_CUDA)
+else()
+  add_library(vdbmarch_march STATIC render_cpu.cpp render_cuda_stub.cpp)
+endif()
 target_include_directories(vdbmarch_march PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(vdbmarch_march PUBLIC vdbmarch_density TBB::tbb)

@@ -62,7 +62,7 @@ struct Transmittance<Attenuation::Incremental> {
             if (x < 0.5f) {
                 // factor = 1 - a near 1: subtract h * a, keeping both rounding errors.
                 const float a = -expm1f(-x);
-                const float d = h * a;
+                const float d = mulRn(h, a);
                 const float e1 = fmaf(h, a, -d);  // h * a = d + e1 exactly
                 const float nh = h - d;
                 const float e2 = (h - nh) - d;  // h - d = nh + e2 exactly (h >= d)
@@ -71,7 +71,7 @@ struct Transmittance<Attenuation::Incremental> {
             } else {
                 // A small factor is exact to an ulp as it is; 1 - a would round to 0.
                 const float f = expf(-x);
-                const float nh = h * f;
+                const float nh = mulRn(h, f);
                 lo[c] = fmaf(lo[c], f, fmaf(h, f, -nh));
                 hi[c] = nh;
             }

@@ -55,7 +55,8 @@ VDBM_HOSTDEV VDBM_FORCEINLINE int nextSample(const RaySampler& density, float t0
 struct RaySample {
     Vec3 radiance{0.0f};
     Vec3 transmittance{1.0f};
-    uint64_t densitySamples = 0;  ///< density evaluations, primary and shadow
+    uint64_t primarySamples = 0;  ///< density evaluations on the primary ray
+    uint64_t shadowSamples = 0;   ///< density evaluations on shadow rays
 };
 
 /// Light arriving at x from light l: E_l * Tshadow, and the direction toward the light.
@@ -107,21 +108,36 @@ VDBM_HOSTDEV inline Vec3 lightArriving(const Density& density, const SceneView& 
     return e * tr.value();
 }
 
-/// Sums every light's in-scattered contribution at x, one light after another (the `inline`
-/// shadow strategy). Returns sum_l phase(cos) * E_l * Tshadow_l.
+/// Sums the in-scattered contribution at x of lights first, first + stride, ...: all of them
+/// one after another by default (the `inline` shadow strategy); the CUDA `per-light` strategy
+/// gives each lane of a group its own subset and adds the lanes' sums.
+/// Returns sum_l phase(cos) * E_l * Tshadow_l.
 struct AllLights {
+    static constexpr bool kAny = true;
+    int first = 0, stride = 1;
     template <Attenuation A, class Density>
     VDBM_HOSTDEV Vec3 operator()(const Density& density, const SceneView& s, Vec3 x, Vec3 rayDir,
                                  uint32_t key, uint64_t& samples) const
     {
         Vec3 sum{0.0f};
-        for (int l = 0; l < s.lightCount; ++l) {
+        for (int l = first; l < s.lightCount; l += stride) {
             Vec3 toLight;
             const Vec3 e = lightArriving<A>(density, s, s.lights[l], x,
                                             hashCombine(key, uint32_t(l)), toLight, samples);
             sum += e * phaseHG(dot(toLight, rayDir), s.medium.g);
         }
         return sum;
+    }
+};
+
+/// A scene without lights: no shadow or in-scattering code is compiled in.
+struct NoLights {
+    static constexpr bool kAny = false;
+    template <Attenuation A, class Density>
+    VDBM_HOSTDEV Vec3 operator()(const Density&, const SceneView&, Vec3, Vec3, uint32_t,
+                                 uint64_t&) const
+    {
+        return Vec3(0.0f);
     }
 };
 
@@ -156,17 +172,17 @@ VDBM_HOSTDEV inline RaySample marchRay(const Density& density, const SceneView& 
         const Vec3 x = ray.at(ti);
         const Vec3 t = tr.value();
         if (s.march.cutoff > 0.0f && maxComponent(t) < s.march.cutoff) break;
-        if (s.lightCount > 0) {
+        if (Lights::kAny && s.lightCount > 0) {
             const Vec3 stepAlpha{-expm1f(-sigmaT.x * rho * dt), -expm1f(-sigmaT.y * rho * dt),
                                  -expm1f(-sigmaT.z * rho * dt)};
             const Vec3 inscatter = lights.template operator()<A>(
-                density, s, x, ray.dir, hashCombine(key, uint32_t(i) + 1u), out.densitySamples);
+                density, s, x, ray.dir, hashCombine(key, uint32_t(i) + 1u), out.shadowSamples);
             radiance += t * stepAlpha * albedo * inscatter;
         }
         tr.add(rho);
         ++i;
     }
-    out.densitySamples += taken;
+    out.primarySamples += taken;
     out.radiance = radiance;
     out.transmittance = tr.value();
     return out;
@@ -178,12 +194,18 @@ VDBM_HOSTDEV VDBM_FORCEINLINE uint32_t pixelKey(int x, int y, int sample, uint32
     return hashCombine(hashCombine(hashCombine(seed, uint32_t(x)), uint32_t(y)), uint32_t(sample));
 }
 
+struct PixelSample {
+    float rgba[4] = {0, 0, 0, 0};
+    uint64_t primarySamples = 0, shadowSamples = 0;
+};
+
 /// The colour of one pixel: RGBA with alpha = 1 - mean transmittance, averaged over spp samples
 /// (pixel centre for one sample, hashed sub-pixel positions for more).
 template <Attenuation A, class Density, class Lights = AllLights>
-VDBM_HOSTDEV inline void shadePixel(const Density& density, const SceneView& s, int x, int y,
-                                    float* rgba, uint64_t& samples, const Lights& lights = Lights{})
+VDBM_HOSTDEV inline PixelSample shadePixel(const Density& density, const SceneView& s, int x, int y,
+                                           const Lights& lights = Lights{})
 {
+    PixelSample out;
     Vec3 sumL{0.0f}, sumT{0.0f};
     const int spp = s.march.spp > 0 ? s.march.spp : 1;
     for (int k = 0; k < spp; ++k) {
@@ -197,13 +219,23 @@ VDBM_HOSTDEV inline void shadePixel(const Density& density, const SceneView& s, 
             density, s, s.camera.ray(float(x) + ox, float(y) + oy, s.width, s.height), key, lights);
         sumL += r.radiance;
         sumT += r.transmittance;
-        samples += r.densitySamples;
+        out.primarySamples += r.primarySamples;
+        out.shadowSamples += r.shadowSamples;
     }
     const float inv = 1.0f / float(spp);
-    rgba[0] = sumL.x * inv;
-    rgba[1] = sumL.y * inv;
-    rgba[2] = sumL.z * inv;
-    rgba[3] = 1.0f - (sumT.x + sumT.y + sumT.z) * inv / 3.0f;
+    out.rgba[0] = sumL.x * inv;
+    out.rgba[1] = sumL.y * inv;
+    out.rgba[2] = sumL.z * inv;
+    out.rgba[3] = 1.0f - (sumT.x + sumT.y + sumT.z) * inv / 3.0f;
+    return out;
+}
+
+/// Calls f(AllLights{}) when the scene has lights, else f(NoLights{}).
+template <class F>
+decltype(auto) dispatchLights(int lightCount, F&& f)
+{
+    if (lightCount > 0) return f(AllLights{});
+    return f(NoLights{});
 }
 
 }  // namespace vdbm

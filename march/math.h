@@ -73,6 +73,17 @@ VDBM_HOSTDEV VDBM_FORCEINLINE Vec3 vmax(Vec3 a, Vec3 b)
 VDBM_HOSTDEV VDBM_FORCEINLINE float maxComponent(Vec3 a) { return maxf(a.x, maxf(a.y, a.z)); }
 VDBM_HOSTDEV VDBM_FORCEINLINE float minComponent(Vec3 a) { return minf(a.x, minf(a.y, a.z)); }
 
+/// A product rounded on its own, never fused into an fma by the compiler: compensated arithmetic
+/// needs the exact error of this very rounding. (Host code is built with -ffp-contract=off.)
+VDBM_HOSTDEV VDBM_FORCEINLINE float mulRn(float a, float b)
+{
+#ifdef __CUDA_ARCH__
+    return __fmul_rn(a, b);
+#else
+    return a * b;
+#endif
+}
+
 struct Ray {
     Vec3 origin;
     Vec3 dir;  ///< unit length

@@ -19,6 +19,9 @@ struct RenderJob {
     std::vector<Light> lights;
     MarchSettings march;
     int width = 640, height = 360;
+    /// CUDA: specialize the kernel by what the scene holds (field kind, lights or none). Off
+    /// only to measure what specialization buys: one generic kernel for every scene.
+    bool specializeKernels = true;
 };
 
 /// RGBA float framebuffer, rows top to bottom.
@@ -30,8 +33,10 @@ struct Image {
 struct RenderStats {
     std::string backend;
     std::string device;
-    uint64_t densitySamples = 0;
-    double seconds = 0.0;
+    uint64_t densitySamples = 0;  ///< primary + shadow
+    uint64_t shadowSamples = 0;
+    double seconds = 0.0;       ///< rendering (CUDA: kernels and the copy back)
+    double setupSeconds = 0.0;  ///< CUDA: device allocation and upload
 };
 
 /// Called with the finished fraction in [0, 1]; from one thread at a time.
@@ -42,6 +47,27 @@ void validateJob(const RenderJob& job);
 
 /// The flat view the integrator reads; `lights` must outlive it.
 SceneView makeSceneView(const RenderJob& job, const Light* lights);
+
+/// How the CUDA backend spreads a pixel's shadow rays: `inline`, one thread marches the primary
+/// ray and every light's shadow rays; `per-light`, a group of lanes of a warp walks the same
+/// primary ray and each lane marches the shadow rays of its own lights, a warp shuffle adding
+/// their contributions per step.
+enum class ShadowStrategy : uint8_t { Inline, PerLight };
+
+/// Whether a CUDA device can be used, its name, or why not. Never throws.
+struct CudaDevice {
+    bool available = false;
+    std::string name;    ///< e.g. "NVIDIA H100 80GB HBM3"
+    std::string reason;  ///< why not, when unavailable
+    int multiprocessors = 0;
+};
+CudaDevice probeCuda();
+
+/// Renders on the first CUDA device; throws std::runtime_error naming the CUDA call and the
+/// error when anything fails (no device, out of memory, a failed launch).
+RenderStats renderCuda(const DensitySpec& density, const RenderJob& job, Image& image,
+                       ShadowStrategy strategy = ShadowStrategy::Inline,
+                       const ProgressFn& progress = {});
 
 /// Renders on the CPU with `threads` TBB threads (0: all cores).
 RenderStats renderCpu(const DensitySpec& density, const RenderJob& job, Image& image,

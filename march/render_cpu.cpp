@@ -50,11 +50,15 @@ namespace {
 
 constexpr int kTile = 16;
 
-template <Attenuation A, class Field>
-uint64_t renderTiles(const Field& field, const SceneView& view, Image& image,
-                     const ProgressFn& progress)
+struct SampleCounts {
+    uint64_t primary = 0, shadow = 0;
+};
+
+template <Attenuation A, class Field, class Lights>
+SampleCounts renderTiles(const Field& field, const SceneView& view, const Lights& lights,
+                         Image& image, const ProgressFn& progress)
 {
-    tbb::enumerable_thread_specific<uint64_t> samples(0);
+    tbb::enumerable_thread_specific<SampleCounts> samples;
     const int tilesX = (view.width + kTile - 1) / kTile, tilesY = (view.height + kTile - 1) / kTile;
     const int totalTiles = tilesX * tilesY;
     std::atomic<int> done{0};
@@ -63,15 +67,19 @@ uint64_t renderTiles(const Field& field, const SceneView& view, Image& image,
         tbb::blocked_range2d<int>(0, tilesY, 1, 0, tilesX, 1),
         [&](const tbb::blocked_range2d<int>& r) {
             const auto& density = makeSampler(field);
-            uint64_t& local = samples.local();
+            SampleCounts& local = samples.local();
             for (int ty = r.rows().begin(); ty < r.rows().end(); ++ty) {
                 for (int tx = r.cols().begin(); tx < r.cols().end(); ++tx) {
                     const int y1 = std::min(view.height, (ty + 1) * kTile),
                               x1 = std::min(view.width, (tx + 1) * kTile);
                     for (int y = ty * kTile; y < y1; ++y)
-                        for (int x = tx * kTile; x < x1; ++x)
-                            shadePixel<A>(density, view, x, y,
-                                          &image.rgba[(size_t(y) * view.width + x) * 4], local);
+                        for (int x = tx * kTile; x < x1; ++x) {
+                            const PixelSample p = shadePixel<A>(density, view, x, y, lights);
+                            float* out = &image.rgba[(size_t(y) * view.width + x) * 4];
+                            for (int c = 0; c < 4; ++c) out[c] = p.rgba[c];
+                            local.primary += p.primarySamples;
+                            local.shadow += p.shadowSamples;
+                        }
                     const int finished = ++done;
                     if (progress) {
                         std::unique_lock<std::mutex> lock(progressMutex, std::try_to_lock);
@@ -80,8 +88,8 @@ uint64_t renderTiles(const Field& field, const SceneView& view, Image& image,
                 }
             }
         });
-    uint64_t total = 0;
-    for (uint64_t v : samples) total += v;
+    SampleCounts total;
+    for (const SampleCounts& v : samples) total.primary += v.primary, total.shadow += v.shadow;
     return total;
 }
 
@@ -105,12 +113,16 @@ RenderStats renderCpu(const DensitySpec& density, const RenderJob& job, Image& i
     RenderStats stats;
     stats.backend = "cpu";
     stats.device = std::to_string(used) + " thread" + (used == 1 ? "" : "s");
-    stats.densitySamples = dispatchField(density, [&](const auto& field) {
+    const SampleCounts counts = dispatchField(density, [&](const auto& field) {
         const SceneView view = makeSceneView(job, job.lights.data());
         return dispatchAttenuation(job.march.attenuation, [&](auto a) {
-            return renderTiles<decltype(a)::value>(field, view, image, progress);
+            return dispatchLights(view.lightCount, [&](auto lights) {
+                return renderTiles<decltype(a)::value>(field, view, lights, image, progress);
+            });
         });
     });
+    stats.densitySamples = counts.primary + counts.shadow;
+    stats.shadowSamples = counts.shadow;
     stats.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     if (progress) progress(1.0);
     return stats;

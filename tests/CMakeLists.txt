@@ -15,3 +15,13 @@ target_compile_definitions(vdbmarch_tests PRIVATE
   VDBMARCH_DATA="${PROJECT_SOURCE_DIR}/data")
 add_dependencies(vdbmarch_tests vdbmarch)
 gtest_discover_tests(vdbmarch_tests DISCOVERY_TIMEOUT 60)
+
+# GPU tests: a separate binary (no OpenImageIO, so it can be carried to the GPU machine) that
+# skips every test, saying why, where no CUDA device is present.
+if(VDBMARCH_CUDA)
+  add_executable(vdbmarch_gpu_tests test_gpu.cpp gpu_harness.cu)
+  target_compile_options(vdbmarch_gpu_tests PRIVATE $<$<COMPILE_LANGUAGE:CUDA>:--expt-relaxed-constexpr>)
+  target_link_libraries(vdbmarch_gpu_tests PRIVATE vdbmarch_march vdbmarch_volume GTest::gtest_main)
+  target_compile_definitions(vdbmarch_gpu_tests PRIVATE VDBMARCH_DATA="${PROJECT_SOURCE_DIR}/data")
+  gtest_discover_tests(vdbmarch_gpu_tests DISCOVERY_TIMEOUT 60)
+endif()

@@ -95,7 +95,8 @@ TEST(Density, SumAddsLeavesAndMergesBounds)
 {
     DensitySpec spec;
     spec.leaves = {cutoutLeaf(), fogLeaf()};
-    const float sum = dispatchField(spec, [](const auto& f) { return makeSampler(f)(Vec3(-0.5f, 0.0f, 0.0f)); });
+    const float sum =
+        dispatchField(spec, [](const auto& f) { return makeSampler(f)(Vec3(-0.5f, 0.0f, 0.0f)); });
     const float a = cutoutLeaf().visit([](const auto& f) { return f(Vec3(-0.5f, 0.0f, 0.0f)); });
     const float b = fogLeaf().visit([](const auto& f) { return f(Vec3(-0.5f, 0.0f, 0.0f)); });
     EXPECT_FLOAT_EQ(sum, a + b);

@@ -67,7 +67,8 @@ TEST(Integrator, WithoutLightsTakesOnlyPrimarySamples)
     s.march.shadowSteps = 10;
     const RaySample r =
         marchRay<Attenuation::OpticalDepth>(sphere, s, Ray{Vec3(0, 0, -5), Vec3(0, 0, 1)}, 0u);
-    EXPECT_EQ(r.densitySamples, 50u);
+    EXPECT_EQ(r.primarySamples, 50u);
+    EXPECT_EQ(r.shadowSamples, 0u);
     EXPECT_EQ(r.radiance.x, 0.0f);
     EXPECT_NEAR(r.transmittance.x, std::exp(-4.0f), 1e-6);
 }
@@ -84,7 +85,8 @@ TEST(Integrator, CountsShadowSamplesPerLight)
     s.lightCount = 2;
     const RaySample r =
         marchRay<Attenuation::OpticalDepth>(box, s, Ray{Vec3(0, 0, -5), Vec3(0, 0, 1)}, 0u);
-    EXPECT_EQ(r.densitySamples, 20u + 20u * 2u * 7u);
+    EXPECT_EQ(r.primarySamples, 20u);
+    EXPECT_EQ(r.shadowSamples, 20u * 2u * 7u);
     EXPECT_GT(r.radiance.x, 0.0f);
 }
 
@@ -98,8 +100,8 @@ TEST(Integrator, CutoffStopsOpaqueRaysEarly)
     const RaySample full = marchRay<Attenuation::OpticalDepth>(box, s, ray, 0u);
     s.march.cutoff = 0.01f;
     const RaySample cut = marchRay<Attenuation::OpticalDepth>(box, s, ray, 0u);
-    EXPECT_EQ(full.densitySamples, 1000u);
-    EXPECT_LT(cut.densitySamples, 500u);
+    EXPECT_EQ(full.primarySamples, 1000u);
+    EXPECT_LT(cut.primarySamples, 500u);
     EXPECT_LE(cut.transmittance.x, 0.0101f);
 }
 

@@ -1,0 +1,234 @@
+// Render benchmark: CPU (all cores) vs GPU over resolution, primary steps, shadow steps and
+// lights, on the data/ cloud grid and the procedural cloud. Prints a table and writes
+// render-bench.md and render-bench.csv into the folder given as the first argument.
+//
+//   vdbmarch_bench OUTDIR [--quick] [--no-cpu]
+#include "march/render.h"
+#include "volume/volume.h"
+
+#include <tbb/global_control.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <cstring>
+#include <ctime>
+#include <fstream>
+#include <sstream>
+#include <string>
+#include <thread>
+#include <vector>
+
+using namespace vdbm;
+
+namespace {
+
+std::vector<Light> makeLights(int n)
+{
+    std::vector<Light> lights;
+    for (int i = 0; i < n; ++i) {
+        const float a = 6.2831853f * float(i) / float(n);
+        Light l;
+        if (i % 2 == 0) {
+            l.type = LightType::Directional;
+            l.direction = normalize(Vec3(std::cos(a), 0.8f, std::sin(a)));
+            l.intensity = 5.0f / float(n);
+        } else {
+            l.type = LightType::Point;
+            l.position = Vec3(2.0f * std::cos(a), -0.5f, 2.0f * std::sin(a));
+            l.intensity = 3.0f / float(n);
+        }
+        lights.push_back(l);
+    }
+    return lights;
+}
+
+DensitySpec proceduralCloud()
+{
+    FieldLeaf n;
+    n.kind = FieldKind::Noise;
+    n.noise.radii = Vec3(1.4f, 0.75f, 1.0f);
+    n.noise.frequency = 1.3f;
+    n.noise.amplitude = 0.6f;
+    n.noise.threshold = 0.35f;
+    n.noise.warp = 0.35f;
+    n.noise.seed = 7;
+    DensitySpec spec;
+    spec.leaves.push_back(n);
+    return spec;
+}
+
+struct Row {
+    std::string field, res, strategy, note;
+    int steps, shadow, lights;
+    double gpuMs = -1, cpuMs = -1;
+    uint64_t samples = 0, shadowSamples = 0;
+};
+
+std::string fmt(const char* f, double v)
+{
+    char b[64];
+    std::snprintf(b, sizeof b, f, v);
+    return b;
+}
+
+}  // namespace
+
+int main(int argc, char** argv)
+{
+    if (argc < 2) {
+        std::fprintf(stderr, "usage: vdbmarch_bench OUTDIR [--quick] [--no-cpu] [--grid FILE]\n");
+        return 2;
+    }
+    const std::string outDir = argv[1];
+    bool quick = false, cpu = true;
+    std::string gridPath = "data/grids/cloud.vdb";
+    for (int i = 2; i < argc; ++i) {
+        if (!std::strcmp(argv[i], "--quick"))
+            quick = true;
+        else if (!std::strcmp(argv[i], "--no-cpu"))
+            cpu = false;
+        else if (!std::strcmp(argv[i], "--grid") && i + 1 < argc)
+            gridPath = argv[++i];
+    }
+    const CudaDevice dev = probeCuda();
+    if (!dev.available)
+        std::fprintf(stderr, "vdbmarch_bench: %s: GPU columns stay empty\n", dev.reason.c_str());
+    const int cores = int(std::thread::hardware_concurrency());
+
+    std::shared_ptr<LoadedGrid> grid;
+    try {
+        grid = loadGrid(gridPath);
+    } catch (const std::exception& e) {
+        std::fprintf(stderr, "vdbmarch_bench: %s\n", e.what());
+        return 1;
+    }
+    DensitySpec gridSpec;
+    gridSpec.hasGrid = true;
+    gridSpec.grid = makeGridField(*grid, 1.0f, true);
+    gridSpec.gridOwner = grid;
+    const DensitySpec proc = proceduralCloud();
+
+    struct Res {
+        int w, h;
+    };
+    const std::vector<Res> resolutions =
+        quick ? std::vector<Res>{{480, 270}} : std::vector<Res>{{480, 270}, {1920, 1080}};
+    const std::vector<int> stepsList =
+        quick ? std::vector<int>{10, 100} : std::vector<int>{10, 100, 1000, 10000};
+    const std::vector<int> shadowList = {0, 10, 100};
+    const std::vector<int> lightList = {1, 4, 32};
+    // Work estimate (rays x steps x (1 + lights x shadow steps)) above which a run is skipped,
+    // and below which the CPU runs too.
+    const double gpuBudget = 1.5e12, cpuBudget = 3e9;
+
+    std::vector<Row> rows;
+    auto run = [&](const std::string& fieldName, const DensitySpec& spec, Res r, int steps,
+                   int shadow, int lights, ShadowStrategy strategy, bool specialize,
+                   const std::string& note) {
+        RenderJob job;
+        job.width = r.w;
+        job.height = r.h;
+        job.camera.position = Vec3(0.0f, 0.3f, 4.2f);
+        job.camera.lookAt = Vec3(0.0f);
+        job.camera.fovDegrees = 42.0f;
+        job.medium.sigmaA = Vec3(0.4f);
+        job.medium.sigmaS = Vec3(14.0f);
+        job.medium.g = 0.4f;
+        job.lights = makeLights(lights);
+        job.march.steps = steps;
+        job.march.shadowSteps = shadow;
+        job.specializeKernels = specialize;
+        Row row{fieldName,
+                std::to_string(r.w) + "x" + std::to_string(r.h),
+                strategy == ShadowStrategy::PerLight ? "per-light" : "inline",
+                note,
+                steps,
+                shadow,
+                lights};
+        const double work = double(r.w) * r.h * steps * (1.0 + double(lights) * shadow);
+        if (work > gpuBudget) {
+            row.note = "skipped: estimated work over budget";
+            rows.push_back(row);
+            return;
+        }
+        Image image;
+        if (dev.available) {
+            renderCuda(spec, job, image, strategy);  // warm-up: context, allocation
+            const RenderStats s = renderCuda(spec, job, image, strategy);
+            row.gpuMs = s.seconds * 1e3;
+            row.samples = s.densitySamples;
+            row.shadowSamples = s.shadowSamples;
+        }
+        if (cpu && work <= cpuBudget && strategy == ShadowStrategy::Inline && specialize) {
+            const RenderStats s = renderCpu(spec, job, image);
+            row.cpuMs = s.seconds * 1e3;
+            if (!dev.available) row.samples = s.densitySamples, row.shadowSamples = s.shadowSamples;
+        }
+        rows.push_back(row);
+        std::fprintf(stderr,
+                     "%-10s %-9s steps %5d shadow %3d lights %2d %-9s gpu %10.2f ms  cpu %10.2f ms "
+                     " %8.2f G samples/s %s\n",
+                     row.field.c_str(), row.res.c_str(), steps, shadow, lights,
+                     row.strategy.c_str(), row.gpuMs, row.cpuMs,
+                     row.gpuMs > 0 ? double(row.samples) / (row.gpuMs * 1e-3) / 1e9 : 0.0,
+                     row.note.c_str());
+    };
+
+    for (int field = 0; field < 2; ++field) {
+        const std::string name = field == 0 ? "grid" : "procedural";
+        const DensitySpec& spec = field == 0 ? gridSpec : proc;
+        for (Res r : resolutions)
+            for (int steps : stepsList)
+                for (int shadow : shadowList)
+                    for (int lights : lightList) {
+                        if (shadow == 0 && lights > 1)
+                            continue;  // no shadow work: lights only add phase terms
+                        run(name, spec, r, steps, shadow, lights, ShadowStrategy::Inline, true, "");
+                        if (lights > 1 && shadow > 0)
+                            run(name, spec, r, steps, shadow, lights, ShadowStrategy::PerLight,
+                                true, "");
+                    }
+        // The seed paper's worst case: 480x360, 10000 primary steps, 10-step shadows, one light.
+        run(name, spec, Res{480, 360}, 10000, 10, 1, ShadowStrategy::Inline, true,
+            "seed-paper worst case");
+        // What specialization buys: the same image from one generic kernel.
+        run(name, spec, Res{1920, 1080}, 1000, 0, 0, ShadowStrategy::Inline, true,
+            "no lights, specialized");
+        run(name, spec, Res{1920, 1080}, 1000, 0, 0, ShadowStrategy::Inline, false,
+            "no lights, generic kernel");
+    }
+
+    char date[32];
+    const std::time_t now = std::time(nullptr);
+    std::strftime(date, sizeof date, "%Y-%m-%d %H:%M UTC", std::gmtime(&now));
+    std::ofstream csv(outDir + "/render-bench.csv");
+    csv << "field,resolution,steps,shadow_steps,lights,strategy,gpu_ms,cpu_ms,density_samples,"
+           "shadow_samples,gpu_gsamples_per_s,gpu_cpu_ratio,note\n";
+    std::ostringstream md;
+    md << "# Render benchmark\n\n"
+       << date << ", GPU: " << (dev.available ? dev.name : "none (" + dev.reason + ")")
+       << ", CPU: " << cores
+       << " threads. Written by `vdbmarch_bench` (bench/render_bench.cpp). GPU ms: kernels and the "
+          "copy back, "
+       << "after one warm-up render; samples: density look-ups, primary + shadow.\n\n"
+       << "| field | res | steps | shadow | lights | strategy | GPU ms | CPU ms | samples | GPU G "
+          "samples/s | GPU/CPU | note |\n"
+       << "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |\n";
+    for (const Row& r : rows) {
+        const double gs = r.gpuMs > 0 ? double(r.samples) / (r.gpuMs * 1e-3) / 1e9 : 0.0;
+        const double ratio = r.gpuMs > 0 && r.cpuMs > 0 ? r.cpuMs / r.gpuMs : 0.0;
+        csv << r.field << ',' << r.res << ',' << r.steps << ',' << r.shadow << ',' << r.lights
+            << ',' << r.strategy << ',' << r.gpuMs << ',' << r.cpuMs << ',' << r.samples << ','
+            << r.shadowSamples << ',' << gs << ',' << ratio << ',' << r.note << '\n';
+        md << "| " << r.field << " | " << r.res << " | " << r.steps << " | " << r.shadow << " | "
+           << r.lights << " | " << r.strategy << " | " << (r.gpuMs > 0 ? fmt("%.2f", r.gpuMs) : "-")
+           << " | " << (r.cpuMs > 0 ? fmt("%.1f", r.cpuMs) : "-") << " | "
+           << (r.samples ? fmt("%.3g", double(r.samples)) : "-") << " | "
+           << (gs > 0 ? fmt("%.1f", gs) : "-") << " | " << (ratio > 0 ? fmt("%.0fx", ratio) : "-")
+           << " | " << r.note << " |\n";
+    }
+    std::ofstream(outDir + "/render-bench.md") << md.str();
+    std::printf("%s", md.str().c_str());
+    return 0;
+}

@@ -1,0 +1,284 @@
+// The CUDA backend: one kernel over pixels (times lanes per pixel for the per-light strategy),
+// specialized at launch by what the scene holds: field kind, attenuation variant, lights or
+// none, lanes per pixel. It calls the same per-pixel function as the CPU backend
+// (integrator.h); what is here is only launch, memory and the warp reduction of light sums.
+#include "march/render.h"
+
+#include <cuda_runtime.h>
+
+#include <chrono>
+#include <cstdio>
+#include <stdexcept>
+#include <string>
+
+namespace vdbm {
+
+namespace {
+
+/// Every CUDA call and launch goes through this: the error names the call, file and line.
+#define VDBM_CUDA_CHECK(call) cudaCheck((call), #call, __FILE__, __LINE__)
+
+void cudaCheck(cudaError_t err, const char* what, const char* file, int line)
+{
+    if (err == cudaSuccess) return;
+    std::string msg = std::string("CUDA error: ") + cudaGetErrorString(err) + " (" + what + " at " +
+                      file + ":" + std::to_string(line) + ")";
+    if (err == cudaErrorMemoryAllocation)
+        msg = "CUDA: out of device memory (" + std::string(what) + ")";
+    throw std::runtime_error(msg);
+}
+
+/// Device memory owned for the length of one render.
+template <class T>
+struct DeviceArray {
+    T* ptr = nullptr;
+    size_t count = 0;
+    explicit DeviceArray(size_t n, const char* what) : count(n)
+    {
+        if (n == 0) return;
+        const cudaError_t err = cudaMalloc(&ptr, n * sizeof(T));
+        if (err == cudaErrorMemoryAllocation) {
+            cudaGetLastError();
+            char buf[160];
+            std::snprintf(buf, sizeof buf, "CUDA: out of device memory allocating %.1f MiB for %s",
+                          double(n * sizeof(T)) / (1 << 20), what);
+            throw std::runtime_error(buf);
+        }
+        VDBM_CUDA_CHECK(err);
+    }
+    ~DeviceArray() { cudaFree(ptr); }
+    DeviceArray(const DeviceArray&) = delete;
+    DeviceArray& operator=(const DeviceArray&) = delete;
+};
+
+/// The per-light strategy's light policy: lane `lane` of a group of G lanes (a segment of a
+/// warp) takes lights lane, lane + G, ...; the group's sums are added with shuffles, so every
+/// lane of the group holds the total and the primary march stays the same on all of them.
+template <int G>
+struct LaneLights : AllLights {
+    unsigned mask = 0xffffffffu;
+    template <Attenuation A, class Density>
+    __device__ Vec3 operator()(const Density& density, const SceneView& s, Vec3 x, Vec3 rayDir,
+                               uint32_t key, uint64_t& samples) const
+    {
+        Vec3 sum = AllLights::operator()<A>(density, s, x, rayDir, key, samples);
+#pragma unroll
+        for (int offset = G / 2; offset > 0; offset /= 2) {
+            sum.x += __shfl_xor_sync(mask, sum.x, offset, G);
+            sum.y += __shfl_xor_sync(mask, sum.y, offset, G);
+            sum.z += __shfl_xor_sync(mask, sum.z, offset, G);
+        }
+        return sum;
+    }
+};
+
+template <int G, class Lights>
+__device__ Lights lanePolicy(int lane)
+{
+    if constexpr (G > 1) {
+        LaneLights<G> l;
+        l.first = lane;
+        l.stride = G;
+        const unsigned warpLane = threadIdx.x & 31u;
+        l.mask = (G == 32 ? 0xffffffffu : ((1u << G) - 1u)) << (warpLane & ~unsigned(G - 1));
+        return l;
+    } else {
+        return Lights{};
+    }
+}
+
+template <int G, class Lights>
+using PolicyFor = std::conditional_t<(G > 1), LaneLights<G>, Lights>;
+
+/// Renders pixels [first, first + count) of the image; G lanes per pixel.
+template <Attenuation A, class Field, class Lights, int G>
+__global__ void __launch_bounds__(128)
+    renderKernel(const Field field, const SceneView view, int first, int count, float4* out,
+                 unsigned long long* counters)
+{
+    const int tid = blockIdx.x * blockDim.x + threadIdx.x;
+    const int pixel = first + tid / G;
+    const int lane = tid % G;
+    uint64_t primary = 0, shadow = 0;
+    if (tid / G < count) {
+        const auto& density = makeSampler(field);
+        const PolicyFor<G, Lights> lights = lanePolicy<G, PolicyFor<G, Lights>>(lane);
+        const PixelSample p =
+            shadePixel<A>(density, view, pixel % view.width, pixel / view.width, lights);
+        if (lane == 0) {
+            out[pixel] = make_float4(p.rgba[0], p.rgba[1], p.rgba[2], p.rgba[3]);
+            primary = p.primarySamples;
+        }
+        shadow = p.shadowSamples;
+    }
+    // One atomic per warp for the sample counters.
+    for (int offset = 16; offset > 0; offset /= 2) {
+        primary += __shfl_down_sync(0xffffffffu, primary, offset);
+        shadow += __shfl_down_sync(0xffffffffu, shadow, offset);
+    }
+    if ((threadIdx.x & 31) == 0) {
+        atomicAdd(&counters[0], (unsigned long long)primary);
+        atomicAdd(&counters[1], (unsigned long long)shadow);
+    }
+}
+
+/// Lanes per pixel for the per-light strategy: the smallest of 2, 4, 8, 32 that holds every light.
+int lanesFor(int lights)
+{
+    if (lights <= 1) return 1;
+    if (lights <= 2) return 2;
+    if (lights <= 4) return 4;
+    if (lights <= 8) return 8;
+    return 32;
+}
+
+template <class F>
+decltype(auto) dispatchLanes(int lanes, F&& f)
+{
+    switch (lanes) {
+        case 2:
+            return f(std::integral_constant<int, 2>{});
+        case 4:
+            return f(std::integral_constant<int, 4>{});
+        case 8:
+            return f(std::integral_constant<int, 8>{});
+        case 32:
+            return f(std::integral_constant<int, 32>{});
+        default:
+            break;
+    }
+    return f(std::integral_constant<int, 1>{});
+}
+
+/// The field on the device: a grid's pointer replaced by its device copy. The CUDA backend
+/// specializes grids, noise clouds, other single procedural fields (one kind switch per
+/// sample) and sums.
+template <class F>
+decltype(auto) dispatchDeviceField(const DensitySpec& spec, const nanovdb::FloatGrid* deviceGrid,
+                                   bool specialize, F&& f)
+{
+    if (spec.hasGrid) {
+        GridField g = spec.grid;
+        g.grid = deviceGrid;
+        return f(g);
+    }
+    if (spec.leaves.size() == 1 && specialize) {
+        if (spec.leaves[0].kind == FieldKind::Noise) return f(spec.leaves[0].noise);
+        return f(spec.leaves[0]);
+    }
+    if (spec.leaves.empty() || spec.leaves.size() > size_t(FieldSum::kMaxLeaves))
+        throw std::invalid_argument("1 to 8 density fields are needed");
+    FieldSum sum;
+    for (const FieldLeaf& leaf : spec.leaves) sum.leaves[sum.count++] = leaf;
+    return f(sum);
+}
+
+}  // namespace
+
+CudaDevice probeCuda()
+{
+    CudaDevice d;
+    int count = 0;
+    const cudaError_t err = cudaGetDeviceCount(&count);
+    if (err != cudaSuccess) {
+        cudaGetLastError();
+        d.reason = std::string("no CUDA device (") + cudaGetErrorString(err) + ")";
+        return d;
+    }
+    if (count == 0) {
+        d.reason = "no CUDA device";
+        return d;
+    }
+    cudaDeviceProp prop{};
+    if (cudaGetDeviceProperties(&prop, 0) != cudaSuccess) {
+        cudaGetLastError();
+        d.reason = "cannot query CUDA device 0";
+        return d;
+    }
+    d.available = true;
+    d.name = prop.name;
+    d.multiprocessors = prop.multiProcessorCount;
+    return d;
+}
+
+RenderStats renderCuda(const DensitySpec& density, const RenderJob& job, Image& image,
+                       ShadowStrategy strategy, const ProgressFn& progress)
+{
+    validateJob(job);
+    const CudaDevice dev = probeCuda();
+    if (!dev.available) throw std::runtime_error("CUDA backend: " + dev.reason);
+    VDBM_CUDA_CHECK(cudaSetDevice(0));
+    const auto setupStart = std::chrono::steady_clock::now();
+
+    // Scene data on the device: lights, the grid buffer, the framebuffer, two counters.
+    DeviceArray<Light> lights(job.lights.size(), "the lights");
+    if (!job.lights.empty())
+        VDBM_CUDA_CHECK(cudaMemcpy(lights.ptr, job.lights.data(), job.lights.size() * sizeof(Light),
+                                   cudaMemcpyHostToDevice));
+    const size_t gridBytes = density.hasGrid ? size_t(density.grid.grid->gridSize()) : 0;
+    DeviceArray<char> grid(gridBytes, "the grid");
+    if (gridBytes)
+        VDBM_CUDA_CHECK(cudaMemcpy(grid.ptr, density.grid.grid, gridBytes, cudaMemcpyHostToDevice));
+    const size_t pixels = size_t(job.width) * job.height;
+    DeviceArray<float4> frame(pixels, "the framebuffer");
+    DeviceArray<unsigned long long> counters(2, "the sample counters");
+    VDBM_CUDA_CHECK(cudaMemset(counters.ptr, 0, 2 * sizeof(unsigned long long)));
+    VDBM_CUDA_CHECK(cudaDeviceSynchronize());
+
+    SceneView view = makeSceneView(job, lights.ptr);
+    const int lanes = strategy == ShadowStrategy::PerLight ? lanesFor(view.lightCount) : 1;
+    const auto start = std::chrono::steady_clock::now();
+    const bool specialize = job.specializeKernels;
+    dispatchDeviceField(
+        density, reinterpret_cast<const nanovdb::FloatGrid*>(grid.ptr), specialize,
+        [&](const auto& field) {
+            using Field = std::decay_t<decltype(field)>;
+            dispatchAttenuation(job.march.attenuation, [&](auto a) {
+                dispatchLights(specialize ? view.lightCount : 1, [&](auto l) {
+                    using Lights = decltype(l);
+                    dispatchLanes(Lights::kAny ? lanes : 1, [&](auto g) {
+                        constexpr int G = decltype(g)::value;
+                        constexpr int kBlock = 128;
+                        // Bands of about 2^20 threads: progress between them, and no launch
+                        // long enough to trip a display watchdog.
+                        const int band = std::max(1, (1 << 20) / G);
+                        for (size_t first = 0; first < pixels; first += size_t(band)) {
+                            const int count = int(std::min(size_t(band), pixels - first));
+                            const int blocks = int((size_t(count) * G + kBlock - 1) / kBlock);
+                            renderKernel<decltype(a)::value, Field, Lights, G><<<blocks, kBlock>>>(
+                                field, view, int(first), count, frame.ptr, counters.ptr);
+                            VDBM_CUDA_CHECK(cudaGetLastError());
+                            if (progress) {
+                                VDBM_CUDA_CHECK(cudaDeviceSynchronize());
+                                progress(double(first + size_t(count)) / double(pixels));
+                            }
+                        }
+                        return 0;
+                    });
+                    return 0;
+                });
+                return 0;
+            });
+            return 0;
+        });
+    VDBM_CUDA_CHECK(cudaDeviceSynchronize());
+    image.width = job.width;
+    image.height = job.height;
+    image.rgba.resize(pixels * 4);
+    VDBM_CUDA_CHECK(
+        cudaMemcpy(image.rgba.data(), frame.ptr, pixels * sizeof(float4), cudaMemcpyDeviceToHost));
+    unsigned long long counts[2] = {0, 0};
+    VDBM_CUDA_CHECK(cudaMemcpy(counts, counters.ptr, sizeof counts, cudaMemcpyDeviceToHost));
+    const auto end = std::chrono::steady_clock::now();
+
+    RenderStats stats;
+    stats.backend = "cuda";
+    stats.device = dev.name + (lanes > 1 ? ", per-light " + std::to_string(lanes) + " lanes" : "");
+    stats.densitySamples = counts[0] + counts[1];
+    stats.shadowSamples = counts[1];
+    stats.seconds = std::chrono::duration<double>(end - start).count();
+    stats.setupSeconds = std::chrono::duration<double>(start - setupStart).count();
+    return stats;
+}
+
+}  // namespace vdbm

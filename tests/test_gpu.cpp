@@ -1,0 +1,232 @@
+// GPU tests: closed forms on the device and CPU/GPU parity. Without a CUDA device every test
+// skips, saying why.
+#include "gpu_harness.h"
+#include "march/render.h"
+#include "test_util.h"
+#include "volume/volume.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdlib>
+#include <filesystem>
+#include <random>
+
+namespace vdbm {
+namespace {
+
+std::string dataDir()
+{
+    if (const char* env = std::getenv("VDBMARCH_DATA")) return env;
+    if (std::filesystem::exists(VDBMARCH_DATA)) return VDBMARCH_DATA;
+    return "data";  // the GPU machine runs from the repository root
+}
+
+#define REQUIRE_CUDA()                                  \
+    do {                                                \
+        const CudaDevice dev = probeCuda();             \
+        if (!dev.available) GTEST_SKIP() << dev.reason; \
+    } while (0)
+
+TEST(Gpu, DeviceIsReported)
+{
+    const CudaDevice dev = probeCuda();
+    if (!dev.available) GTEST_SKIP() << dev.reason;
+    std::printf("CUDA device: %s, %d SMs\n", dev.name.c_str(), dev.multiprocessors);
+    EXPECT_FALSE(dev.name.empty());
+}
+
+/// Homogeneous sphere on the device: T = exp(-sigma_t * chord) within 1e-5 relative at 1024
+/// steps, optical depth 1e-6..80, every variant.
+TEST(Gpu, HomogeneousSphereMatchesChordForEveryVariant)
+{
+    REQUIRE_CUDA();
+    std::mt19937 rng(21);
+    std::uniform_real_distribution<float> uni(0.0f, 1.0f);
+    for (double tau : {1e-6, 1e-3, 1.0, 10.0, 40.0, 80.0}) {
+        FieldLeaf leaf;
+        leaf.kind = FieldKind::ConstantSphere;
+        leaf.sphere = ConstantSphere{Vec3(0.2f, -0.1f, 0.3f), 1.2f, float(tau / 2.0)};
+        std::vector<Ray> rays;
+        std::vector<long double> chords;
+        for (int k = 0; k < 256; ++k) {
+            const Vec3 dir = test::randomUnit(rng);
+            const Vec3 side = normalize(cross(dir, test::randomUnit(rng)));
+            const Vec3 closest =
+                leaf.sphere.center + side * (0.95f * leaf.sphere.radius * uni(rng));
+            const Ray ray{closest - dir * 6.0f, dir};
+            long double b = 0, c = 0, a2 = 0;
+            for (int i = 0; i < 3; ++i) {
+                const long double oc = (long double)ray.origin[i] - leaf.sphere.center[i];
+                a2 += (long double)ray.dir[i] * ray.dir[i];
+                b += oc * ray.dir[i];
+                c += oc * oc;
+            }
+            c -= (long double)leaf.sphere.radius * leaf.sphere.radius;
+            rays.push_back(ray);
+            chords.push_back(2.0L * std::sqrt(b * b - a2 * c) / a2);
+        }
+        for (Attenuation a : test::kAllVariants) {
+            const auto t = test::deviceTransmittance(leaf, test::transmittanceView(1024), rays, a);
+            double worst = 0.0;
+            for (size_t i = 0; i < rays.size(); ++i) {
+                const long double exact = std::exp(-(long double)leaf.sphere.density * chords[i]);
+                worst = std::max(worst, double(std::fabs((long double)t[i] - exact) / exact));
+            }
+            EXPECT_LT(worst, 1e-5) << "variant " << int(a) << " tau " << tau;
+        }
+    }
+}
+
+/// Extremes on the device: T in [0, 1], never NaN, exactly 0 past float underflow.
+TEST(Gpu, TransmittanceStaysBoundedAndUnderflowsToZero)
+{
+    REQUIRE_CUDA();
+    const Ray ray{Vec3(0.1f, 0.2f, -5.0f), Vec3(0, 0, 1)};
+    for (Attenuation a : test::kAllVariants)
+        for (int steps : {1, 10, 1024})
+            for (double tau : {0.0, 1.0, 50.0, 88.0, 200.0, 1e4}) {
+                FieldLeaf leaf;
+                leaf.box = ConstantBox{Bounds{Vec3(-1.0f), Vec3(1.0f)}, float(tau / 2.0)};
+                const float t =
+                    test::deviceTransmittance(leaf, test::transmittanceView(steps), {ray}, a)[0];
+                ASSERT_FALSE(std::isnan(t));
+                ASSERT_GE(t, 0.0f);
+                ASSERT_LE(t, 1.0f);
+                if (tau >= 88.0) {
+                    EXPECT_EQ(t, 0.0f) << "variant " << int(a) << " steps " << steps;
+                }
+                if (tau <= 50.0) {
+                    EXPECT_NEAR(t / std::exp(-tau), 1.0, 1e-4) << "variant " << int(a);
+                }
+            }
+}
+
+void expectParity(const Image& cpu, const Image& gpu, double rel, const std::string& what)
+{
+    ASSERT_EQ(cpu.rgba.size(), gpu.rgba.size());
+    double worst = 0.0;
+    size_t at = 0;
+    for (size_t i = 0; i < cpu.rgba.size(); ++i) {
+        const double a = cpu.rgba[i], b = gpu.rgba[i];
+        ASSERT_TRUE(std::isfinite(b)) << what << " pixel value " << i;
+        // Relative, with a floor: pixels near black compare absolutely at rel * 1e-2.
+        const double e = std::fabs(a - b) / std::max(std::fabs(a), 1e-2);
+        if (e > worst) worst = e, at = i;
+    }
+    EXPECT_LT(worst, rel) << what << ": worst at value " << at << " cpu " << cpu.rgba[at] << " gpu "
+                          << gpu.rgba[at];
+}
+
+RenderJob parityJob()
+{
+    RenderJob job;
+    job.width = 96;
+    job.height = 54;
+    job.camera.position = Vec3(0.0f, 0.3f, 4.2f);
+    job.camera.lookAt = Vec3(0.0f);
+    job.camera.fovDegrees = 42.0f;
+    job.medium.sigmaA = Vec3(0.4f);
+    job.medium.sigmaS = Vec3(14.0f, 14.5f, 15.0f);
+    job.medium.g = 0.4f;
+    job.lights.push_back(Light{LightType::Directional, normalize(Vec3(0.5f, 0.8f, 0.35f)), Vec3(),
+                               Vec3(1.0f), 5.0f});
+    job.lights.push_back(
+        Light{LightType::Point, Vec3(), Vec3(-1.5f, -0.9f, 1.3f), Vec3(1.0f, 0.5f, 0.15f), 3.0f});
+    job.lights.push_back(Light{LightType::Directional, normalize(Vec3(-0.5f, 0.2f, 0.8f)), Vec3(),
+                               Vec3(0.3f), 1.0f});
+    job.march.steps = 96;
+    job.march.shadowSteps = 16;
+    return job;
+}
+
+TEST(Gpu, GridRenderMatchesCpu)
+{
+    REQUIRE_CUDA();
+    const auto grid = loadGrid(dataDir() + "/grids/cloud.vdb");
+    DensitySpec spec;
+    spec.hasGrid = true;
+    spec.grid = makeGridField(*grid, 1.0f, true);
+    spec.gridOwner = grid;
+    for (Attenuation a : test::kAllVariants)
+        for (bool jitter : {false, true})
+            for (ShadowStrategy strategy : {ShadowStrategy::Inline, ShadowStrategy::PerLight}) {
+                RenderJob job = parityJob();
+                job.march.attenuation = a;
+                job.march.jitter = jitter;
+                Image cpu, gpu;
+                const RenderStats cs = renderCpu(spec, job, cpu);
+                const RenderStats gs = renderCuda(spec, job, gpu, strategy);
+                const std::string what =
+                    "variant " + std::to_string(int(a)) + (jitter ? " jitter" : "") +
+                    (strategy == ShadowStrategy::PerLight ? " per-light" : " inline");
+                expectParity(cpu, gpu, 1e-4, what);
+                EXPECT_EQ(cs.densitySamples, gs.densitySamples) << what;
+            }
+}
+
+TEST(Gpu, ProceduralRenderMatchesCpu)
+{
+    REQUIRE_CUDA();
+    DensitySpec spec;
+    FieldLeaf noise;
+    noise.kind = FieldKind::Noise;
+    noise.noise.radii = Vec3(1.4f, 0.75f, 1.0f);
+    noise.noise.frequency = 1.3f;
+    noise.noise.amplitude = 0.6f;
+    noise.noise.threshold = 0.35f;
+    noise.noise.warp = 0.35f;
+    noise.noise.seed = 7;
+    spec.leaves.push_back(noise);
+    for (int fields : {1, 2}) {
+        if (fields == 2) {
+            FieldLeaf fog;
+            fog.kind = FieldKind::LayeredFog;
+            fog.fog.box = Bounds{Vec3(-2.0f, -1.0f, -2.0f), Vec3(2.0f, 0.0f, 2.0f)};
+            fog.fog.layers[0] = FogLayer{0.3f, -1.0f, 0.4f};
+            fog.fog.count = 1;
+            spec.leaves.push_back(fog);
+        }
+        for (ShadowStrategy strategy : {ShadowStrategy::Inline, ShadowStrategy::PerLight}) {
+            RenderJob job = parityJob();
+            Image cpu, gpu;
+            renderCpu(spec, job, cpu);
+            renderCuda(spec, job, gpu, strategy);
+            expectParity(cpu, gpu, 1e-4, std::to_string(fields) + " field(s)");
+        }
+    }
+}
+
+/// A scene without lights runs the kernel without shadow code: same alpha as the CPU, no
+/// shadow samples.
+TEST(Gpu, NoLightsTakesNoShadowSamples)
+{
+    REQUIRE_CUDA();
+    DensitySpec spec;
+    FieldLeaf leaf;
+    leaf.kind = FieldKind::ConstantSphere;
+    leaf.sphere = ConstantSphere{Vec3(), 1.0f, 2.0f};
+    spec.leaves.push_back(leaf);
+    RenderJob job = parityJob();
+    job.lights.clear();
+    Image cpu, gpu;
+    renderCpu(spec, job, cpu);
+    const RenderStats s = renderCuda(spec, job, gpu);
+    EXPECT_EQ(s.shadowSamples, 0u);
+    expectParity(cpu, gpu, 1e-5, "no lights");
+}
+
+TEST(Gpu, AbsurdJobsAreRefusedCleanly)
+{
+    REQUIRE_CUDA();
+    DensitySpec spec;
+    spec.leaves.push_back(FieldLeaf{});
+    spec.leaves[0].box = ConstantBox{Bounds{Vec3(-1.0f), Vec3(1.0f)}, 1.0f};
+    RenderJob job;
+    job.width = 0;
+    Image image;
+    EXPECT_THROW(renderCuda(spec, job, image), std::invalid_argument);
+}
+
+}  // namespace
+}  // namespace vdbm
