@@ -236,7 +236,7 @@ RenderStats renderCuda(const DensitySpec& density, const RenderJob& job, Image& 
             dispatchAttenuation(job.march.attenuation, [&](auto a) {
                 dispatchLights(specialize ? view.lightCount : 1, [&](auto l) {
                     using Lights = decltype(l);
-                    dispatchLanes(Lights::kAny ? lanes : 1, [&](auto g) {
+                    const auto launch = [&](auto g) {
                         constexpr int G = decltype(g)::value;
                         constexpr int kBlock = 128;
                         // Bands of about 2^20 threads: progress between them, and no launch
@@ -254,8 +254,12 @@ RenderStats renderCuda(const DensitySpec& density, const RenderJob& job, Image& 
                             }
                         }
                         return 0;
-                    });
-                    return 0;
+                    };
+                    // Without lights there is one lane per pixel: no other kernel is built.
+                    if constexpr (Lights::kAny)
+                        return dispatchLanes(lanes, launch);
+                    else
+                        return launch(std::integral_constant<int, 1>{});
                 });
                 return 0;
             });
