@@ -140,16 +140,19 @@ template <>
 struct Transmittance<Attenuation::OpticalDepth> {
     Vec3 sigmaT;
     float dt = 0.0f;
+    bool grey = false;     // one exp serves all three channels
     CompensatedSum depth;  // sum of rho * dt over all segments
     VDBM_HOSTDEV void begin(Vec3 s, float step)
     {
         sigmaT = s;
         dt = step;
+        grey = s.x == s.y && s.y == s.z;
     }
     VDBM_HOSTDEV VDBM_FORCEINLINE void add(float rho) { depth.add(rho * dt); }
     VDBM_HOSTDEV VDBM_FORCEINLINE Vec3 value() const
     {
         const float d = depth.value();
+        if (grey) return Vec3(flushTiny(expf(-sigmaT.x * d)));
         return {flushTiny(expf(-sigmaT.x * d)), flushTiny(expf(-sigmaT.y * d)),
                 flushTiny(expf(-sigmaT.z * d))};
     }

@@ -156,6 +156,7 @@ VDBM_HOSTDEV inline RaySample marchRay(const Density& density, const SceneView& 
     const float u = s.march.jitter ? hashToUnit(key) : 0.5f;
     const Vec3 sigmaT = s.medium.sigmaT();
     const Vec3 albedo = s.medium.albedo();
+    const bool grey = sigmaT.x == sigmaT.y && sigmaT.y == sigmaT.z;
     Transmittance<A> tr;
     tr.begin(sigmaT, dt);
     Vec3 radiance{0.0f};
@@ -173,8 +174,10 @@ VDBM_HOSTDEV inline RaySample marchRay(const Density& density, const SceneView& 
         const Vec3 t = tr.value();
         if (s.march.cutoff > 0.0f && maxComponent(t) < s.march.cutoff) break;
         if (Lights::kAny && s.lightCount > 0) {
-            const Vec3 stepAlpha{-expm1f(-sigmaT.x * rho * dt), -expm1f(-sigmaT.y * rho * dt),
-                                 -expm1f(-sigmaT.z * rho * dt)};
+            const Vec3 stepAlpha =
+                grey ? Vec3(-expm1f(-sigmaT.x * rho * dt))
+                     : Vec3(-expm1f(-sigmaT.x * rho * dt), -expm1f(-sigmaT.y * rho * dt),
+                            -expm1f(-sigmaT.z * rho * dt));
             const Vec3 inscatter = lights.template operator()<A>(
                 density, s, x, ray.dir, hashCombine(key, uint32_t(i) + 1u), out.shadowSamples);
             radiance += t * stepAlpha * albedo * inscatter;

@@ -182,7 +182,9 @@ CudaDevice probeCuda()
     const cudaError_t err = cudaGetDeviceCount(&count);
     if (err != cudaSuccess) {
         cudaGetLastError();
-        d.reason = std::string("no CUDA device (") + cudaGetErrorString(err) + ")";
+        d.reason = err == cudaErrorNoDevice || err == cudaErrorInsufficientDriver
+                       ? std::string("no CUDA device (no GPU or no driver on this machine)")
+                       : std::string("no CUDA device (") + cudaGetErrorString(err) + ")";
         return d;
     }
     if (count == 0) {
