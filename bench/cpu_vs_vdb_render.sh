@@ -65,5 +65,6 @@ mkdir -p "$(dirname "$out")"
   printf '| vdbmarch | no cutoff, no empty-space skipping | %.3f | %s |\n' "$t_noskip" "$(python3 -c "print(f'{$t_peer / $t_noskip:.2f}')")"
   echo
   echo "vdbmarch took $samples density samples (primary + shadow) with skipping, $samples_noskip without."
+  cat "$root/bench/cpu_vs_vdb_render.analysis.md"
 } >"$out"
 cat "$out"
