@@ -170,10 +170,10 @@ VDBM_HOSTDEV inline RaySample marchRay(const Density& density, const SceneView& 
             i = nextSample(along, t0, dt, u, i);
             continue;
         }
-        const Vec3 x = ray.at(ti);
-        const Vec3 t = tr.value();
-        if (s.march.cutoff > 0.0f && maxComponent(t) < s.march.cutoff) break;
+        if (s.march.cutoff > 0.0f && maxComponent(tr.value()) < s.march.cutoff) break;
         if (Lights::kAny && s.lightCount > 0) {
+            const Vec3 x = ray.at(ti);
+            const Vec3 t = tr.value();
             const Vec3 stepAlpha =
                 grey ? Vec3(-expm1f(-sigmaT.x * rho * dt))
                      : Vec3(-expm1f(-sigmaT.x * rho * dt), -expm1f(-sigmaT.y * rho * dt),
