@@ -3,9 +3,10 @@ if(VDBMARCH_CUDA)
   target_link_libraries(vdbmarch_march PUBLIC CUDA::cudart_static)
   set_target_properties(vdbmarch_march PROPERTIES CUDA_SEPARABLE_COMPILATION OFF)
   # --expt-relaxed-constexpr: std::numeric_limits and friends in NanoVDB's headers;
-  # -Xptxas -v prints registers and spills per kernel (see docs/results/gpu.md).
+  # --fmad=false: no fused multiply-adds, as the host build (-ffp-contract=off), so CPU and GPU
+  # round alike; fused noise arithmetic moved threshold-edge pixels by 2.6e-4 (measured on H100).
   target_compile_options(vdbmarch_march PRIVATE
-    $<$<COMPILE_LANGUAGE:CUDA>:--expt-relaxed-constexpr --extended-lambda -lineinfo>)
+    $<$<COMPILE_LANGUAGE:CUDA>:--expt-relaxed-constexpr --extended-lambda -lineinfo --fmad=false>)
   target_compile_definitions(vdbmarch_march PUBLIC VDBMARCH_HAVE_CUDA)
 else()
   add_library(vdbmarch_march STATIC render_cpu.cpp render_cuda_stub.cpp)

@@ -20,7 +20,7 @@ gtest_discover_tests(vdbmarch_tests DISCOVERY_TIMEOUT 60)
 # skips every test, saying why, where no CUDA device is present.
 if(VDBMARCH_CUDA)
   add_executable(vdbmarch_gpu_tests test_gpu.cpp gpu_harness.cu)
-  target_compile_options(vdbmarch_gpu_tests PRIVATE $<$<COMPILE_LANGUAGE:CUDA>:--expt-relaxed-constexpr>)
+  target_compile_options(vdbmarch_gpu_tests PRIVATE $<$<COMPILE_LANGUAGE:CUDA>:--expt-relaxed-constexpr --fmad=false>)
   target_link_libraries(vdbmarch_gpu_tests PRIVATE vdbmarch_march vdbmarch_volume GTest::gtest_main)
   target_compile_definitions(vdbmarch_gpu_tests PRIVATE VDBMARCH_DATA="${PROJECT_SOURCE_DIR}/data")
   gtest_discover_tests(vdbmarch_gpu_tests DISCOVERY_TIMEOUT 60)

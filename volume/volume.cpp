@@ -162,7 +162,15 @@ std::string parseInChild(const std::string& path, uint64_t fileSize)
         // glibc's heap-corruption reports would only repeat what the parent says.
         const int devnull = ::open("/dev/null", O_WRONLY);
         if (devnull >= 0) ::dup2(devnull, 2);
-        const rlim_t limit = rlim_t(2ull << 30) + rlim_t(fileSize) * 64;
+        // The budget comes on top of what the process already maps (a CUDA context reserves
+        // many GiB of address space before any file is read).
+        unsigned long long mappedPages = 0;
+        if (FILE* statm = std::fopen("/proc/self/statm", "r")) {
+            if (std::fscanf(statm, "%llu", &mappedPages) != 1) mappedPages = 0;
+            std::fclose(statm);
+        }
+        const rlim_t limit = rlim_t(mappedPages) * rlim_t(::sysconf(_SC_PAGESIZE)) +
+                             rlim_t(2ull << 30) + rlim_t(fileSize) * 64;
         const struct rlimit as {
             limit, limit
         };
