@@ -98,11 +98,6 @@ void applyOverrides(const RenderOptions& o, Scene& scene)
     if (o.fov) job.camera.fovDegrees = *o.fov;
     if (o.frame) job.camera.frameWidth = *o.frame;
     if (o.exposure) scene.exposure = *o.exposure;
-    const Vec3 forward = job.camera.lookAt - job.camera.position;
-    if (length(forward) == 0.0f)
-        throw std::invalid_argument("camera position and lookat must differ");
-    if (length(cross(normalize(forward), job.camera.up)) < 1e-6f)
-        throw std::invalid_argument("camera up must not be parallel to the view direction");
 }
 
 std::string statsJson(const RenderStats& stats, const Scene& scene)

@@ -29,6 +29,10 @@ void validateJob(const RenderJob& job)
     if (m.spp < 1 || m.spp > 65536) fail("samples per pixel must be between 1 and 65536");
     if (!(m.cutoff >= 0.0f && m.cutoff < 1.0f)) fail("cutoff must be in [0, 1)");
     if (!(job.medium.g > -1.0f && job.medium.g < 1.0f)) fail("medium g must be in (-1, 1)");
+    const Vec3 forward = job.camera.lookAt - job.camera.position;
+    if (length(forward) == 0.0f) fail("camera position and lookat must differ");
+    if (length(cross(normalize(forward), job.camera.up)) < 1e-6f)
+        fail("camera up must not be parallel to the view direction");
     if (minComponent(job.medium.sigmaA) < 0.0f || minComponent(job.medium.sigmaS) < 0.0f)
         fail("sigma_a and sigma_s must be >= 0");
 }

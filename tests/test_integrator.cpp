@@ -134,6 +134,12 @@ TEST(Render, RejectsAbsurdJobs)
     job = RenderJob{};
     job.medium.g = 1.0f;
     EXPECT_THROW(renderCpu(spec, job, image), std::invalid_argument);
+    job = RenderJob{};
+    job.camera.lookAt = job.camera.position;
+    EXPECT_THROW(renderCpu(spec, job, image), std::invalid_argument);
+    job = RenderJob{};
+    job.camera.up = job.camera.lookAt - job.camera.position;
+    EXPECT_THROW(renderCpu(spec, job, image), std::invalid_argument);
 }
 
 }  // namespace
