@@ -43,6 +43,7 @@ if(VDBMARCH_CUDA)
 endif()
 
 add_subdirectory(density)
+add_subdirectory(mesh)
 add_subdirectory(march)
 add_subdirectory(volume)
 add_subdirectory(cli)

@@ -2,7 +2,7 @@
 // lights, on the data/ cloud grid and the procedural cloud. Prints a table and writes
 // render-bench.md and render-bench.csv into the folder given as the first argument.
 //
-//   vdbmarch_bench OUTDIR [--quick] [--no-cpu]
+//   vdbmarch_bench OUTDIR [--quick] [--no-cpu] [--grid FILE] [--max-seconds S]
 #include "march/render.h"
 #include "volume/volume.h"
 
@@ -11,9 +11,11 @@
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <ctime>
 #include <fstream>
+#include <map>
 #include <sstream>
 #include <string>
 #include <thread>
@@ -63,6 +65,8 @@ struct Row {
     int steps, shadow, lights;
     double gpuMs = -1, cpuMs = -1;
     uint64_t samples = 0, shadowSamples = 0;
+    int registers = 0, localBytes = 0;
+    double occupancy = 0;
 };
 
 std::string fmt(const char* f, double v)
@@ -72,16 +76,24 @@ std::string fmt(const char* f, double v)
     return b;
 }
 
+double since(std::chrono::steady_clock::time_point t)
+{
+    return std::chrono::duration<double>(std::chrono::steady_clock::now() - t).count();
+}
+
 }  // namespace
 
 int main(int argc, char** argv)
 {
     if (argc < 2) {
-        std::fprintf(stderr, "usage: vdbmarch_bench OUTDIR [--quick] [--no-cpu] [--grid FILE]\n");
+        std::fprintf(stderr,
+                     "usage: vdbmarch_bench OUTDIR [--quick] [--no-cpu] [--grid FILE] "
+                     "[--max-seconds S]\n");
         return 2;
     }
     const std::string outDir = argv[1];
     bool quick = false, cpu = true;
+    double maxSeconds = 420.0;
     std::string gridPath = "data/grids/cloud.vdb";
     for (int i = 2; i < argc; ++i) {
         if (!std::strcmp(argv[i], "--quick"))
@@ -90,10 +102,18 @@ int main(int argc, char** argv)
             cpu = false;
         else if (!std::strcmp(argv[i], "--grid") && i + 1 < argc)
             gridPath = argv[++i];
+        else if (!std::strcmp(argv[i], "--max-seconds") && i + 1 < argc)
+            maxSeconds = std::atof(argv[++i]);
+        else {
+            std::fprintf(stderr, "vdbmarch_bench: unknown argument '%s'\n", argv[i]);
+            return 2;
+        }
     }
+    const auto benchStart = std::chrono::steady_clock::now();
     const CudaDevice dev = probeCuda();
     if (!dev.available)
         std::fprintf(stderr, "vdbmarch_bench: %s: GPU columns stay empty\n", dev.reason.c_str());
+    const double bandwidth = dev.available ? measureCudaBandwidth() : 0.0;
     const int cores = int(std::thread::hardware_concurrency());
 
     std::shared_ptr<LoadedGrid> grid;
@@ -112,23 +132,66 @@ int main(int argc, char** argv)
     struct Res {
         int w, h;
     };
-    const std::vector<Res> resolutions =
-        quick ? std::vector<Res>{{480, 270}} : std::vector<Res>{{480, 270}, {1920, 1080}};
-    const std::vector<int> stepsList =
-        quick ? std::vector<int>{10, 100} : std::vector<int>{10, 100, 1000, 10000};
-    const std::vector<int> shadowList = {0, 10, 100};
-    const std::vector<int> lightList = {1, 4, 32};
-    // Work estimate (rays x steps x (1 + lights x shadow steps)) above which a run is skipped,
-    // and below which the CPU runs too.
-    const double gpuBudget = 1.5e12, cpuBudget = 3e9;
+    // Each configuration first renders at 1/16 of its pixels (GPU; 1/256 on the CPU): that is
+    // the warm-up, and its time predicts the full render's. A full render predicted to take
+    // longer than these is not run (its row says so), nor is anything once the whole
+    // benchmark passes --max-seconds: every row is a measurement, never an extrapolation.
+    const double gpuMaxRun = quick ? 1.0 : 6.0, cpuMaxRun = quick ? 1.0 : 4.0;
 
     std::vector<Row> rows;
+    std::map<std::string, double> cpuRate;  // slowest CPU samples/s seen, per field
+    std::string date;
+    {
+        char b[32];
+        const std::time_t now = std::time(nullptr);
+        std::strftime(b, sizeof b, "%Y-%m-%d %H:%M UTC", std::gmtime(&now));
+        date = b;
+    }
+    // Rewritten after every row, so a run cut short still leaves its results.
+    const auto writeResults = [&]() {
+        std::ofstream csv(outDir + "/render-bench.csv");
+        csv << "field,resolution,steps,shadow_steps,lights,strategy,gpu_ms,cpu_ms,density_samples,"
+               "shadow_samples,gpu_gsamples_per_s,gpu_cpu_ratio,registers,local_bytes,occupancy,"
+               "note\n";
+        std::ostringstream md;
+        md << "# Render benchmark\n\n"
+           << date << ", GPU: " << (dev.available ? dev.name : "none (" + dev.reason + ")")
+           << (bandwidth > 0 ? ", device-to-device copy " + fmt("%.0f", bandwidth) + " GB/s" : "")
+           << ", CPU: " << cores
+           << " threads. Written by `vdbmarch_bench` (bench/render_bench.cpp). GPU ms: kernels "
+              "and the copy back, after a warm-up render at 1/16 of the pixels; samples: density "
+              "look-ups, primary + shadow; regs/spill/occ: the kernel's registers per thread, "
+              "local memory bytes per thread, theoretical occupancy.\n\n"
+           << "| field | res | steps | shadow | lights | strategy | GPU ms | CPU ms | samples | "
+              "GPU G samples/s | GPU/CPU | regs/spill/occ | note |\n"
+           << "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |\n";
+        for (const Row& r : rows) {
+            const double gs = r.gpuMs > 0 ? double(r.samples) / (r.gpuMs * 1e-3) / 1e9 : 0.0;
+            const double ratio = r.gpuMs > 0 && r.cpuMs > 0 ? r.cpuMs / r.gpuMs : 0.0;
+            csv << r.field << ',' << r.res << ',' << r.steps << ',' << r.shadow << ',' << r.lights
+                << ',' << r.strategy << ',' << r.gpuMs << ',' << r.cpuMs << ',' << r.samples << ','
+                << r.shadowSamples << ',' << gs << ',' << ratio << ',' << r.registers << ','
+                << r.localBytes << ',' << r.occupancy << ',' << r.note << '\n';
+            md << "| " << r.field << " | " << r.res << " | " << r.steps << " | " << r.shadow
+               << " | " << r.lights << " | " << r.strategy << " | "
+               << (r.gpuMs > 0 ? fmt("%.2f", r.gpuMs) : "-") << " | "
+               << (r.cpuMs > 0 ? fmt("%.1f", r.cpuMs) : "-") << " | "
+               << (r.samples ? fmt("%.3g", double(r.samples)) : "-") << " | "
+               << (gs > 0 ? fmt("%.1f", gs) : "-") << " | "
+               << (ratio > 0 ? fmt("%.0fx", ratio) : "-") << " | "
+               << (r.registers ? std::to_string(r.registers) + "/" + std::to_string(r.localBytes) +
+                                     "/" + fmt("%.0f%%", r.occupancy * 100)
+                               : "-")
+               << " | " << r.note << " |\n";
+        }
+        std::ofstream(outDir + "/render-bench.md") << md.str();
+        return md.str();
+    };
+
     auto run = [&](const std::string& fieldName, const DensitySpec& spec, Res r, int steps,
                    int shadow, int lights, ShadowStrategy strategy, bool specialize,
                    const std::string& note) {
         RenderJob job;
-        job.width = r.w;
-        job.height = r.h;
         job.camera.position = Vec3(0.0f, 0.3f, 4.2f);
         job.camera.lookAt = Vec3(0.0f);
         job.camera.fovDegrees = 42.0f;
@@ -146,49 +209,77 @@ int main(int argc, char** argv)
                 steps,
                 shadow,
                 lights};
-        const double work = double(r.w) * r.h * steps * (1.0 + double(lights) * shadow);
-        if (work > gpuBudget) {
-            row.note = "skipped: estimated work over budget";
+        const auto sized = [&](int divisor) {
+            RenderJob j = job;
+            j.width = std::max(8, r.w / divisor);
+            j.height = std::max(8, r.h / divisor);
+            return j;
+        };
+        const auto scaleUp = [&](int divisor) {
+            const RenderJob j = sized(divisor);
+            return double(r.w) * r.h / (double(j.width) * j.height);
+        };
+        std::string skipped;
+        if (since(benchStart) > maxSeconds) {
+            row.note += (row.note.empty() ? "" : "; ") + std::string("not run: --max-seconds");
             rows.push_back(row);
             return;
         }
         Image image;
         if (dev.available) {
-            renderCuda(spec, job, image, strategy);  // warm-up: context, allocation
-            const RenderStats s = renderCuda(spec, job, image, strategy);
-            row.gpuMs = s.seconds * 1e3;
-            row.samples = s.densitySamples;
-            row.shadowSamples = s.shadowSamples;
+            const RenderStats probe = renderCuda(spec, sized(4), image, strategy);
+            const double predicted = probe.seconds * scaleUp(4);
+            if (predicted > gpuMaxRun) {
+                skipped = "GPU not run: about " + fmt("%.0f", predicted) + " s";
+            } else {
+                job.width = r.w, job.height = r.h;
+                const RenderStats s = renderCuda(spec, job, image, strategy);
+                row.gpuMs = s.seconds * 1e3;
+                row.samples = s.densitySamples;
+                row.shadowSamples = s.shadowSamples;
+                row.registers = s.registers;
+                row.localBytes = s.localBytes;
+                row.occupancy = s.occupancy;
+            }
         }
-        if (cpu && work <= cpuBudget && strategy == ShadowStrategy::Inline && specialize) {
-            const RenderStats s = renderCpu(spec, job, image);
-            row.cpuMs = s.seconds * 1e3;
-            if (!dev.available) row.samples = s.densitySamples, row.shadowSamples = s.shadowSamples;
+        if (cpu && strategy == ShadowStrategy::Inline && specialize) {
+            // The GPU's sample count over the CPU's slowest rate yet bounds a long CPU render
+            // without a probe; otherwise a probe at 1/256 of the pixels predicts it.
+            double& rate = cpuRate[fieldName];
+            double predicted = row.samples && rate > 0 ? double(row.samples) / rate : 0.0;
+            if (predicted < 3 * cpuMaxRun) {
+                const RenderStats probe = renderCpu(spec, sized(16), image);
+                predicted = probe.seconds * scaleUp(16);
+            }
+            if (predicted > cpuMaxRun) {
+                skipped += (skipped.empty() ? "" : "; ") + std::string("CPU not run: about ") +
+                           fmt("%.0f", predicted) + " s";
+            } else {
+                job.width = r.w, job.height = r.h;
+                const RenderStats s = renderCpu(spec, job, image);
+                row.cpuMs = s.seconds * 1e3;
+                const double r = double(s.densitySamples) / std::max(1e-9, s.seconds);
+                rate = rate > 0 ? std::min(rate, r) : r;
+                if (!dev.available)
+                    row.samples = s.densitySamples, row.shadowSamples = s.shadowSamples;
+            }
         }
+        if (!skipped.empty()) row.note += (row.note.empty() ? "" : "; ") + skipped;
         rows.push_back(row);
+        writeResults();
         std::fprintf(stderr,
-                     "%-10s %-9s steps %5d shadow %3d lights %2d %-9s gpu %10.2f ms  cpu %10.2f ms "
-                     " %8.2f G samples/s %s\n",
-                     row.field.c_str(), row.res.c_str(), steps, shadow, lights,
+                     "[%5.0f s] %-10s %-9s steps %5d shadow %3d lights %2d %-9s gpu %10.2f ms  "
+                     "cpu %10.2f ms %8.2f G samples/s regs %d %s\n",
+                     since(benchStart), row.field.c_str(), row.res.c_str(), steps, shadow, lights,
                      row.strategy.c_str(), row.gpuMs, row.cpuMs,
                      row.gpuMs > 0 ? double(row.samples) / (row.gpuMs * 1e-3) / 1e9 : 0.0,
-                     row.note.c_str());
+                     row.registers, row.note.c_str());
     };
 
+    // The rows the targets are about come first, in case the time limit cuts the sweep.
     for (int field = 0; field < 2; ++field) {
         const std::string name = field == 0 ? "grid" : "procedural";
         const DensitySpec& spec = field == 0 ? gridSpec : proc;
-        for (Res r : resolutions)
-            for (int steps : stepsList)
-                for (int shadow : shadowList)
-                    for (int lights : lightList) {
-                        if (shadow == 0 && lights > 1)
-                            continue;  // no shadow work: lights only add phase terms
-                        run(name, spec, r, steps, shadow, lights, ShadowStrategy::Inline, true, "");
-                        if (lights > 1 && shadow > 0)
-                            run(name, spec, r, steps, shadow, lights, ShadowStrategy::PerLight,
-                                true, "");
-                    }
         // The seed paper's worst case: 480x360, 10000 primary steps, 10-step shadows, one light.
         run(name, spec, Res{480, 360}, 10000, 10, 1, ShadowStrategy::Inline, true,
             "seed-paper worst case");
@@ -198,37 +289,32 @@ int main(int argc, char** argv)
         run(name, spec, Res{1920, 1080}, 1000, 0, 0, ShadowStrategy::Inline, false,
             "no lights, generic kernel");
     }
-
-    char date[32];
-    const std::time_t now = std::time(nullptr);
-    std::strftime(date, sizeof date, "%Y-%m-%d %H:%M UTC", std::gmtime(&now));
-    std::ofstream csv(outDir + "/render-bench.csv");
-    csv << "field,resolution,steps,shadow_steps,lights,strategy,gpu_ms,cpu_ms,density_samples,"
-           "shadow_samples,gpu_gsamples_per_s,gpu_cpu_ratio,note\n";
-    std::ostringstream md;
-    md << "# Render benchmark\n\n"
-       << date << ", GPU: " << (dev.available ? dev.name : "none (" + dev.reason + ")")
-       << ", CPU: " << cores
-       << " threads. Written by `vdbmarch_bench` (bench/render_bench.cpp). GPU ms: kernels and the "
-          "copy back, "
-       << "after one warm-up render; samples: density look-ups, primary + shadow.\n\n"
-       << "| field | res | steps | shadow | lights | strategy | GPU ms | CPU ms | samples | GPU G "
-          "samples/s | GPU/CPU | note |\n"
-       << "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |\n";
-    for (const Row& r : rows) {
-        const double gs = r.gpuMs > 0 ? double(r.samples) / (r.gpuMs * 1e-3) / 1e9 : 0.0;
-        const double ratio = r.gpuMs > 0 && r.cpuMs > 0 ? r.cpuMs / r.gpuMs : 0.0;
-        csv << r.field << ',' << r.res << ',' << r.steps << ',' << r.shadow << ',' << r.lights
-            << ',' << r.strategy << ',' << r.gpuMs << ',' << r.cpuMs << ',' << r.samples << ','
-            << r.shadowSamples << ',' << gs << ',' << ratio << ',' << r.note << '\n';
-        md << "| " << r.field << " | " << r.res << " | " << r.steps << " | " << r.shadow << " | "
-           << r.lights << " | " << r.strategy << " | " << (r.gpuMs > 0 ? fmt("%.2f", r.gpuMs) : "-")
-           << " | " << (r.cpuMs > 0 ? fmt("%.1f", r.cpuMs) : "-") << " | "
-           << (r.samples ? fmt("%.3g", double(r.samples)) : "-") << " | "
-           << (gs > 0 ? fmt("%.1f", gs) : "-") << " | " << (ratio > 0 ? fmt("%.0fx", ratio) : "-")
-           << " | " << r.note << " |\n";
+    // Shadow strategies over 1, 2, 4, 8, 32 lights.
+    for (int lights : {1, 2, 4, 8, 32})
+        for (ShadowStrategy st : {ShadowStrategy::Inline, ShadowStrategy::PerLight})
+            if (lights > 1 || st == ShadowStrategy::Inline)
+                run("grid", gridSpec, Res{1920, 1080}, 100, 10, lights, st, true,
+                    "strategy sweep");
+    const std::vector<Res> resolutions =
+        quick ? std::vector<Res>{{480, 270}} : std::vector<Res>{{480, 270}, {1920, 1080}};
+    const std::vector<int> stepsList =
+        quick ? std::vector<int>{10, 100} : std::vector<int>{10, 100, 1000, 10000};
+    for (int field = 0; field < 2; ++field) {
+        const std::string name = field == 0 ? "grid" : "procedural";
+        const DensitySpec& spec = field == 0 ? gridSpec : proc;
+        for (Res r : resolutions)
+            for (int steps : stepsList)
+                for (int shadow : {0, 10, 100})
+                    for (int lights : {1, 4, 32}) {
+                        if (shadow == 0 && lights > 1)
+                            continue;  // no shadow work: lights only add phase terms
+                        run(name, spec, r, steps, shadow, lights, ShadowStrategy::Inline, true, "");
+                        if (lights > 1 && shadow > 0)
+                            run(name, spec, r, steps, shadow, lights, ShadowStrategy::PerLight,
+                                true, "");
+                    }
     }
-    std::ofstream(outDir + "/render-bench.md") << md.str();
-    std::printf("%s", md.str().c_str());
+
+    std::printf("%s", writeResults().c_str());
     return 0;
 }

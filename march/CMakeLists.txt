@@ -1,5 +1,5 @@
 if(VDBMARCH_CUDA)
-  add_library(vdbmarch_march STATIC render_cpu.cpp render_cuda.cu)
+  add_library(vdbmarch_march STATIC render_cpu.cpp isolate.cpp render_cuda.cu)
   target_link_libraries(vdbmarch_march PUBLIC CUDA::cudart_static)
   set_target_properties(vdbmarch_march PROPERTIES CUDA_SEPARABLE_COMPILATION OFF)
   # --expt-relaxed-constexpr: std::numeric_limits and friends in NanoVDB's headers;
@@ -8,8 +8,11 @@ if(VDBMARCH_CUDA)
   target_compile_options(vdbmarch_march PRIVATE
     $<$<COMPILE_LANGUAGE:CUDA>:--expt-relaxed-constexpr --extended-lambda -lineinfo --fmad=false>)
   target_compile_definitions(vdbmarch_march PUBLIC VDBMARCH_HAVE_CUDA)
+  # Blocks per SM the compiler must leave registers for (caps registers; 0: its own choice).
+  set(VDBMARCH_CUDA_MIN_BLOCKS 0 CACHE STRING "__launch_bounds__ min blocks per SM of the render kernel")
+  target_compile_definitions(vdbmarch_march PRIVATE VDBM_CUDA_MIN_BLOCKS=${VDBMARCH_CUDA_MIN_BLOCKS})
 else()
-  add_library(vdbmarch_march STATIC render_cpu.cpp render_cuda_stub.cpp)
+  add_library(vdbmarch_march STATIC render_cpu.cpp isolate.cpp render_cuda_stub.cpp)
 endif()
 target_include_directories(vdbmarch_march PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(vdbmarch_march PUBLIC vdbmarch_density TBB::tbb)

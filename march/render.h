@@ -37,6 +37,10 @@ struct RenderStats {
     uint64_t shadowSamples = 0;
     double seconds = 0.0;       ///< rendering (CUDA: kernels and the copy back)
     double setupSeconds = 0.0;  ///< CUDA: device allocation and upload
+    // CUDA: what the compiler and the occupancy calculator say of the kernel that ran.
+    int registers = 0;        ///< registers per thread
+    int localBytes = 0;       ///< local memory (spills) per thread
+    double occupancy = 0.0;   ///< resident warps per SM / the SM's maximum
 };
 
 /// Called with the finished fraction in [0, 1]; from one thread at a time.
@@ -62,6 +66,10 @@ struct CudaDevice {
     int multiprocessors = 0;
 };
 CudaDevice probeCuda();
+
+/// Device-to-device copy bandwidth of the first CUDA device in GB/s (bytes read + written over
+/// time), measured with a 1 GiB buffer; 0 when no device is available.
+double measureCudaBandwidth();
 
 /// Renders on the first CUDA device; throws std::runtime_error naming the CUDA call and the
 /// error when anything fails (no device, out of memory, a failed launch).

@@ -91,9 +91,17 @@ template <int G, class Lights>
 using PolicyFor = std::conditional_t<(G > 1), LaneLights<G>, Lights>;
 
 /// Renders pixels [first, first + count) of the image; G lanes per pixel.
+// Threads per block, and the blocks per SM the compiler must leave registers for
+// (VDBMARCH_CUDA_MIN_BLOCKS, a CMake cache option; 0: the compiler's choice).
+constexpr int kBlock = 128;
+#if VDBM_CUDA_MIN_BLOCKS > 0
+#define VDBM_LAUNCH_BOUNDS __launch_bounds__(kBlock, VDBM_CUDA_MIN_BLOCKS)
+#else
+#define VDBM_LAUNCH_BOUNDS __launch_bounds__(kBlock)
+#endif
+
 template <Attenuation A, class Field, class Lights, int G>
-__global__ void __launch_bounds__(128)
-    renderKernel(const Field field, const SceneView view, int first, int count, float4* out,
+__global__ void VDBM_LAUNCH_BOUNDS renderKernel(const Field field, const SceneView view, int first, int count, float4* out,
                  unsigned long long* counters)
 {
     const int tid = blockIdx.x * blockDim.x + threadIdx.x;
@@ -173,7 +181,45 @@ decltype(auto) dispatchDeviceField(const DensitySpec& spec, const nanovdb::Float
     return f(sum);
 }
 
+/// Registers, spills and occupancy of the kernel about to run, into the render's stats.
+void kernelInfo(const void* kernel, RenderStats& stats)
+{
+    cudaFuncAttributes attr{};
+    VDBM_CUDA_CHECK(cudaFuncGetAttributes(&attr, kernel));
+    int blocks = 0, device = 0, maxThreads = 0;
+    VDBM_CUDA_CHECK(cudaOccupancyMaxActiveBlocksPerMultiprocessor(&blocks, kernel, kBlock, 0));
+    VDBM_CUDA_CHECK(cudaGetDevice(&device));
+    VDBM_CUDA_CHECK(
+        cudaDeviceGetAttribute(&maxThreads, cudaDevAttrMaxThreadsPerMultiProcessor, device));
+    stats.registers = attr.numRegs;
+    stats.localBytes = int(attr.localSizeBytes);
+    stats.occupancy = maxThreads > 0 ? double(blocks * kBlock) / maxThreads : 0.0;
+}
+
 }  // namespace
+
+double measureCudaBandwidth()
+{
+    if (!probeCuda().available) return 0.0;
+    const size_t bytes = size_t(1) << 30;
+    DeviceArray<char> a(bytes, "the bandwidth test"), b(bytes, "the bandwidth test");
+    VDBM_CUDA_CHECK(cudaMemset(a.ptr, 1, bytes));
+    VDBM_CUDA_CHECK(cudaMemcpy(b.ptr, a.ptr, bytes, cudaMemcpyDeviceToDevice));  // warm-up
+    cudaEvent_t start, stop;
+    VDBM_CUDA_CHECK(cudaEventCreate(&start));
+    VDBM_CUDA_CHECK(cudaEventCreate(&stop));
+    const int reps = 10;
+    VDBM_CUDA_CHECK(cudaEventRecord(start));
+    for (int i = 0; i < reps; ++i)
+        VDBM_CUDA_CHECK(cudaMemcpy(b.ptr, a.ptr, bytes, cudaMemcpyDeviceToDevice));
+    VDBM_CUDA_CHECK(cudaEventRecord(stop));
+    VDBM_CUDA_CHECK(cudaEventSynchronize(stop));
+    float ms = 0.0f;
+    VDBM_CUDA_CHECK(cudaEventElapsedTime(&ms, start, stop));
+    cudaEventDestroy(start);
+    cudaEventDestroy(stop);
+    return 2.0 * double(bytes) * reps / (double(ms) * 1e-3) / 1e9;
+}
 
 CudaDevice probeCuda()
 {
@@ -227,6 +273,7 @@ RenderStats renderCuda(const DensitySpec& density, const RenderJob& job, Image& 
     VDBM_CUDA_CHECK(cudaMemset(counters.ptr, 0, 2 * sizeof(unsigned long long)));
     VDBM_CUDA_CHECK(cudaDeviceSynchronize());
 
+    RenderStats stats;
     SceneView view = makeSceneView(job, lights.ptr);
     const int lanes = strategy == ShadowStrategy::PerLight ? lanesFor(view.lightCount) : 1;
     const auto start = std::chrono::steady_clock::now();
@@ -240,14 +287,15 @@ RenderStats renderCuda(const DensitySpec& density, const RenderJob& job, Image& 
                     using Lights = decltype(l);
                     const auto launch = [&](auto g) {
                         constexpr int G = decltype(g)::value;
-                        constexpr int kBlock = 128;
+                        const auto kernel = renderKernel<decltype(a)::value, Field, Lights, G>;
+                        kernelInfo(reinterpret_cast<const void*>(kernel), stats);
                         // Bands of about 2^20 threads: progress between them, and no launch
                         // long enough to trip a display watchdog.
                         const int band = std::max(1, (1 << 20) / G);
                         for (size_t first = 0; first < pixels; first += size_t(band)) {
                             const int count = int(std::min(size_t(band), pixels - first));
                             const int blocks = int((size_t(count) * G + kBlock - 1) / kBlock);
-                            renderKernel<decltype(a)::value, Field, Lights, G><<<blocks, kBlock>>>(
+                            kernel<<<blocks, kBlock>>>(
                                 field, view, int(first), count, frame.ptr, counters.ptr);
                             VDBM_CUDA_CHECK(cudaGetLastError());
                             if (progress) {
@@ -277,7 +325,6 @@ RenderStats renderCuda(const DensitySpec& density, const RenderJob& job, Image& 
     VDBM_CUDA_CHECK(cudaMemcpy(counts, counters.ptr, sizeof counts, cudaMemcpyDeviceToHost));
     const auto end = std::chrono::steady_clock::now();
 
-    RenderStats stats;
     stats.backend = "cuda";
     stats.device = dev.name + (lanes > 1 ? ", per-light " + std::to_string(lanes) + " lanes" : "");
     stats.densitySamples = counts[0] + counts[1];

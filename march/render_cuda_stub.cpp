@@ -12,6 +12,8 @@ CudaDevice probeCuda()
     return d;
 }
 
+double measureCudaBandwidth() { return 0.0; }
+
 RenderStats renderCuda(const DensitySpec&, const RenderJob&, Image&, ShadowStrategy,
                        const ProgressFn&)
 {

@@ -7,9 +7,10 @@ add_executable(vdbmarch_tests
   test_density.cpp
   test_scene.cpp
   test_cli.cpp
-  test_volume.cpp)
+  test_volume.cpp
+  test_mesh.cpp)
 find_package(OpenVDB REQUIRED)
-target_link_libraries(vdbmarch_tests PRIVATE vdbmarch_cli vdbmarch_volume OpenVDB::openvdb GTest::gtest_main)
+target_link_libraries(vdbmarch_tests PRIVATE vdbmarch_cli vdbmarch_volume vdbmarch_mesh OpenVDB::openvdb GTest::gtest_main)
 target_compile_definitions(vdbmarch_tests PRIVATE
   VDBMARCH_EXE="$<TARGET_FILE:vdbmarch>"
   VDBMARCH_DATA="${PROJECT_SOURCE_DIR}/data")

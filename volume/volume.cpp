@@ -14,12 +14,9 @@
 
 #include <tbb/parallel_for.h>
 
-#include <fcntl.h>
-#include <sys/resource.h>
-#include <sys/wait.h>
-#include <unistd.h>
+#include "march/isolate.h"
 
-#include <csignal>
+
 #include <filesystem>
 
 #include <cmath>
@@ -145,98 +142,44 @@ std::string gridList(const openvdb::GridPtrVec& grids)
     return s.empty() ? "none" : s;
 }
 
-/// Parses a VDB file in a child process. OpenVDB trusts the sizes and counts it reads, so a
-/// truncated or corrupted file can make it crash, hang or allocate without bound; the child
-/// runs under a memory and time limit, checks that the file was read to its end, and sends the
-/// grids back re-serialized by OpenVDB itself (uncompressed), which the parent then parses
-/// safely. The child does only serial work (no TBB), so forking a threaded process is safe.
+/// Parses a VDB file in a child process (march/isolate.h). OpenVDB trusts the sizes and counts
+/// it reads, so a truncated or corrupted file can make it crash, hang or allocate without bound;
+/// the child checks that the file was read to its end, and sends the grids back re-serialized
+/// by OpenVDB itself (uncompressed), which the parent then parses safely.
 std::string parseInChild(const std::string& path, uint64_t fileSize)
 {
-    int fds[2];
-    if (::pipe(fds) != 0) fail(path, std::string("cannot read: pipe: ") + std::strerror(errno));
-    std::fflush(nullptr);
-    const pid_t pid = ::fork();
-    if (pid < 0) fail(path, std::string("cannot read: fork: ") + std::strerror(errno));
-    if (pid == 0) {
-        ::close(fds[0]);
-        // glibc's heap-corruption reports would only repeat what the parent says.
-        const int devnull = ::open("/dev/null", O_WRONLY);
-        if (devnull >= 0) ::dup2(devnull, 2);
-        // The budget comes on top of what the process already maps (a CUDA context reserves
-        // many GiB of address space before any file is read).
-        unsigned long long mappedPages = 0;
-        if (FILE* statm = std::fopen("/proc/self/statm", "r")) {
-            if (std::fscanf(statm, "%llu", &mappedPages) != 1) mappedPages = 0;
-            std::fclose(statm);
-        }
-        const rlim_t limit = rlim_t(mappedPages) * rlim_t(::sysconf(_SC_PAGESIZE)) +
-                             rlim_t(2ull << 30) + rlim_t(fileSize) * 64;
-        const struct rlimit as {
-            limit, limit
-        };
-        ::setrlimit(RLIMIT_AS, &as);
-        ::alarm(unsigned(30 + fileSize / (8 << 20)));
-        auto send = [&](char tag, const std::string& body) {
-            std::string msg(1, tag);
-            msg += body;
-            size_t off = 0;
-            while (off < msg.size()) {
-                const ssize_t n = ::write(fds[1], msg.data() + off, msg.size() - off);
-                if (n <= 0) break;
-                off += size_t(n);
+    const IsolatedResult r = runIsolated(
+        [&]() -> std::string {
+            try {
+                std::ifstream in(path, std::ios::binary);
+                in.exceptions(std::ios::failbit | std::ios::badbit);
+                openvdb::io::Stream stream(in, false);
+                openvdb::GridPtrVecPtr grids = stream.getGrids();
+                const auto pos = in.tellg();
+                if (pos < 0 || uint64_t(pos) != fileSize)
+                    throw std::runtime_error("truncated or corrupt VDB file (read " +
+                                             std::to_string(int64_t(pos)) + " of " +
+                                             std::to_string(fileSize) + " bytes)");
+                std::ostringstream os(std::ios::binary);
+                openvdb::io::Stream out(os);
+                out.setCompression(openvdb::io::COMPRESS_NONE);
+                out.write(*grids);
+                return os.str();
+            } catch (const std::ios_base::failure&) {
+                throw std::runtime_error("truncated or corrupt VDB file (read past its end)");
+            } catch (const std::bad_alloc&) {
+                throw std::runtime_error("corrupt VDB file (an impossible size was read)");
+            } catch (const std::runtime_error&) {
+                throw;
+            } catch (const std::exception& e) {
+                throw std::runtime_error(std::string("corrupt or unreadable VDB file: ") +
+                                         e.what());
             }
-            ::close(fds[1]);
-            ::_exit(0);
-        };
-        try {
-            std::ifstream in(path, std::ios::binary);
-            in.exceptions(std::ios::failbit | std::ios::badbit);
-            openvdb::io::Stream stream(in, false);
-            openvdb::GridPtrVecPtr grids = stream.getGrids();
-            const auto pos = in.tellg();
-            if (pos < 0 || uint64_t(pos) != fileSize)
-                send('E', "truncated or corrupt VDB file (read " + std::to_string(int64_t(pos)) +
-                              " of " + std::to_string(fileSize) + " bytes)");
-            std::ostringstream os(std::ios::binary);
-            openvdb::io::Stream out(os);
-            out.setCompression(openvdb::io::COMPRESS_NONE);
-            out.write(*grids);
-            send('D', os.str());
-        } catch (const std::ios_base::failure&) {
-            send('E', "truncated or corrupt VDB file (read past its end)");
-        } catch (const std::bad_alloc&) {
-            send('E', "corrupt VDB file (an impossible size was read)");
-        } catch (const std::exception& e) {
-            send('E', std::string("corrupt or unreadable VDB file: ") + e.what());
-        } catch (...) {
-            send('E', "cannot read VDB file");
-        }
-        ::_exit(0);
-    }
-    ::close(fds[1]);
-    std::string data;
-    char buf[1 << 16];
-    for (;;) {
-        const ssize_t n = ::read(fds[0], buf, sizeof buf);
-        if (n < 0 && errno == EINTR) continue;
-        if (n <= 0) break;
-        data.append(buf, size_t(n));
-    }
-    ::close(fds[0]);
-    int status = 0;
-    while (::waitpid(pid, &status, 0) < 0 && errno == EINTR) {
-    }
-    if (WIFSIGNALED(status)) {
-        const int sig = WTERMSIG(status);
-        fail(path, std::string("corrupt VDB file (the reader ") +
-                       (sig == SIGALRM   ? "timed out"
-                        : sig == SIGKILL ? "ran out of memory"
-                                         : "crashed") +
-                       ", signal " + std::to_string(sig) + ")");
-    }
-    if (data.empty()) fail(path, "corrupt VDB file (the reader stopped without an answer)");
-    if (data[0] == 'E') fail(path, data.substr(1));
-    return data.substr(1);
+        },
+        (2ull << 30) + fileSize * 64, unsigned(30 + fileSize / (8 << 20)));
+    if (r.ok) return r.data;
+    if (r.error.rfind("the reader", 0) == 0) fail(path, "corrupt VDB file (" + r.error + ")");
+    fail(path, r.error);
 }
 
 openvdb::GridPtrVecPtr readAllGrids(const std::string& path)

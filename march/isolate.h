@@ -1,0 +1,25 @@
+// Running a parser of untrusted files where its crash, hang or unbounded allocation cannot take
+// the process with it: a forked child under an address-space and time limit.
+#pragma once
+
+#include <cstdint>
+#include <functional>
+#include <string>
+
+namespace vdbm {
+
+struct IsolatedResult {
+    bool ok = false;
+    std::string data;   ///< what `work` returned (ok)
+    std::string error;  ///< why not (!ok): the child's exception text, or how it died
+};
+
+/// Runs `work` in a forked child with `extraBytes` of address space on top of what the process
+/// already maps (a CUDA context reserves many GiB before any file is read) and `seconds` of
+/// time; returns its string, the message of an exception it threw, or "the reader crashed /
+/// timed out / ran out of memory (signal N)". `work` must do only serial work: forking a
+/// threaded process leaves only this thread in the child. The child's stderr goes to /dev/null.
+IsolatedResult runIsolated(const std::function<std::string()>& work, uint64_t extraBytes,
+                           unsigned seconds);
+
+}  // namespace vdbm
