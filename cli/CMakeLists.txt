@@ -2,7 +2,7 @@
 # executable. Only this folder links OpenImageIO, and only when it is found.
 add_library(vdbmarch_cli STATIC scene.cpp image_io.cpp progress.cpp)
 target_include_directories(vdbmarch_cli PUBLIC ${PROJECT_SOURCE_DIR})
-target_link_libraries(vdbmarch_cli PUBLIC vdbmarch_march vdbmarch_volume nlohmann_json::nlohmann_json OpenEXR::OpenEXR)
+target_link_libraries(vdbmarch_cli PUBLIC vdbmarch_march vdbmarch_volume vdbmarch_mesh nlohmann_json::nlohmann_json OpenEXR::OpenEXR)
 if(VDBMARCH_PNG)
   find_package(OpenImageIO CONFIG QUIET)
   if(OpenImageIO_FOUND)

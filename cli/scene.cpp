@@ -304,6 +304,86 @@ void readGridField(const Reader& r, const std::string& sceneFile, const SceneOpt
     scene.density.gridOwner = scene.grid;
 }
 
+/// The mesh's placement: {"translate": [x, y, z], "scale": s or [x, y, z], "rotate": [x, y, z]
+/// degrees about x, then y, then z} applied as scale, rotate, translate; or {"matrix": 12 or 16
+/// numbers, row-major}.
+Affine readTransform(const Reader& r)
+{
+    r.allow({"translate", "scale", "rotate", "matrix"});
+    Affine a;
+    if (r.has("matrix")) {
+        if (r.has("translate") || r.has("scale") || r.has("rotate"))
+            r.fail("give either 'matrix' or translate/scale/rotate");
+        const json& m = r.raw("matrix");
+        if (!m.is_array() || (m.size() != 12 && m.size() != 16))
+            r.failAt(r.child("matrix"), "expected 12 or 16 numbers (row-major)");
+        for (size_t i = 0; i < m.size(); ++i) {
+            if (!m[i].is_number() || !std::isfinite(m[i].get<double>()))
+                r.failAt(r.child("matrix") + "[" + std::to_string(i) + "]", "expected a number");
+            if (i < 12) a.m[i] = m[i].get<float>();
+        }
+    } else {
+        const Vec3 s = r.vec3("scale", Vec3(1.0f), -1e12, 1e12, true);
+        const Vec3 deg = r.vec3("rotate", Vec3(0.0f), -1e6, 1e6);
+        const Vec3 t = r.vec3("translate", Vec3(0.0f));
+        const double rx = deg.x * kPi / 180.0, ry = deg.y * kPi / 180.0, rz = deg.z * kPi / 180.0;
+        const double cx = std::cos(rx), sx = std::sin(rx), cy = std::cos(ry), sy = std::sin(ry),
+                     cz = std::cos(rz), sz = std::sin(rz);
+        // R = Rz * Ry * Rx (x first).
+        const double R[3][3] = {{cz * cy, cz * sy * sx - sz * cx, cz * sy * cx + sz * sx},
+                                {sz * cy, sz * sy * sx + cz * cx, sz * sy * cx - cz * sx},
+                                {-sy, cy * sx, cy * cx}};
+        for (int i = 0; i < 3; ++i) {
+            for (int j = 0; j < 3; ++j) a.m[4 * i + j] = float(R[i][j] * s[j]);
+            a.m[4 * i + 3] = t[i];
+        }
+    }
+    const float* m = a.m;
+    const double det = double(m[0]) * (double(m[5]) * m[10] - double(m[6]) * m[9]) -
+                       double(m[1]) * (double(m[4]) * m[10] - double(m[6]) * m[8]) +
+                       double(m[2]) * (double(m[4]) * m[9] - double(m[5]) * m[8]);
+    if (!(std::fabs(det) > 1e-30)) r.fail("the transform is singular (determinant 0)");
+    return a;
+}
+
+/// "bounds": {"mesh": "shape.obj", "transform": {...}, "parity": false}. The mesh must be
+/// closed unless "parity" is true (then crossings bound it by parity, with a warning).
+void readBounds(const Reader& r, const std::string& sceneFile, Scene& scene)
+{
+    r.allow({"mesh", "transform", "parity"});
+    const std::string file = r.string("mesh", "");
+    if (file.empty()) r.fail("missing key 'mesh'");
+    const std::filesystem::path base = std::filesystem::path(sceneFile).parent_path();
+    const std::string path =
+        std::filesystem::path(file).is_absolute() ? file : (base / file).string();
+    const Affine toWorld =
+        r.has("transform") ? readTransform(r.sub(r.raw("transform"), r.child("transform")))
+                           : Affine{};
+    const bool parity = r.boolean("parity", false);
+    TriangleMesh mesh;
+    try {
+        mesh = loadMesh(path, toWorld);
+    } catch (const MeshError& e) {
+        r.failAt(r.child("mesh"), e.what());
+    }
+    const MeshReport report = analyzeMesh(mesh);
+    if (!report.closed()) {
+        const std::string what = path + ": the mesh is not closed (" +
+                                 std::to_string(report.boundaryEdges) + " boundary edges, " +
+                                 std::to_string(report.nonManifoldEdges) + " non-manifold edges)";
+        if (!parity)
+            r.failAt(r.child("mesh"), what + "; set \"parity\": true to bound by crossing parity");
+        scene.warnings.push_back(what + "; bounding by crossing parity, as asked");
+    } else if (parity) {
+        scene.warnings.push_back(path + ": \"parity\" given, but the mesh is closed");
+    }
+    scene.meshReport = report;
+    scene.mesh = std::make_shared<MeshBvh>(buildBvh(mesh));
+    scene.density.hasBounds = true;
+    scene.density.bounds = scene.mesh->view();
+    scene.density.boundsOwner = scene.mesh;
+}
+
 void readRender(const Reader& r, Scene& scene)
 {
     r.allow({"resolution", "steps", "step_size", "step_size_voxels", "shadow_steps",
@@ -362,7 +442,7 @@ Scene parseScene(const std::string& text, const std::string& name, const SceneOp
             name + ": not valid JSON: " + (colon == std::string::npos ? what : what.substr(colon)));
     }
     const Reader r(root, "", name);
-    r.allow({"camera", "lights", "medium", "density", "render"});
+    r.allow({"camera", "lights", "medium", "density", "bounds", "render"});
     Scene scene;
     if (r.has("camera")) scene.job.camera = readCamera(Reader(r.raw("camera"), "camera", name));
     if (r.has("lights")) {
@@ -390,6 +470,7 @@ Scene parseScene(const std::string& text, const std::string& name, const SceneOp
     } else {
         scene.density.leaves.push_back(readField(Reader(density, "density", name)));
     }
+    if (r.has("bounds")) readBounds(Reader(r.raw("bounds"), "bounds", name), name, scene);
     if (r.has("render")) readRender(Reader(r.raw("render"), "render", name), scene);
     applyVoxelSteps(scene);
     return scene;

@@ -4,6 +4,7 @@
 
 #include "density/field.h"
 #include "march/render.h"
+#include "mesh/mesh.h"
 #include "volume/volume.h"
 
 #include <nlohmann/json_fwd.hpp>
@@ -26,7 +27,9 @@ struct Scene {
     float exposure = 0.0f;             ///< stops applied to the PNG preview
     float stepVoxels = 0.0f;           ///< primary step in voxels (0: not given in voxels)
     float shadowStepVoxels = 0.0f;
-    std::vector<std::string> warnings;  ///< from loading the grid
+    std::shared_ptr<MeshBvh> mesh;      ///< the "bounds" mesh's BVH, if any
+    MeshReport meshReport;
+    std::vector<std::string> warnings;  ///< from loading the grid or the mesh
 };
 
 /// How grids named by a scene are read.

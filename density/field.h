@@ -5,6 +5,7 @@
 
 #include "density/grid.h"
 #include "density/procedural.h"
+#include "mesh/bvh.h"
 
 #include <memory>
 #include <stdexcept>
@@ -116,36 +117,6 @@ struct FieldSum {
     }
 };
 
-/// What a scene's density is, on the host: one or more procedural leaves (summed), or one grid.
-struct DensitySpec {
-    std::vector<FieldLeaf> leaves;
-    bool hasGrid = false;
-    GridField grid;                         ///< host pointers
-    std::shared_ptr<const void> gridOwner;  ///< keeps the grid's buffer alive
-};
-
-/// Calls f(field) with the concrete field type: a single leaf as its own type, several as a sum.
-template <class F>
-decltype(auto) dispatchField(const DensitySpec& spec, F&& f)
-{
-    if (spec.hasGrid) {
-        if (!spec.leaves.empty())
-            throw std::invalid_argument("a grid cannot be summed with other fields");
-        return f(spec.grid);
-    }
-    if (spec.leaves.empty()) throw std::invalid_argument("the scene has no density field");
-    if (spec.leaves.size() == 1) return spec.leaves.front().visit(f);
-    if (spec.leaves.size() > size_t(FieldSum::kMaxLeaves))
-        throw std::invalid_argument("at most 8 density fields can be summed");
-    FieldSum sum;
-    for (const FieldLeaf& leaf : spec.leaves) sum.leaves[sum.count++] = leaf;
-    return f(sum);
-}
-
-}  // namespace vdbm
-
-namespace vdbm {
-
 /// The per-thread view of a field that the integrator samples. Procedural fields are their own
 /// sampler; grid fields return one holding a per-thread accessor.
 template <class Field>
@@ -167,6 +138,113 @@ template <class Density>
 VDBM_HOSTDEV FieldRaySampler<Density> alongRay(const Density& d, const Ray& r)
 {
     return {d, r};
+}
+
+/// A field bounded by a closed mesh: zero outside it, and rays march only over the parts of
+/// the field's segment that lie inside the mesh (integrator.h, forEachSegment).
+template <class Field>
+struct MeshBounded {
+    Field field;
+    MeshBoundsView mesh;
+
+    VDBM_HOSTDEV Bounds bounds() const { return field.bounds().intersected(mesh.box); }
+    VDBM_HOSTDEV float maxDensity() const { return field.maxDensity(); }
+    /// The hull of what is marched: the field's segment within the mesh's bounds.
+    VDBM_HOSTDEV bool clip(const Ray& r, float tmin, float tmax, Interval& out) const
+    {
+        Interval a;
+        if (!field.clip(r, tmin, tmax, a)) return false;
+        return clipRay(r, mesh.box, a.t0, a.t1, out);
+    }
+};
+
+/// The per-thread view of a MeshBounded field: the inner field's sampler (a reference for
+/// procedural fields, a grid accessor for grids) and the mesh.
+template <class Field>
+struct MeshBoundedSampler {
+    using Inner = decltype(makeSampler(std::declval<const Field&>()));
+    Inner inner;
+    const MeshBoundsView& mesh;
+
+    /// Density at a point: the inner field's inside the mesh (crossing parity along +x), else 0.
+    /// Point queries cost a traversal; the integrator samples along rays instead.
+    VDBM_HOSTDEV float operator()(Vec3 p) const
+    {
+        const ShearedRay r(Ray{p, Vec3(1.0f, 0.0f, 0.0f)});
+        return (mesh.crossingsAfter(r, 0.0f) & 1u) ? inner(p) : 0.0f;
+    }
+    VDBM_HOSTDEV bool clip(const Ray& r, float tmin, float tmax, Interval& out) const
+    {
+        Interval a;
+        if (!inner.clip(r, tmin, tmax, a)) return false;
+        return clipRay(r, mesh.box, a.t0, a.t1, out);
+    }
+};
+
+template <class Field>
+VDBM_HOSTDEV MeshBoundedSampler<Field> makeSampler(const MeshBounded<Field>& f)
+{
+    return MeshBoundedSampler<Field>{makeSampler(f.field), f.mesh};
+}
+
+/// Along a ray, inside an interval, a bounded field is its inner field.
+template <class Field>
+VDBM_HOSTDEV auto alongRay(const MeshBoundedSampler<Field>& s, const Ray& r)
+{
+    return alongRay(s.inner, r);
+}
+
+template <class D>
+struct IsMeshBounded : std::false_type {
+};
+template <class Field>
+struct IsMeshBounded<MeshBoundedSampler<Field>> : std::true_type {
+};
+
+/// What a scene's density is, on the host: one or more procedural leaves (summed), or one grid;
+/// optionally bounded by a mesh.
+struct DensitySpec {
+    std::vector<FieldLeaf> leaves;
+    bool hasGrid = false;
+    GridField grid;                         ///< host pointers
+    std::shared_ptr<const void> gridOwner;  ///< keeps the grid's buffer alive
+    bool hasBounds = false;
+    MeshBoundsView bounds;                    ///< host pointers
+    std::shared_ptr<const void> boundsOwner;  ///< keeps the BVH alive
+};
+
+/// Calls f(field) with the concrete field type: a single leaf as its own type, several as a sum.
+template <class F>
+decltype(auto) dispatchField(const DensitySpec& spec, F&& f)
+{
+    // Mesh-bounded scenes take two kernels more (grid, or any procedural fields as a sum);
+    // scenes without a mesh run no BVH code.
+    if (spec.hasBounds) {
+        if (spec.hasGrid) {
+            if (!spec.leaves.empty())
+                throw std::invalid_argument("a grid cannot be summed with other fields");
+            return f(MeshBounded<GridField>{spec.grid, spec.bounds});
+        }
+        if (spec.leaves.empty()) throw std::invalid_argument("the scene has no density field");
+        if (spec.leaves.size() > size_t(FieldSum::kMaxLeaves))
+            throw std::invalid_argument("at most 8 density fields can be summed");
+        MeshBounded<FieldSum> sum;
+        for (const FieldLeaf& leaf : spec.leaves) sum.field.leaves[sum.field.count++] = leaf;
+        sum.mesh = spec.bounds;
+        return f(sum);
+    }
+    if (spec.hasGrid) {
+        if (!spec.leaves.empty())
+            throw std::invalid_argument("a grid cannot be summed with other fields");
+        return f(spec.grid);
+    }
+    if (spec.leaves.empty()) throw std::invalid_argument("the scene has no density field");
+    if (spec.leaves.size() == 1) return spec.leaves.front().visit(f);
+    if (spec.leaves.size() > size_t(FieldSum::kMaxLeaves))
+        throw std::invalid_argument("at most 8 density fields can be summed");
+    FieldSum sum;
+    for (const FieldLeaf& leaf : spec.leaves) sum.leaves[sum.count++] = leaf;
+    return f(sum);
 }
 
 }  // namespace vdbm

@@ -1,6 +1,7 @@
 // Attenuation variants: four ways to carry transmittance T along a march of fixed steps.
 //
-// A segment is marched with a constant step dt; the per-step factor for density rho is
+// A segment is marched with a constant step dt (begin() starts a segment; T carries over from
+// the previous one, so a ray may be marched over several inside intervals); the per-step factor for density rho is
 // b^rho with b = exp(-sigma_t dt), so after steps of densities rho_1..rho_n
 //     T = T_0 * exp(-sigma_t * dt * sum rho_j).
 // The variants compute that number differently (design.md, "Attenuation variants"):
@@ -52,7 +53,7 @@ struct Transmittance;
 template <>
 struct Transmittance<Attenuation::Incremental> {
     Vec3 hi{1.0f}, lo{0.0f};
-    Vec3 sigmaDt;
+    Vec3 sigmaDt{0.0f};
     VDBM_HOSTDEV void begin(Vec3 sigmaT, float dt) { sigmaDt = sigmaT * dt; }
     VDBM_HOSTDEV VDBM_FORCEINLINE void add(float rho)
     {
@@ -86,8 +87,8 @@ struct Transmittance<Attenuation::Incremental> {
 template <>
 struct Transmittance<Attenuation::Powf> {
     Vec3 t0{1.0f};  // T at the start of the segment
-    Vec3 base;      // b = exp(-sigma_t dt)
-    Vec3 residual;  // log(b) + sigma_t dt: what rounding b lost
+    Vec3 base{1.0f};      // b = exp(-sigma_t dt)
+    Vec3 residual{0.0f};  // log(b) + sigma_t dt: what rounding b lost
     CompensatedSum s;
     VDBM_HOSTDEV void begin(Vec3 sigmaT, float dt)
     {
@@ -138,7 +139,7 @@ struct Transmittance<Attenuation::Pow> {
 
 template <>
 struct Transmittance<Attenuation::OpticalDepth> {
-    Vec3 sigmaT;
+    Vec3 sigmaT{0.0f};
     float dt = 0.0f;
     bool grey = false;     // one exp serves all three channels
     CompensatedSum depth;  // sum of rho * dt over all segments

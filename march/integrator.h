@@ -52,6 +52,23 @@ VDBM_HOSTDEV VDBM_FORCEINLINE int nextSample(const RaySampler& density, float t0
     return i + 1;
 }
 
+/// Calls f(Interval) for each part of the ray with t in [tmin, tmax] that is marched, in order,
+/// until f returns false: the field's one clipped segment, or (meshbounded fields, field.h) the
+/// inside intervals of its mesh within that segment.
+template <class Density, class F>
+VDBM_HOSTDEV VDBM_FORCEINLINE void forEachSegment(const Density& density, const Ray& ray,
+                                                  float tmin, float tmax, F&& f)
+{
+    if constexpr (IsMeshBounded<Density>::value) {
+        Interval hull;
+        if (!density.inner.clip(ray, tmin, tmax, hull)) return;
+        density.mesh.insideIntervals(ray, hull.t0, hull.t1, f);
+    } else {
+        Interval seg;
+        if (density.clip(ray, tmin, tmax, seg)) f(seg);
+    }
+}
+
 struct RaySample {
     Vec3 radiance{0.0f};
     Vec3 transmittance{1.0f};
@@ -81,29 +98,31 @@ VDBM_HOSTDEV inline Vec3 lightArriving(const Density& density, const SceneView& 
     const int m = s.march.shadowSteps;
     if (m <= 0 && s.march.shadowStepSize <= 0.0f) return e;
     const Ray shadow{x, toLight};
-    Interval seg;
-    if (!density.clip(shadow, 0.0f, tmax, seg)) return e;
-    const int n = stepsFor(seg.length, m, s.march.shadowStepSize);
-    const float dt = seg.length / float(n);
-    const float t0 = seg.t0;
     const float u = s.march.jitter ? hashToUnit(key) : 0.5f;
     Transmittance<A> tr;
-    tr.begin(s.medium.sigmaT(), dt);
     const auto along = alongRay(density, shadow);
     const bool cutoff = s.march.cutoff > 0.0f;
     uint64_t taken = 0;
-    for (int j = 0; j < n;) {
-        const float rho = along(t0 + (float(j) + u) * dt);
-        ++taken;
-        if (rho > 0.0f) {
-            tr.add(rho);
-            ++j;
-            // The (biased) cutoff ends shadow rays too; checked every 8 steps, T costs an exp.
-            if (cutoff && (j & 7) == 0 && maxComponent(tr.value()) < s.march.cutoff) break;
-        } else {
-            j = nextSample(along, t0, dt, u, j);
+    forEachSegment(density, shadow, 0.0f, tmax, [&](const Interval& seg) {
+        const int n = stepsFor(seg.length, m, s.march.shadowStepSize);
+        const float dt = seg.length / float(n);
+        const float t0 = seg.t0;
+        tr.begin(s.medium.sigmaT(), dt);
+        for (int j = 0; j < n;) {
+            const float rho = along(t0 + (float(j) + u) * dt);
+            ++taken;
+            if (rho > 0.0f) {
+                tr.add(rho);
+                ++j;
+                // The (biased) cutoff ends shadow rays too; checked every 8 steps, T costs an exp.
+                if (cutoff && (j & 7) == 0 && maxComponent(tr.value()) < s.march.cutoff)
+                    return false;
+            } else {
+                j = nextSample(along, t0, dt, u, j);
+            }
         }
-    }
+        return true;
+    });
     samples += taken;
     return e * tr.value();
 }
@@ -147,44 +166,48 @@ VDBM_HOSTDEV inline RaySample marchRay(const Density& density, const SceneView& 
                                        uint32_t key, const Lights& lights = Lights{})
 {
     RaySample out;
-    Interval seg;
-    if (!density.clip(ray, 0.0f, kInf, seg)) return out;
-    const int n = stepsFor(seg.length, s.march.steps, s.march.stepSize);
-    if (n <= 0) return out;
-    const float dt = seg.length / float(n);
-    const float t0 = seg.t0;
     const float u = s.march.jitter ? hashToUnit(key) : 0.5f;
     const Vec3 sigmaT = s.medium.sigmaT();
     const Vec3 albedo = s.medium.albedo();
     const bool grey = sigmaT.x == sigmaT.y && sigmaT.y == sigmaT.z;
     Transmittance<A> tr;
-    tr.begin(sigmaT, dt);
     Vec3 radiance{0.0f};
     const auto along = alongRay(density, ray);
     uint64_t taken = 0;
-    for (int i = 0; i < n;) {
-        const float ti = t0 + (float(i) + u) * dt;
-        const float rho = along(ti);
-        ++taken;
-        if (!(rho > 0.0f)) {
-            i = nextSample(along, t0, dt, u, i);
-            continue;
+    uint32_t stepBase = 0;  // steps of earlier segments: shadow-ray keys stay distinct
+    forEachSegment(density, ray, 0.0f, kInf, [&](const Interval& seg) {
+        const int n = stepsFor(seg.length, s.march.steps, s.march.stepSize);
+        if (n <= 0) return true;
+        const float dt = seg.length / float(n);
+        const float t0 = seg.t0;
+        tr.begin(sigmaT, dt);
+        for (int i = 0; i < n;) {
+            const float ti = t0 + (float(i) + u) * dt;
+            const float rho = along(ti);
+            ++taken;
+            if (!(rho > 0.0f)) {
+                i = nextSample(along, t0, dt, u, i);
+                continue;
+            }
+            if (s.march.cutoff > 0.0f && maxComponent(tr.value()) < s.march.cutoff) return false;
+            if (Lights::kAny && s.lightCount > 0) {
+                const Vec3 x = ray.at(ti);
+                const Vec3 t = tr.value();
+                const Vec3 stepAlpha =
+                    grey ? Vec3(-expm1f(-sigmaT.x * rho * dt))
+                         : Vec3(-expm1f(-sigmaT.x * rho * dt), -expm1f(-sigmaT.y * rho * dt),
+                                -expm1f(-sigmaT.z * rho * dt));
+                const Vec3 inscatter = lights.template operator()<A>(
+                    density, s, x, ray.dir, hashCombine(key, stepBase + uint32_t(i) + 1u),
+                    out.shadowSamples);
+                radiance += t * stepAlpha * albedo * inscatter;
+            }
+            tr.add(rho);
+            ++i;
         }
-        if (s.march.cutoff > 0.0f && maxComponent(tr.value()) < s.march.cutoff) break;
-        if (Lights::kAny && s.lightCount > 0) {
-            const Vec3 x = ray.at(ti);
-            const Vec3 t = tr.value();
-            const Vec3 stepAlpha =
-                grey ? Vec3(-expm1f(-sigmaT.x * rho * dt))
-                     : Vec3(-expm1f(-sigmaT.x * rho * dt), -expm1f(-sigmaT.y * rho * dt),
-                            -expm1f(-sigmaT.z * rho * dt));
-            const Vec3 inscatter = lights.template operator()<A>(
-                density, s, x, ray.dir, hashCombine(key, uint32_t(i) + 1u), out.shadowSamples);
-            radiance += t * stepAlpha * albedo * inscatter;
-        }
-        tr.add(rho);
-        ++i;
-    }
+        stepBase += uint32_t(n);
+        return true;
+    });
     out.primarySamples += taken;
     out.radiance = radiance;
     out.transmittance = tr.value();

@@ -163,8 +163,21 @@ decltype(auto) dispatchLanes(int lanes, F&& f)
 /// sample) and sums.
 template <class F>
 decltype(auto) dispatchDeviceField(const DensitySpec& spec, const nanovdb::FloatGrid* deviceGrid,
-                                   bool specialize, F&& f)
+                                   const MeshBoundsView& deviceBounds, bool specialize, F&& f)
 {
+    if (spec.hasBounds) {
+        if (spec.hasGrid) {
+            MeshBounded<GridField> b{spec.grid, deviceBounds};
+            b.field.grid = deviceGrid;
+            return f(b);
+        }
+        if (spec.leaves.empty() || spec.leaves.size() > size_t(FieldSum::kMaxLeaves))
+            throw std::invalid_argument("1 to 8 density fields are needed");
+        MeshBounded<FieldSum> b;
+        for (const FieldLeaf& leaf : spec.leaves) b.field.leaves[b.field.count++] = leaf;
+        b.mesh = deviceBounds;
+        return f(b);
+    }
     if (spec.hasGrid) {
         GridField g = spec.grid;
         g.grid = deviceGrid;
@@ -267,6 +280,24 @@ RenderStats renderCuda(const DensitySpec& density, const RenderJob& job, Image& 
     DeviceArray<char> grid(gridBytes, "the grid");
     if (gridBytes)
         VDBM_CUDA_CHECK(cudaMemcpy(grid.ptr, density.grid.grid, gridBytes, cudaMemcpyHostToDevice));
+    // A bounding mesh's BVH: nodes, triangles in leaf order, their ids.
+    const MeshBoundsView& hostBounds = density.bounds;
+    const bool mesh = density.hasBounds;
+    DeviceArray<BvhNode> meshNodes(mesh ? hostBounds.nodeCount : 0, "the mesh BVH");
+    DeviceArray<float> meshVerts(mesh ? 9 * size_t(hostBounds.triCount) : 0, "the mesh triangles");
+    DeviceArray<uint32_t> meshIds(mesh ? hostBounds.triCount : 0, "the mesh triangle ids");
+    MeshBoundsView deviceBounds = hostBounds;
+    if (mesh) {
+        VDBM_CUDA_CHECK(cudaMemcpy(meshNodes.ptr, hostBounds.nodes,
+                                   meshNodes.count * sizeof(BvhNode), cudaMemcpyHostToDevice));
+        VDBM_CUDA_CHECK(cudaMemcpy(meshVerts.ptr, hostBounds.verts,
+                                   meshVerts.count * sizeof(float), cudaMemcpyHostToDevice));
+        VDBM_CUDA_CHECK(cudaMemcpy(meshIds.ptr, hostBounds.triIds,
+                                   meshIds.count * sizeof(uint32_t), cudaMemcpyHostToDevice));
+        deviceBounds.nodes = meshNodes.ptr;
+        deviceBounds.verts = meshVerts.ptr;
+        deviceBounds.triIds = meshIds.ptr;
+    }
     const size_t pixels = size_t(job.width) * job.height;
     DeviceArray<float4> frame(pixels, "the framebuffer");
     DeviceArray<unsigned long long> counters(2, "the sample counters");
@@ -279,7 +310,7 @@ RenderStats renderCuda(const DensitySpec& density, const RenderJob& job, Image& 
     const auto start = std::chrono::steady_clock::now();
     const bool specialize = job.specializeKernels;
     dispatchDeviceField(
-        density, reinterpret_cast<const nanovdb::FloatGrid*>(grid.ptr), specialize,
+        density, reinterpret_cast<const nanovdb::FloatGrid*>(grid.ptr), deviceBounds, specialize,
         [&](const auto& field) {
             using Field = std::decay_t<decltype(field)>;
             dispatchAttenuation(job.march.attenuation, [&](auto a) {
