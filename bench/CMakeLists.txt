@@ -1,3 +1,11 @@
-# The render benchmark driver: no OpenImageIO, so it can be carried to the GPU machine.
+# Benchmark drivers: no OpenImageIO, so they can be carried to the GPU machine.
 add_executable(vdbmarch_bench render_bench.cpp)
 target_link_libraries(vdbmarch_bench PRIVATE vdbmarch_march vdbmarch_volume)
+
+if(VDBMARCH_CUDA)
+  add_executable(vdbmarch_bvh_bench bvh_bench.cpp bvh_gpu.cu)
+  target_compile_options(vdbmarch_bvh_bench PRIVATE $<$<COMPILE_LANGUAGE:CUDA>:--expt-relaxed-constexpr --fmad=false>)
+else()
+  add_executable(vdbmarch_bvh_bench bvh_bench.cpp bvh_gpu_stub.cpp)
+endif()
+target_link_libraries(vdbmarch_bvh_bench PRIVATE vdbmarch_mesh)

@@ -129,6 +129,9 @@ int runRender(const RenderOptions& o)
     Scene scene =
         isGridFile(o.input) ? sceneForGrid(o.input, o.gridName, so) : loadScene(o.input, so);
     printWarnings(o.input, scene.warnings, o.quiet);
+    if (scene.mesh && !o.quiet)
+        std::fprintf(stderr, "vdbmarch: bounded by a mesh of %zu triangles (BVH of %zu nodes, depth %d)\n",
+                     scene.meshReport.triangles, scene.mesh->nodes.size(), scene.mesh->depth);
     try {
         applyOverrides(o, scene);
         validateJob(scene.job);
@@ -261,8 +264,9 @@ int main(int argc, char** argv)
     render->add_flag("-q,--quiet", ro.quiet, "print nothing but errors");
 
     std::string infoFile;
-    CLI::App* info = app.add_subcommand("info", "describe the grids of a .vdb or .nvdb file");
-    info->add_option("file", infoFile, "grid file")->required();
+    CLI::App* info = app.add_subcommand(
+        "info", "describe the grids of a .vdb or .nvdb file, or a mesh (.obj, .ply, .stl, ...)");
+    info->add_option("file", infoFile, "grid or mesh file")->required();
 
     std::string convIn, convOut, convGrid;
     bool convNan = false;
@@ -298,7 +302,22 @@ int main(int argc, char** argv)
     try {
         if (*render) return runRender(ro);
         if (*info) {
-            for (const GridInfo& g : describeFile(infoFile)) printInfo(g);
+            if (isGridFile(infoFile)) {
+                for (const GridInfo& g : describeFile(infoFile)) printInfo(g);
+            } else {
+                size_t dropped = 0;
+                const TriangleMesh mesh = loadMesh(infoFile, Affine{}, &dropped);
+                const MeshReport r = analyzeMesh(mesh);
+                std::printf("mesh %s\n  triangles: %zu (%zu degenerate dropped), vertices: %zu "
+                            "(welded)\n  bbox: [%g, %g, %g] .. [%g, %g, %g]\n  closed: %s, "
+                            "manifold: %s (%zu boundary edges, %zu non-manifold edges)\n",
+                            infoFile.c_str(), r.triangles, dropped, r.vertices, r.bounds.lo.x,
+                            r.bounds.lo.y, r.bounds.lo.z, r.bounds.hi.x, r.bounds.hi.y,
+                            r.bounds.hi.z, r.closed() ? "yes" : "no", r.manifold() ? "yes" : "no",
+                            r.boundaryEdges, r.nonManifoldEdges);
+                if (!r.closed())
+                    std::printf("  as bounds: refused unless the scene sets \"parity\": true\n");
+            }
             return 0;
         }
         if (*convert) {

@@ -361,12 +361,17 @@ void readBounds(const Reader& r, const std::string& sceneFile, Scene& scene)
                            : Affine{};
     const bool parity = r.boolean("parity", false);
     TriangleMesh mesh;
+    size_t dropped = 0;
     try {
-        mesh = loadMesh(path, toWorld);
+        mesh = loadMesh(path, toWorld, &dropped);
     } catch (const MeshError& e) {
         r.failAt(r.child("mesh"), e.what());
     }
-    const MeshReport report = analyzeMesh(mesh);
+    MeshReport report = analyzeMesh(mesh);
+    report.degenerateDropped = dropped;
+    if (dropped)
+        scene.warnings.push_back(path + ": " + std::to_string(dropped) +
+                                 " degenerate triangles (zero area) dropped");
     if (!report.closed()) {
         const std::string what = path + ": the mesh is not closed (" +
                                  std::to_string(report.boundaryEdges) + " boundary edges, " +

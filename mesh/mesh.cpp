@@ -93,7 +93,7 @@ std::string readWithAssimp(const std::string& path)
 
 }  // namespace
 
-TriangleMesh loadMesh(const std::string& path, const Affine& toWorld)
+TriangleMesh loadMesh(const std::string& path, const Affine& toWorld, size_t* dropped)
 {
     uint64_t size = 0;
     {
@@ -107,7 +107,10 @@ TriangleMesh loadMesh(const std::string& path, const Affine& toWorld)
     // assimp asserts (aborts) or allocates without bound on some malformed files.
     const IsolatedResult r = runIsolated([&] { return readWithAssimp(path); },
                                          (2ull << 30) + 64 * size, unsigned(30 + size / (4 << 20)));
-    if (!r.ok) throw MeshError(path + ": " + r.error);
+    if (!r.ok) {
+        const bool impossible = r.error.find("bad_alloc") != std::string::npos;
+        throw MeshError(path + ": " + (impossible ? "corrupt mesh file (an impossible size was read)" : r.error));
+    }
     uint64_t counts[2];
     if (r.data.size() < sizeof counts) throw MeshError(path + ": the reader's answer is short");
     std::memcpy(counts, r.data.data(), sizeof counts);
@@ -121,7 +124,7 @@ TriangleMesh loadMesh(const std::string& path, const Affine& toWorld)
                 counts[1] * sizeof(uint32_t));
     if (raw.indices.empty()) throw MeshError(path + ": the file holds no triangles");
     for (Vec3& v : raw.vertices) v = toWorld.apply(v);
-    return cleanMesh(std::move(raw), path);
+    return cleanMesh(std::move(raw), path, dropped);
 }
 
 TriangleMesh cleanMesh(TriangleMesh mesh, const std::string& what, size_t* dropped)

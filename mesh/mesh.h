@@ -49,7 +49,9 @@ struct Affine {
 
 /// Reads a mesh file through assimp: triangulated, welded, degenerate triangles dropped,
 /// transformed by `toWorld`. Throws MeshError: unreadable file, no triangles, non-finite vertices.
-TriangleMesh loadMesh(const std::string& path, const Affine& toWorld = {});
+/// `dropped`, when given, receives the number of degenerate triangles removed.
+TriangleMesh loadMesh(const std::string& path, const Affine& toWorld = {},
+                      size_t* dropped = nullptr);
 
 /// Welds equal positions, drops zero-area and repeated-vertex triangles; counts what it dropped.
 /// Throws MeshError (naming `what`) on non-finite vertices or when no triangle is left.

@@ -2,6 +2,7 @@
 // skips, saying why.
 #include "gpu_harness.h"
 #include "march/render.h"
+#include "mesh/mesh.h"
 #include "test_util.h"
 #include "volume/volume.h"
 
@@ -195,6 +196,52 @@ TEST(Gpu, ProceduralRenderMatchesCpu)
             renderCpu(spec, job, cpu);
             renderCuda(spec, job, gpu, strategy);
             expectParity(cpu, gpu, 1e-4, std::to_string(fields) + " field(s)");
+        }
+    }
+}
+
+/// Mesh-bounded media on the device: the same BVH traversal and inside intervals as the CPU,
+/// so the same image and exactly the same sample counts (steps are taken per interval), for a
+/// grid and for a procedural field, bounded by one mesh and by two disjoint ones.
+TEST(Gpu, MeshBoundedRenderMatchesCpu)
+{
+    REQUIRE_CUDA();
+    TriangleMesh two = makeIcosphere(Vec3(-0.5f, 0.0f, 0.2f), 0.7f, 4);
+    const TriangleMesh cube = makeCube(Vec3(0.2f, -0.6f, -0.5f), Vec3(1.3f, 0.5f, 0.6f));
+    const uint32_t base = uint32_t(two.vertices.size());
+    two.vertices.insert(two.vertices.end(), cube.vertices.begin(), cube.vertices.end());
+    for (uint32_t i : cube.indices) two.indices.push_back(base + i);
+    const MeshBvh bvh = buildBvh(two);
+    const auto grid = loadGrid(dataDir() + "/grids/cloud.vdb");
+    for (bool useGrid : {true, false}) {
+        DensitySpec spec;
+        if (useGrid) {
+            spec.hasGrid = true;
+            spec.grid = makeGridField(*grid, 1.0f, true);
+            spec.gridOwner = grid;
+        } else {
+            FieldLeaf box;
+            box.kind = FieldKind::ConstantBox;
+            box.box = ConstantBox{Bounds{Vec3(-2.0f), Vec3(2.0f)}, 1.5f};
+            spec.leaves.push_back(box);
+        }
+        spec.hasBounds = true;
+        spec.bounds = bvh.view();
+        for (ShadowStrategy strategy : {ShadowStrategy::Inline, ShadowStrategy::PerLight}) {
+            RenderJob job = parityJob();
+            job.march.steps = 24;
+            job.march.shadowSteps = 8;
+            Image cpu, gpu;
+            const RenderStats cs = renderCpu(spec, job, cpu);
+            const RenderStats gs = renderCuda(spec, job, gpu, strategy);
+            const std::string what = std::string(useGrid ? "grid" : "box") +
+                                     (strategy == ShadowStrategy::PerLight ? " per-light" : " inline");
+            expectParity(cpu, gpu, 1e-4, what);
+            EXPECT_EQ(cs.densitySamples, gs.densitySamples) << what;
+            EXPECT_EQ(cs.shadowSamples, gs.shadowSamples) << what;
+            double alpha = 0.0;
+            for (size_t i = 3; i < cpu.rgba.size(); i += 4) alpha += cpu.rgba[i];
+            EXPECT_GT(alpha, 10.0) << what << ": the bounded medium is visible";
         }
     }
 }

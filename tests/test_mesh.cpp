@@ -1,5 +1,7 @@
 // Meshes: BVH against brute force, watertightness on shared edges and vertices, inside
 // intervals against analytic chords, and bad mesh files.
+#include "density/field.h"
+#include "march/integrator.h"
 #include "mesh/mesh.h"
 
 #include <gtest/gtest.h>
@@ -258,4 +260,53 @@ TEST(Mesh, BadMeshesGiveClearErrors)
     m.indices.insert(m.indices.end(), {0u, 1u, 1u});
     EXPECT_EQ(cleanMesh(m, "cube", &dropped).triangleCount(), 12u);
     EXPECT_EQ(dropped, 1u);
+}
+
+// A homogeneous medium bounded by a closed mesh: the integrator's transmittance equals
+// exp(-sigma_t * sum of the inside intervals' lengths), for every attenuation variant, on rays
+// from outside and from inside, through one mesh and through two disjoint ones.
+TEST(Mesh, BoundedHomogeneousMediumMatchesIntervalLengths)
+{
+    FieldLeaf box;
+    box.kind = FieldKind::ConstantBox;
+    box.box.box = Bounds{Vec3(-3.0f), Vec3(3.0f)};
+    box.box.density = 1.0f;
+    DensitySpec spec;
+    spec.leaves.push_back(box);
+    std::mt19937 rng(3);
+    std::uniform_real_distribution<float> u(-2.5f, 2.5f);
+    for (const Case& c : meshes()) {
+        int crossing = 0;
+        const MeshBvh bvh = buildBvh(c.mesh);
+        spec.hasBounds = true;
+        spec.bounds = bvh.view();
+        SceneView view;
+        view.medium.sigmaA = Vec3(0.0f);
+        view.medium.sigmaS = Vec3(0.7f, 1.1f, 1.3f);
+        view.march.steps = 7;
+        dispatchField(spec, [&](const auto& field) {
+            const auto& density = makeSampler(field);
+            for (int i = 0; i < 2000; ++i) {
+                // Half the rays aimed at a point near the centre, so most cross the mesh.
+                const Vec3 o(u(rng), u(rng), u(rng));
+                const Vec3 aim = Vec3(u(rng), u(rng), u(rng)) * 0.3f;
+                const Ray ray{o, i % 2 ? normalize(aim - o) : randomDir(rng)};
+                const double len = insideLength(bvh.view(), ray, 0.0f, kInf);
+                crossing += len > 0.0;
+                dispatchAttenuation(Attenuation(i % 4), [&](auto a) {
+                    const RaySample r = marchRay<decltype(a)::value>(density, view, ray, 1u, NoLights{});
+                    for (int ch = 0; ch < 3; ++ch) {
+                        const double want = std::exp(-double(view.medium.sigmaS[ch]) * len);
+                        EXPECT_NEAR(r.transmittance[ch], want, 1e-5 * want + 1e-7)
+                            << c.name << " ray " << i << " variant " << (i % 4);
+                    }
+                    // Steps per interval: the sample count is a multiple of 7.
+                    EXPECT_EQ(r.primarySamples % 7, 0u);
+                    return 0;
+                });
+            }
+            return 0;
+        });
+        EXPECT_GT(crossing, 500) << c.name;  // the aimed rays mostly pass through the medium
+    }
 }

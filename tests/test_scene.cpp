@@ -3,6 +3,9 @@
 
 #include <gtest/gtest.h>
 
+#include <filesystem>
+#include <fstream>
+
 #include <string>
 
 namespace vdbm {
@@ -126,6 +129,62 @@ TEST(Scene, BundledScenesParse)
         const std::string path = std::string(VDBMARCH_DATA) + "/scenes/" + name;
         EXPECT_NO_THROW(loadScene(path)) << path;
     }
+}
+
+
+// "bounds": a mesh relative to the scene file, its transform, and the closed-mesh rule.
+TEST(Scene, MeshBoundsAreReadAndChecked)
+{
+    namespace fs = std::filesystem;
+    const fs::path dir = fs::temp_directory_path() / "vdbmarch_scene_bounds";
+    fs::create_directories(dir / "meshes");
+    // A closed unit cube and the same cube with one face missing.
+    const char* cube =
+        "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nv 0 0 1\nv 1 0 1\nv 1 1 1\nv 0 1 1\n"
+        "f 1 4 3 2\nf 5 6 7 8\nf 1 2 6 5\nf 4 8 7 3\nf 1 5 8 4\n";
+    std::ofstream(dir / "meshes/open.obj") << cube;
+    std::ofstream(dir / "meshes/cube.obj") << cube << "f 2 3 7 6\n";
+    const auto scene = [&](const std::string& bounds) {
+        std::ofstream(dir / "s.json") << R"({"density": {"type": "box", "min": [-2,-2,-2], "max": [2,2,2]}, "bounds": )"
+                                     << bounds << "}";
+        return (dir / "s.json").string();
+    };
+    const auto error = [&](const std::string& bounds) {
+        try {
+            loadScene(scene(bounds));
+        } catch (const SceneError& e) {
+            return std::string(e.what());
+        }
+        return std::string("no error");
+    };
+    const Scene s = loadScene(scene(R"({"mesh": "meshes/cube.obj", "transform": {"scale": 2, "translate": [1, 0, 0]}})"));
+    ASSERT_TRUE(s.density.hasBounds);
+    EXPECT_EQ(s.meshReport.triangles, 12u);
+    EXPECT_TRUE(s.meshReport.closed());
+    EXPECT_NEAR(s.density.bounds.box.lo.x, 1.0f, 1e-5f);
+    EXPECT_NEAR(s.density.bounds.box.hi.x, 3.0f, 1e-5f);
+    EXPECT_TRUE(s.warnings.empty());
+
+    EXPECT_NE(error(R"({"mesh": "meshes/open.obj"})").find("not closed (4 boundary edges"), std::string::npos)
+        << error(R"({"mesh": "meshes/open.obj"})");
+    const Scene p = loadScene(scene(R"({"mesh": "meshes/open.obj", "parity": true})"));
+    ASSERT_EQ(p.warnings.size(), 1u);
+    EXPECT_NE(p.warnings[0].find("crossing parity"), std::string::npos);
+    EXPECT_NE(error(R"({"mesh": "meshes/none.obj"})").find("s.json: bounds.mesh: "), std::string::npos);
+    EXPECT_NE(error(R"({"mesh": "meshes/none.obj"})").find("none.obj: cannot open the file"), std::string::npos);
+    EXPECT_NE(error(R"({"mesh": "meshes/cube.obj", "transform": {"scale": 0}})").find("singular"), std::string::npos);
+    EXPECT_NE(error(R"({"mesh": "meshes/cube.obj", "transform": {"matrix": [1, 2]}})").find("12 or 16"), std::string::npos);
+    EXPECT_NE(error(R"({"mesh": "meshes/cube.obj", "colour": 1})").find("bounds.colour: unknown key"), std::string::npos);
+    EXPECT_NE(error(R"({"transform": {}})").find("missing key 'mesh'"), std::string::npos);
+}
+
+// The data/ scene of a noise cloud shaped by a scanned mesh loads, and the mesh is closed.
+TEST(Scene, DuckCloudSceneLoads)
+{
+    const Scene s = loadScene(std::string(VDBMARCH_DATA) + "/scenes/duck_cloud.json");
+    EXPECT_TRUE(s.density.hasBounds);
+    EXPECT_GT(s.meshReport.triangles, 4000u);
+    EXPECT_TRUE(s.meshReport.closed());
 }
 
 }  // namespace
