@@ -9,3 +9,13 @@ else()
   add_executable(vdbmarch_bvh_bench bvh_bench.cpp bvh_gpu_stub.cpp)
 endif()
 target_link_libraries(vdbmarch_bvh_bench PRIVATE vdbmarch_mesh)
+
+add_executable(vdbmarch_attenuation_bench attenuation_bench.cpp)
+target_link_libraries(vdbmarch_attenuation_bench PRIVATE vdbmarch_march)
+
+# Google Benchmark cases of the attenuation variants (CPU).
+find_package(benchmark QUIET)
+if(benchmark_FOUND)
+  add_executable(vdbmarch_gbench attenuation_gbench.cpp)
+  target_link_libraries(vdbmarch_gbench PRIVATE vdbmarch_march benchmark::benchmark_main)
+endif()

@@ -1,12 +1,16 @@
 // vdbmarch: the command line. The only place that knows about files, terminals and exit codes.
+#include "cli/chart.h"
 #include "cli/image_io.h"
 #include "cli/progress.h"
 #include "cli/scene.h"
+#include "march/attenuation_bench.h"
 
 #include <CLI/CLI.hpp>
 #include <nlohmann/json.hpp>
 
 #include <cstdio>
+#include <filesystem>
+#include <fstream>
 #include <iostream>
 #include <optional>
 #include <sstream>
@@ -121,6 +125,89 @@ std::string statsJson(const RenderStats& stats, const Scene& scene)
     j["samples_per_second"] =
         stats.seconds > 0 ? double(stats.densitySamples) / stats.seconds : 0.0;
     return j.dump(2) + "\n";
+}
+
+/// Results of an earlier run (attenuation.csv, e.g. from the GPU machine) to chart with ours.
+std::vector<AttenuationResult> readAttenuationCsv(const std::string& path)
+{
+    std::ifstream in(path);
+    if (!in) throw std::runtime_error(path + ": cannot open the file");
+    std::vector<AttenuationResult> out;
+    std::string line;
+    std::getline(in, line);
+    if (line.rfind("backend,variant,steps,tau,", 0) != 0)
+        throw std::runtime_error(path + ": not an attenuation.csv (unexpected header)");
+    int lineNo = 1;
+    while (std::getline(in, line)) {
+        ++lineNo;
+        if (line.empty()) continue;
+        std::stringstream ss(line);
+        std::string f[9];
+        for (std::string& x : f) std::getline(ss, x, ',');
+        AttenuationResult r;
+        r.backend = f[0];
+        try {
+            r.variant = attenuationFromName(f[1]);
+            r.steps = std::stoi(f[2]);
+            r.tau = std::stod(f[3]);
+            r.nsAccumulate = std::stod(f[4]);
+            r.nsReadEveryStep = std::stod(f[5]);
+            r.t = std::stod(f[6]);
+            r.exact = std::stod(f[7]);
+            r.relError = std::stod(f[8]);
+        } catch (const std::exception&) {
+            throw std::runtime_error(path + ": line " + std::to_string(lineNo) + " is malformed");
+        }
+        out.push_back(r);
+    }
+    return out;
+}
+
+/// `vdbmarch bench attenuation`: the measurement of march/attenuation_bench.h on the CPU and
+/// (where a device exists) the GPU, as a table, CSV, Markdown and a PNG chart of error vs cost.
+int runAttenuationBench(const std::string& outDir, bool quick, const std::vector<std::string>& extra)
+{
+    const std::vector<int> steps = quick ? std::vector<int>{10, 1000}
+                                         : std::vector<int>{10, 100, 1000, 10000, 100000, 1000000};
+    const std::vector<double> taus = quick ? std::vector<double>{1e-3, 10}
+                                           : std::vector<double>{1e-6, 1e-3, 1, 10, 80, 1e3};
+    std::vector<AttenuationResult> all;
+    for (const std::string& f : extra) {
+        const auto r = readAttenuationCsv(f);
+        all.insert(all.end(), r.begin(), r.end());
+    }
+    std::fprintf(stderr, "vdbmarch: timing 4 variants x %zu step counts x %zu optical depths on the CPU\n",
+                 steps.size(), taus.size());
+    const auto cpu = benchAttenuationCpu(steps, taus);
+    all.insert(all.end(), cpu.begin(), cpu.end());
+    std::string why;
+    const auto gpu = benchAttenuationCuda(steps, taus, why);
+    if (gpu.empty()) std::fprintf(stderr, "vdbmarch: GPU not measured: %s\n", why.c_str());
+    all.insert(all.end(), gpu.begin(), gpu.end());
+    std::filesystem::create_directories(outDir);
+    writeTextFile(outDir + "/attenuation.csv", attenuationCsv(all));
+    writeTextFile(outDir + "/attenuation.md", attenuationMarkdown(all));
+    std::printf("%s", attenuationMarkdown(all).c_str());
+    if (pngSupported()) {
+        Chart chart;
+        chart.title = "ATTENUATION: ERROR VS COST";
+        chart.xLabel = "NS PER STEP (T READ EVERY STEP)";
+        chart.yLabel = "RELATIVE ERROR OF T";
+        const Vec3 colors[4] = {{0.8f, 0.1f, 0.1f}, {0.1f, 0.5f, 0.1f}, {0.1f, 0.2f, 0.8f}, {0.8f, 0.5f, 0.0f}};
+        for (const std::string backend : {"cpu", "cuda"})
+            for (int v = 0; v < 4; ++v) {
+                ChartSeries s;
+                s.name = std::string(backend) + " " + attenuationLabel(Attenuation(v));
+                s.color = backend == std::string("cpu") ? colors[v] : colors[v] * 0.5f;
+                for (const AttenuationResult& r : all)
+                    if (r.backend == backend && int(r.variant) == v && r.exact >= 1.17549435e-38)
+                        s.points.push_back({r.nsReadEveryStep, std::max(r.relError, 1e-10)});
+                if (!s.points.empty()) chart.series.push_back(s);
+            }
+        writePng(outDir + "/attenuation.png", drawChart(chart), 0.0f);
+        std::fprintf(stderr, "vdbmarch: %s/attenuation.{csv,md,png}\n", outDir.c_str());
+    }
+    return 0;
 }
 
 int runRender(const RenderOptions& o)
@@ -278,6 +365,18 @@ int main(int argc, char** argv)
     convert->add_flag("--nan-to-zero", convNan,
                       "replace NaN/Inf voxels with 0 instead of refusing");
 
+    std::string benchOut = "out/bench";
+    bool benchQuick = false;
+    std::vector<std::string> benchCsv;
+    CLI::App* bench = app.add_subcommand("bench", "microbenchmarks");
+    CLI::App* benchAtt = bench->add_subcommand(
+        "attenuation", "cost per step and error against the closed form of every attenuation variant");
+    benchAtt->add_option("--out", benchOut, "folder for attenuation.csv/.md/.png (default out/bench)");
+    benchAtt->add_flag("--quick", benchQuick, "two step counts and two optical depths");
+    benchAtt->add_option("--csv", benchCsv, "attenuation.csv of another run (e.g. the GPU machine) to include")
+        ->check(CLI::ExistingFile);
+    bench->require_subcommand(1);
+
     std::string bakeScene, bakeOut;
     double voxelSize = 0.0;
     bool bakeQuiet = false;
@@ -301,6 +400,7 @@ int main(int argc, char** argv)
     }
     try {
         if (*render) return runRender(ro);
+        if (*benchAtt) return runAttenuationBench(benchOut, benchQuick, benchCsv);
         if (*info) {
             if (isGridFile(infoFile)) {
                 for (const GridInfo& g : describeFile(infoFile)) printInfo(g);

@@ -1,5 +1,6 @@
 if(VDBMARCH_CUDA)
-  add_library(vdbmarch_march STATIC render_cpu.cpp isolate.cpp render_cuda.cu)
+  add_library(vdbmarch_march STATIC render_cpu.cpp isolate.cpp attenuation_bench.cpp render_cuda.cu
+    attenuation_cuda.cu)
   target_link_libraries(vdbmarch_march PUBLIC CUDA::cudart_static)
   set_target_properties(vdbmarch_march PROPERTIES CUDA_SEPARABLE_COMPILATION OFF)
   # --expt-relaxed-constexpr: std::numeric_limits and friends in NanoVDB's headers;
@@ -12,7 +13,8 @@ if(VDBMARCH_CUDA)
   set(VDBMARCH_CUDA_MIN_BLOCKS 0 CACHE STRING "__launch_bounds__ min blocks per SM of the render kernel")
   target_compile_definitions(vdbmarch_march PRIVATE VDBM_CUDA_MIN_BLOCKS=${VDBMARCH_CUDA_MIN_BLOCKS})
 else()
-  add_library(vdbmarch_march STATIC render_cpu.cpp isolate.cpp render_cuda_stub.cpp)
+  add_library(vdbmarch_march STATIC render_cpu.cpp isolate.cpp attenuation_bench.cpp
+    render_cuda_stub.cpp)
 endif()
 target_include_directories(vdbmarch_march PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(vdbmarch_march PUBLIC vdbmarch_density TBB::tbb)

@@ -1,4 +1,5 @@
 // The CUDA backend's entry points in a build without CUDA.
+#include "march/attenuation_bench.h"
 #include "march/render.h"
 
 #include <stdexcept>
@@ -13,6 +14,13 @@ CudaDevice probeCuda()
 }
 
 double measureCudaBandwidth() { return 0.0; }
+
+std::vector<AttenuationResult> benchAttenuationCuda(const std::vector<int>&,
+                                                    const std::vector<double>&, std::string& why)
+{
+    why = probeCuda().reason;
+    return {};
+}
 
 RenderStats renderCuda(const DensitySpec&, const RenderJob&, Image&, ShadowStrategy,
                        const ProgressFn&)
