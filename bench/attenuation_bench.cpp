@@ -4,7 +4,7 @@
 // attenuation.csv and attenuation.md into OUTDIR. No OpenImageIO: it runs on the GPU machine.
 // `vdbmarch bench attenuation` runs the same measurement and also draws the chart.
 //
-//   vdbmarch_attenuation_bench OUTDIR [--quick]
+//   vdbmarch_attenuation_bench OUTDIR [--quick] [--no-cpu]
 #include "march/attenuation_bench.h"
 
 #include <cstdio>
@@ -16,15 +16,26 @@ using namespace vdbm;
 int main(int argc, char** argv)
 {
     if (argc < 2) {
-        std::fprintf(stderr, "usage: vdbmarch_attenuation_bench OUTDIR [--quick]\n");
+        std::fprintf(stderr, "usage: vdbmarch_attenuation_bench OUTDIR [--quick] [--no-cpu]\n");
         return 2;
     }
-    const bool quick = argc > 2 && !std::strcmp(argv[2], "--quick");
+    bool quick = false, cpu = true;
+    for (int i = 2; i < argc; ++i) {
+        if (!std::strcmp(argv[i], "--quick"))
+            quick = true;
+        else if (!std::strcmp(argv[i], "--no-cpu"))
+            cpu = false;
+        else {
+            std::fprintf(stderr, "vdbmarch_attenuation_bench: unknown argument '%s'\n", argv[i]);
+            return 2;
+        }
+    }
     const std::vector<int> steps =
         quick ? std::vector<int>{10, 1000} : std::vector<int>{10, 100, 1000, 10000, 100000, 1000000};
     const std::vector<double> taus =
         quick ? std::vector<double>{1e-3, 10} : std::vector<double>{1e-6, 1e-3, 1, 10, 80, 1e3};
-    std::vector<AttenuationResult> all = benchAttenuationCpu(steps, taus);
+    std::vector<AttenuationResult> all;
+    if (cpu) all = benchAttenuationCpu(steps, taus);
     std::string why;
     const std::vector<AttenuationResult> gpu = benchAttenuationCuda(steps, taus, why);
     if (gpu.empty()) std::fprintf(stderr, "vdbmarch_attenuation_bench: GPU: %s\n", why.c_str());

@@ -1,6 +1,6 @@
 # The scene reader and image writers are a library so the tests can use them; `vdbmarch` is the
 # executable. Only this folder links OpenImageIO, and only when it is found.
-add_library(vdbmarch_cli STATIC scene.cpp image_io.cpp progress.cpp chart.cpp)
+add_library(vdbmarch_cli STATIC scene.cpp image_io.cpp progress.cpp chart.cpp sweep.cpp)
 target_include_directories(vdbmarch_cli PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(vdbmarch_cli PUBLIC vdbmarch_march vdbmarch_volume vdbmarch_mesh nlohmann_json::nlohmann_json OpenEXR::OpenEXR)
 if(VDBMARCH_PNG)

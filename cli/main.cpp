@@ -3,12 +3,14 @@
 #include "cli/image_io.h"
 #include "cli/progress.h"
 #include "cli/scene.h"
+#include "cli/sweep.h"
 #include "march/attenuation_bench.h"
 
 #include <CLI/CLI.hpp>
 #include <nlohmann/json.hpp>
 
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <iostream>
@@ -377,6 +379,22 @@ int main(int argc, char** argv)
         ->check(CLI::ExistingFile);
     bench->require_subcommand(1);
 
+    std::string sweepScene, sweepSteps = "8,16,32,64,128", sweepAtt = "all", sweepRes;
+    std::string sweepJitter = "both";
+    SweepOptions so;
+    CLI::App* sweep = app.add_subcommand(
+        "sweep", "error against a reference vs time over steps x attenuation x jitter (CPU)");
+    sweep->add_option("scene", sweepScene, "scene file (.json)")->required();
+    sweep->add_option("--steps", sweepSteps, "primary step counts, comma-separated (shadow steps scale alike)");
+    sweep->add_option("--attenuation", sweepAtt, "all, or a comma-separated list of variants");
+    sweep->add_option("--jitter", sweepJitter, "off | on | both")->check(CLI::IsMember({"off", "on", "both"}));
+    sweep->add_option("--reference-steps", so.referenceSteps, "reference steps (default 8 x the most)")
+        ->check(CLI::Range(1, 100000000));
+    sweep->add_option("--res", sweepRes, "resolution WxH (default: the scene's)");
+    sweep->add_option("--threads", so.threads, "CPU threads (0: all cores)")->check(CLI::Range(0, 4096));
+    sweep->add_option("--out", so.outDir, "folder for sweep.csv/.md/.png (default out/sweep)");
+    sweep->add_flag("-q,--quiet", so.quiet, "print nothing but errors");
+
     std::string bakeScene, bakeOut;
     double voxelSize = 0.0;
     bool bakeQuiet = false;
@@ -401,6 +419,43 @@ int main(int argc, char** argv)
     try {
         if (*render) return runRender(ro);
         if (*benchAtt) return runAttenuationBench(benchOut, benchQuick, benchCsv);
+        if (*sweep) {
+            const auto list = [&](const std::string& text, const char* what) {
+                std::vector<std::string> items;
+                std::stringstream ss(text);
+                for (std::string item; std::getline(ss, item, ',');)
+                    if (!item.empty()) items.push_back(item);
+                if (items.empty()) throw std::invalid_argument(std::string(what) + ": empty list");
+                return items;
+            };
+            so.steps.clear();
+            for (const std::string& s : list(sweepSteps, "--steps")) {
+                char* end = nullptr;
+                const long v = std::strtol(s.c_str(), &end, 10);
+                if (*end || v < 1 || v > 10000000)
+                    throw std::invalid_argument("--steps: '" + s + "' is not a step count (1..1e7)");
+                so.steps.push_back(int(v));
+            }
+            if (sweepAtt != "all") {
+                so.attenuations.clear();
+                for (const std::string& a : list(sweepAtt, "--attenuation"))
+                    so.attenuations.push_back(attenuationFromName(a));
+            }
+            so.jitter = sweepJitter == "both" ? std::vector<bool>{false, true}
+                                              : std::vector<bool>{sweepJitter == "on"};
+            if (!sweepRes.empty()) {
+                int w = 0, h = 0;
+                char x = 0;
+                std::stringstream ss(sweepRes);
+                if (!(ss >> w >> x >> h) || x != 'x' || w < 1 || h < 1 || w > 16384 || h > 16384)
+                    throw std::invalid_argument("--res: expected WxH, e.g. 320x180");
+                so.width = w, so.height = h;
+            }
+            const Scene scene = loadScene(sweepScene);
+            runSweep(scene, so);
+            if (!so.quiet) std::fprintf(stderr, "vdbmarch: %s/sweep.{csv,md,png}\n", so.outDir.c_str());
+            return 0;
+        }
         if (*info) {
             if (isGridFile(infoFile)) {
                 for (const GridInfo& g : describeFile(infoFile)) printInfo(g);

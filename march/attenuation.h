@@ -54,10 +54,17 @@ template <>
 struct Transmittance<Attenuation::Incremental> {
     Vec3 hi{1.0f}, lo{0.0f};
     Vec3 sigmaDt{0.0f};
-    VDBM_HOSTDEV void begin(Vec3 sigmaT, float dt) { sigmaDt = sigmaT * dt; }
+    bool grey = false;  // equal channels: one channel is computed and copied
+    VDBM_HOSTDEV void begin(Vec3 sigmaT, float dt)
+    {
+        sigmaDt = sigmaT * dt;
+        grey = sigmaDt.x == sigmaDt.y && sigmaDt.y == sigmaDt.z && hi.x == hi.y &&
+               hi.y == hi.z && lo.x == lo.y && lo.y == lo.z;
+    }
     VDBM_HOSTDEV VDBM_FORCEINLINE void add(float rho)
     {
-        for (int c = 0; c < 3; ++c) {
+        const int channels = grey ? 1 : 3;
+        for (int c = 0; c < channels; ++c) {
             const float x = sigmaDt[c] * rho;
             const float h = hi[c];
             if (x < 0.5f) {
@@ -76,6 +83,10 @@ struct Transmittance<Attenuation::Incremental> {
                 lo[c] = fmaf(lo[c], f, fmaf(h, f, -nh));
                 hi[c] = nh;
             }
+        }
+        if (grey) {
+            hi.y = hi.z = hi.x;
+            lo.y = lo.z = lo.x;
         }
     }
     VDBM_HOSTDEV VDBM_FORCEINLINE Vec3 value() const
