@@ -11,7 +11,10 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <map>
+#include <sstream>
 #include <string>
+#include <vector>
 
 namespace vdbm {
 namespace {
@@ -135,6 +138,44 @@ TEST_F(Cli, PreviewPngIsWritten)
               0)
         << err;
     EXPECT_GT(fs::file_size(png), 100u);
+}
+
+// The sweep renders a reference and every (steps x attenuation x jitter) run, and its error
+// falls as the steps grow; the attenuation microbenchmark writes its table; bad lists fail.
+TEST_F(Cli, SweepAndAttenuationBench)
+{
+    const std::string out = (dir / "sweep").string();
+    ASSERT_EQ(run("sweep " + data("scenes/cloud.json") + " --res 48x27 --steps 4,16,64 "
+                  "--attenuation optical-depth,powf --jitter off --out " + out + " -q"),
+              0)
+        << err;
+    std::ifstream csv(out + "/sweep.csv");
+    std::string line;
+    std::getline(csv, line);
+    EXPECT_EQ(line.rfind("steps,shadow_steps,attenuation,", 0), 0u) << line;
+    std::map<std::string, std::vector<double>> rmse;  // per variant, in step order
+    int rows = 0;
+    while (std::getline(csv, line)) {
+        std::stringstream ss(line);
+        std::string f[10];
+        for (std::string& x : f) std::getline(ss, x, ',');
+        rmse[f[2]].push_back(std::stod(f[6]));
+        ++rows;
+    }
+    EXPECT_EQ(rows, 6);
+    for (const auto& [variant, e] : rmse) {
+        ASSERT_EQ(e.size(), 3u) << variant;
+        EXPECT_GT(e[0], e[1]) << variant;
+        EXPECT_GT(e[1], e[2]) << variant;
+    }
+    EXPECT_NE(run("sweep " + data("scenes/cloud.json") + " --steps 4,x --out " + out), 0);
+    EXPECT_NE(err.find("--steps: 'x' is not a step count"), std::string::npos) << err;
+    EXPECT_NE(run("sweep " + data("scenes/cloud.json") + " --attenuation nope --out " + out), 0);
+
+    const std::string bench = (dir / "bench").string();
+    ASSERT_EQ(run("bench attenuation --quick --out " + bench), 0) << err;
+    EXPECT_TRUE(fs::exists(bench + "/attenuation.csv"));
+    EXPECT_TRUE(fs::exists(bench + "/attenuation.md"));
 }
 
 }  // namespace
