@@ -199,7 +199,7 @@ int runAttenuationBench(const std::string& outDir, bool quick, const std::vector
         for (const std::string backend : {"cpu", "cuda"})
             for (int v = 0; v < 4; ++v) {
                 ChartSeries s;
-                s.name = std::string(backend) + " " + attenuationLabel(Attenuation(v));
+                s.name = std::string(backend) + " " + attenuationName(Attenuation(v));
                 s.color = backend == std::string("cpu") ? colors[v] : colors[v] * 0.5f;
                 for (const AttenuationResult& r : all)
                     if (r.backend == backend && int(r.variant) == v && r.exact >= 1.17549435e-38)

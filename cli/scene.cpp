@@ -539,26 +539,10 @@ Scene loadScene(const std::string& path, const SceneOptions& options)
 
 Attenuation attenuationFromName(const std::string& name)
 {
-    for (Attenuation a :
-         {Attenuation::Incremental, Attenuation::Powf, Attenuation::Pow, Attenuation::OpticalDepth})
+    for (Attenuation a : kAttenuations)
         if (name == attenuationName(a)) return a;
     throw std::invalid_argument("unknown attenuation '" + name +
                                 "' (incremental, powf, pow, optical-depth)");
-}
-
-const char* attenuationName(Attenuation a)
-{
-    switch (a) {
-        case Attenuation::Incremental:
-            return "incremental";
-        case Attenuation::Powf:
-            return "powf";
-        case Attenuation::Pow:
-            return "pow";
-        case Attenuation::OpticalDepth:
-            return "optical-depth";
-    }
-    return "?";
 }
 
 }  // namespace vdbm

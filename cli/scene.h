@@ -57,6 +57,5 @@ void applyVoxelSteps(Scene& scene);
 /// Attenuation variant from its name (incremental, powf, pow, optical-depth); throws
 /// std::invalid_argument naming the choices.
 Attenuation attenuationFromName(const std::string& name);
-const char* attenuationName(Attenuation a);
 
 }  // namespace vdbm

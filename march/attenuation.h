@@ -170,6 +170,25 @@ struct Transmittance<Attenuation::OpticalDepth> {
     }
 };
 
+inline constexpr Attenuation kAttenuations[] = {Attenuation::Incremental, Attenuation::Powf,
+                                                Attenuation::Pow, Attenuation::OpticalDepth};
+
+/// The variant's name in scenes, flags and results: incremental, powf, pow, optical-depth.
+inline const char* attenuationName(Attenuation a)
+{
+    switch (a) {
+        case Attenuation::Incremental:
+            return "incremental";
+        case Attenuation::Powf:
+            return "powf";
+        case Attenuation::Pow:
+            return "pow";
+        case Attenuation::OpticalDepth:
+            return "optical-depth";
+    }
+    return "?";
+}
+
 /// Calls f(std::integral_constant<Attenuation, A>{}) for the runtime choice `a`.
 template <class F>
 decltype(auto) dispatchAttenuation(Attenuation a, F&& f)

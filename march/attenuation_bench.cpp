@@ -22,21 +22,6 @@ float sigmaDtFor(int steps, double tau)
     return float((long double)tau / sum);
 }
 
-const char* attenuationLabel(Attenuation a)
-{
-    switch (a) {
-        case Attenuation::Incremental:
-            return "incremental";
-        case Attenuation::Powf:
-            return "powf";
-        case Attenuation::Pow:
-            return "pow";
-        case Attenuation::OpticalDepth:
-            return "optical-depth";
-    }
-    return "?";
-}
-
 namespace {
 
 /// Seconds per call of f, repeated until at least 20 ms have passed (best of 3 such rounds).
@@ -74,8 +59,7 @@ std::vector<AttenuationResult> benchAttenuationCpu(const std::vector<int>& steps
         for (double tau : taus) {
             const float sdt = sigmaDtFor(n, tau);
             const double exact = exactTransmittance(n, sdt);
-            for (Attenuation a : {Attenuation::Incremental, Attenuation::Powf, Attenuation::Pow,
-                                  Attenuation::OpticalDepth}) {
+            for (Attenuation a : kAttenuations) {
                 dispatchAttenuation(a, [&](auto v) {
                     constexpr Attenuation A = decltype(v)::value;
                     AttenuationResult r;
@@ -107,7 +91,7 @@ std::string attenuationCsv(const std::vector<AttenuationResult>& rs)
     os << "backend,variant,steps,tau,ns_per_step_accumulate,ns_per_step_read_every_step,t,exact,"
           "rel_error\n";
     for (const AttenuationResult& r : rs)
-        os << r.backend << ',' << attenuationLabel(r.variant) << ',' << r.steps << ',' << r.tau << ','
+        os << r.backend << ',' << attenuationName(r.variant) << ',' << r.steps << ',' << r.tau << ','
            << r.nsAccumulate << ',' << r.nsReadEveryStep << ',' << r.t << ',' << r.exact << ','
            << r.relError << '\n';
     return os.str();
@@ -121,7 +105,7 @@ std::string attenuationMarkdown(const std::vector<AttenuationResult>& rs)
     char buf[256];
     for (const AttenuationResult& r : rs) {
         std::snprintf(buf, sizeof buf, "| %s | %s | %d | %g | %.3g | %.3g | %.2e |\n",
-                      r.backend.c_str(), attenuationLabel(r.variant), r.steps, r.tau,
+                      r.backend.c_str(), attenuationName(r.variant), r.steps, r.tau,
                       r.nsAccumulate, r.nsReadEveryStep, r.relError);
         os << buf;
     }

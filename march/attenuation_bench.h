@@ -58,7 +58,6 @@ std::vector<AttenuationResult> benchAttenuationCuda(const std::vector<int>& step
                                                     const std::vector<double>& taus,
                                                     std::string& why);
 
-const char* attenuationLabel(Attenuation a);
 double attenuationRelError(double t, double exact);
 
 /// CSV (header + rows) and a Markdown table of results.

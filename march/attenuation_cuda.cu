@@ -47,8 +47,7 @@ std::vector<AttenuationResult> benchAttenuationCuda(const std::vector<int>& step
             const float sdt = sigmaDtFor(n, tau);
             const double exact = exactTransmittance(n, sdt);
             const int threads = int(std::clamp(double(1 << 28) / n, double(1 << 14), double(1 << 22)));
-            for (Attenuation v : {Attenuation::Incremental, Attenuation::Powf, Attenuation::Pow,
-                                  Attenuation::OpticalDepth}) {
+            for (Attenuation v : kAttenuations) {
                 dispatchAttenuation(v, [&](auto tag) {
                     constexpr Attenuation A = decltype(tag)::value;
                     AttenuationResult r;
