@@ -56,12 +56,13 @@ void collect(const aiScene* scene, const aiNode* node, const aiMatrix4x4& parent
         for (unsigned f = 0; f < mesh->mNumFaces; ++f) {
             const aiFace& face = mesh->mFaces[f];
             if (face.mNumIndices != 3) continue;  // points and lines bound nothing
-            for (int k = 0; k < 3; ++k) {
-                if (face.mIndices[k] >= mesh->mNumVertices) continue;
-                out.indices.push_back(base + face.mIndices[k]);
-            }
+            // A face naming a vertex the mesh lacks is dropped whole: keeping two of its three
+            // indices would shift every later triangle.
+            if (face.mIndices[0] >= mesh->mNumVertices || face.mIndices[1] >= mesh->mNumVertices ||
+                face.mIndices[2] >= mesh->mNumVertices)
+                continue;
+            for (int k = 0; k < 3; ++k) out.indices.push_back(base + face.mIndices[k]);
         }
-        out.indices.resize(out.indices.size() / 3 * 3);
     }
     for (unsigned c = 0; c < node->mNumChildren; ++c) collect(scene, node->mChildren[c], m, out);
 }
