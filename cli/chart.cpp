@@ -94,6 +94,12 @@ std::string tickLabel(double v, bool log)
 
 }  // namespace
 
+Vec3 chartColor(int i)
+{
+    const Vec3 colors[4] = {{0.8f, 0.1f, 0.1f}, {0.1f, 0.5f, 0.1f}, {0.1f, 0.2f, 0.8f}, {0.8f, 0.5f, 0.0f}};
+    return colors[((i % 4) + 4) % 4];
+}
+
 Image drawChart(const Chart& chart, int width, int height)
 {
     Canvas c(width, height);

@@ -22,6 +22,9 @@ struct Chart {
     std::vector<ChartSeries> series;
 };
 
+/// The colour of series i of a family of up to four (one per attenuation variant), linear RGB.
+Vec3 chartColor(int i);
+
 /// Renders the chart at width x height; points that are not finite (or <= 0 on a log axis) are
 /// left out.
 Image drawChart(const Chart& chart, int width = 960, int height = 600);

@@ -195,12 +195,11 @@ int runAttenuationBench(const std::string& outDir, bool quick, const std::vector
         chart.title = "ATTENUATION: ERROR VS COST";
         chart.xLabel = "NS PER STEP (T READ EVERY STEP)";
         chart.yLabel = "RELATIVE ERROR OF T";
-        const Vec3 colors[4] = {{0.8f, 0.1f, 0.1f}, {0.1f, 0.5f, 0.1f}, {0.1f, 0.2f, 0.8f}, {0.8f, 0.5f, 0.0f}};
         for (const std::string backend : {"cpu", "cuda"})
             for (int v = 0; v < 4; ++v) {
                 ChartSeries s;
                 s.name = std::string(backend) + " " + attenuationName(Attenuation(v));
-                s.color = backend == std::string("cpu") ? colors[v] : colors[v] * 0.5f;
+                s.color = backend == std::string("cpu") ? chartColor(v) : chartColor(v) * 0.5f;
                 for (const AttenuationResult& r : all)
                     if (r.backend == backend && int(r.variant) == v && r.exact >= 1.17549435e-38)
                         s.points.push_back({r.nsReadEveryStep, std::max(r.relError, 1e-10)});

@@ -113,12 +113,11 @@ std::vector<SweepRun> runSweep(const Scene& scene, const SweepOptions& o)
         chart.title = "SWEEP: ERROR VS TIME";
         chart.xLabel = "SECONDS PER FRAME (CPU)";
         chart.yLabel = "RMSE AGAINST THE REFERENCE";
-        const Vec3 colors[4] = {{0.8f, 0.1f, 0.1f}, {0.1f, 0.5f, 0.1f}, {0.1f, 0.2f, 0.8f}, {0.8f, 0.5f, 0.0f}};
         for (Attenuation a : o.attenuations)
             for (bool jitter : o.jitter) {
                 ChartSeries s;
                 s.name = std::string(attenuationName(a)) + (jitter ? " jit" : "");
-                s.color = jitter ? colors[int(a)] * 0.55f : colors[int(a)];
+                s.color = jitter ? chartColor(int(a)) * 0.55f : chartColor(int(a));
                 s.connect = true;
                 for (const SweepRun& r : runs)
                     if (r.attenuation == a && r.jitter == jitter)

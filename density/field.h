@@ -149,17 +149,11 @@ struct MeshBounded {
 
     VDBM_HOSTDEV Bounds bounds() const { return field.bounds().intersected(mesh.box); }
     VDBM_HOSTDEV float maxDensity() const { return field.maxDensity(); }
-    /// The hull of what is marched: the field's segment within the mesh's bounds.
-    VDBM_HOSTDEV bool clip(const Ray& r, float tmin, float tmax, Interval& out) const
-    {
-        Interval a;
-        if (!field.clip(r, tmin, tmax, a)) return false;
-        return clipRay(r, mesh.box, a.t0, a.t1, out);
-    }
 };
 
 /// The per-thread view of a MeshBounded field: the inner field's sampler (a reference for
-/// procedural fields, a grid accessor for grids) and the mesh.
+/// procedural fields, a grid accessor for grids) and the mesh. It has no clip(): rays take the
+/// inner field's segment and the mesh's inside intervals within it (forEachSegment).
 template <class Field>
 struct MeshBoundedSampler {
     using Inner = decltype(makeSampler(std::declval<const Field&>()));
@@ -172,12 +166,6 @@ struct MeshBoundedSampler {
     {
         const ShearedRay r(Ray{p, Vec3(1.0f, 0.0f, 0.0f)});
         return (mesh.crossingsAfter(r, 0.0f) & 1u) ? inner(p) : 0.0f;
-    }
-    VDBM_HOSTDEV bool clip(const Ray& r, float tmin, float tmax, Interval& out) const
-    {
-        Interval a;
-        if (!inner.clip(r, tmin, tmax, a)) return false;
-        return clipRay(r, mesh.box, a.t0, a.t1, out);
     }
 };
 
@@ -200,6 +188,17 @@ struct IsMeshBounded : std::false_type {
 template <class Field>
 struct IsMeshBounded<MeshBoundedSampler<Field>> : std::true_type {
 };
+
+/// The sum of 1 to 8 leaves; throws std::invalid_argument for none or more.
+inline FieldSum sumOfLeaves(const std::vector<FieldLeaf>& leaves)
+{
+    if (leaves.empty()) throw std::invalid_argument("the scene has no density field");
+    if (leaves.size() > size_t(FieldSum::kMaxLeaves))
+        throw std::invalid_argument("at most 8 density fields can be summed");
+    FieldSum sum;
+    for (const FieldLeaf& leaf : leaves) sum.leaves[sum.count++] = leaf;
+    return sum;
+}
 
 /// What a scene's density is, on the host: one or more procedural leaves (summed), or one grid;
 /// optionally bounded by a mesh.
@@ -225,26 +224,15 @@ decltype(auto) dispatchField(const DensitySpec& spec, F&& f)
                 throw std::invalid_argument("a grid cannot be summed with other fields");
             return f(MeshBounded<GridField>{spec.grid, spec.bounds});
         }
-        if (spec.leaves.empty()) throw std::invalid_argument("the scene has no density field");
-        if (spec.leaves.size() > size_t(FieldSum::kMaxLeaves))
-            throw std::invalid_argument("at most 8 density fields can be summed");
-        MeshBounded<FieldSum> sum;
-        for (const FieldLeaf& leaf : spec.leaves) sum.field.leaves[sum.field.count++] = leaf;
-        sum.mesh = spec.bounds;
-        return f(sum);
+        return f(MeshBounded<FieldSum>{sumOfLeaves(spec.leaves), spec.bounds});
     }
     if (spec.hasGrid) {
         if (!spec.leaves.empty())
             throw std::invalid_argument("a grid cannot be summed with other fields");
         return f(spec.grid);
     }
-    if (spec.leaves.empty()) throw std::invalid_argument("the scene has no density field");
     if (spec.leaves.size() == 1) return spec.leaves.front().visit(f);
-    if (spec.leaves.size() > size_t(FieldSum::kMaxLeaves))
-        throw std::invalid_argument("at most 8 density fields can be summed");
-    FieldSum sum;
-    for (const FieldLeaf& leaf : spec.leaves) sum.leaves[sum.count++] = leaf;
-    return f(sum);
+    return f(sumOfLeaves(spec.leaves));
 }
 
 }  // namespace vdbm

@@ -62,12 +62,7 @@ std::vector<AttenuationResult> benchAttenuationCpu(const std::vector<int>& steps
             for (Attenuation a : kAttenuations) {
                 dispatchAttenuation(a, [&](auto v) {
                     constexpr Attenuation A = decltype(v)::value;
-                    AttenuationResult r;
-                    r.variant = A;
-                    r.backend = "cpu";
-                    r.steps = n;
-                    r.tau = tau;
-                    r.exact = exact;
+                    AttenuationResult r = attenuationCase(A, "cpu", n, tau, exact);
                     float check = 0.0f;
                     r.t = benchMarch<A>(n, sdt, false, check);
                     r.relError = attenuationRelError(r.t, exact);

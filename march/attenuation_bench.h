@@ -21,6 +21,19 @@ struct AttenuationResult {
     double relError = 0.0;     ///< |T - exact| / exact (absolute where exact < FLT_MIN)
 };
 
+/// A result row before its timings: the case, and the closed form it is measured against.
+inline AttenuationResult attenuationCase(Attenuation a, const char* backend, int steps, double tau,
+                                         double exact)
+{
+    AttenuationResult r;
+    r.variant = a;
+    r.backend = backend;
+    r.steps = steps;
+    r.tau = tau;
+    r.exact = exact;
+    return r;
+}
+
 /// The density of step i of the benchmark's march: 0.5 .. 1.5, varied so no step repeats the
 /// same rounding; identical on both sides.
 VDBM_HOSTDEV inline float benchDensity(int i)

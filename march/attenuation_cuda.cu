@@ -50,12 +50,7 @@ std::vector<AttenuationResult> benchAttenuationCuda(const std::vector<int>& step
             for (Attenuation v : kAttenuations) {
                 dispatchAttenuation(v, [&](auto tag) {
                     constexpr Attenuation A = decltype(tag)::value;
-                    AttenuationResult r;
-                    r.variant = A;
-                    r.backend = "cuda";
-                    r.steps = n;
-                    r.tau = tau;
-                    r.exact = exact;
+                    AttenuationResult r = attenuationCase(A, "cuda", n, tau, exact);
                     for (int mode = 0; mode < 2; ++mode) {
                         float best = 1e30f;
                         for (int rep = 0; rep < 3; ++rep) {

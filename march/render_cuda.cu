@@ -171,12 +171,7 @@ decltype(auto) dispatchDeviceField(const DensitySpec& spec, const nanovdb::Float
             b.field.grid = deviceGrid;
             return f(b);
         }
-        if (spec.leaves.empty() || spec.leaves.size() > size_t(FieldSum::kMaxLeaves))
-            throw std::invalid_argument("1 to 8 density fields are needed");
-        MeshBounded<FieldSum> b;
-        for (const FieldLeaf& leaf : spec.leaves) b.field.leaves[b.field.count++] = leaf;
-        b.mesh = deviceBounds;
-        return f(b);
+        return f(MeshBounded<FieldSum>{sumOfLeaves(spec.leaves), deviceBounds});
     }
     if (spec.hasGrid) {
         GridField g = spec.grid;
@@ -187,11 +182,7 @@ decltype(auto) dispatchDeviceField(const DensitySpec& spec, const nanovdb::Float
         if (spec.leaves[0].kind == FieldKind::Noise) return f(spec.leaves[0].noise);
         return f(spec.leaves[0]);
     }
-    if (spec.leaves.empty() || spec.leaves.size() > size_t(FieldSum::kMaxLeaves))
-        throw std::invalid_argument("1 to 8 density fields are needed");
-    FieldSum sum;
-    for (const FieldLeaf& leaf : spec.leaves) sum.leaves[sum.count++] = leaf;
-    return f(sum);
+    return f(sumOfLeaves(spec.leaves));
 }
 
 /// Registers, spills and occupancy of the kernel about to run, into the render's stats.

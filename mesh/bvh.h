@@ -195,10 +195,9 @@ struct MeshBoundsView {
         MeshHit best;
         best.t = tmax;
         bool any = false;
-        // Candidates at t == tAfter are allowed (ties broken by id), so the slab test starts
-        // just below tAfter; intersectTriangle's strict lower bound is applied by hand.
-        const float lo = tAfter;
-        traverse(r, lo, tmax, [&](uint32_t i, float tm) {
+        // Candidates at t == tAfter are allowed (ties broken by id): the triangle test takes no
+        // lower bound, the (t, id) order below decides, and hitsNode's slack keeps their boxes.
+        traverse(r, tAfter, tmax, [&](uint32_t i, float tm) {
             float t;
             if (!intersectTriangle(r, verts + 9 * size_t(i), -kInf, tm, t)) return tm;
             const uint32_t id = triIds[i];
