@@ -9,12 +9,12 @@ if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
 endif()
 list(APPEND CMAKE_MODULE_PATH /usr/lib/x86_64-linux-gnu/cmake/OpenVDB)
 
-option(VDBMARCH_PNG "PNG previews through OpenImageIO (cli only)" ON)
 option(VDBMARCH_TESTS "Build the tests" ON)
 option(VDBMARCH_BENCH "Build the benchmarks" ON)
 
 find_package(TBB REQUIRED)
-find_package(OpenEXR REQUIRED)
+find_package(OpenEXR CONFIG REQUIRED)
+find_package(ZLIB REQUIRED)
 find_package(nlohmann_json REQUIRED)
 find_package(CLI11 REQUIRED)
 

@@ -2,6 +2,15 @@
 # CPU benchmark: vdbmarch against OpenVDB's vdb_render (package libopenvdb-tools) on the same
 # grid, resolution, camera, primary/shadow step sizes in voxels, light, medium and threads.
 # Writes docs/results/cpu-vs-vdb_render.md. Usage: bench/cpu_vs_vdb_render.sh [build-dir]
+#
+# Same scene, same physics: vdb_render's absorption and scattering are per voxel (it attenuates
+# by exp(-sigma rho step) with the step in voxels), ours are per world unit, so ours are its
+# values divided by the voxel size; it has no phase function (ours is 1/(4 pi) for g = 0), so
+# our light's intensity is 4 pi; its `-gain` (a made-up dimming of shadow attenuation with
+# distance) is set to 0. Its cutoff (0.005) does two things, both biased: samples of density
+# below it count as empty, and a ray stops once |T|^2 < 0.005, i.e. grey T < 0.0408. The
+# "as vdb_render" rows ask vdbmarch for the same (--min-density 0.005 --cutoff 0.0408).
+# Both write ZIP-compressed EXRs (each one's default).
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
 build=${1:-$root/build}
@@ -11,60 +20,102 @@ res=${RES:-960x540}
 threads=${THREADS:-$(nproc)}
 step=${STEP:-1}
 shadow=${SHADOW:-3}
-repeats=${REPEATS:-3}
+repeats=${REPEATS:-5}
 tmp=$(mktemp -d)
 trap 'rm -rf "$tmp"' EXIT
 command -v vdb_render >/dev/null || { echo "vdb_render not found (apt-get install libopenvdb-tools)" >&2; exit 1; }
+[ -x "$exe" ] || { echo "$exe not found: build first" >&2; exit 1; }
 
-# vdb_render's defaults: absorb 0.1, scatter 1.5, light direction (0.3, 0.3, 0), colour 0.7.
+voxel=$("$exe" info "$grid" | awk '/voxel size/ {print $3; exit}')
+read -r sa ss intensity < <(python3 -c "import math; v=$voxel; print(0.1/v, 1.5/v, 4*math.pi)")
 cat >"$tmp/scene.json" <<JSON
 {
   "camera": {"position": [0.0, 0.3, 4.2], "lookat": [0, 0, 0], "fov": 42},
-  "lights": [{"type": "directional", "direction": [0.3, 0.3, 0.0], "color": 0.7, "intensity": 1.0}],
-  "medium": {"sigma_a": 0.1, "sigma_s": 1.5, "g": 0.0},
+  "lights": [{"type": "directional", "direction": [0.3, 0.3, 0.0], "color": 0.7, "intensity": $intensity}],
+  "medium": {"sigma_a": $sa, "sigma_s": $ss, "g": 0.0},
   "density": {"type": "grid", "file": "$grid"},
   "render": {"step_size_voxels": $step, "shadow_step_size_voxels": $shadow}
 }
 JSON
 
 best() { sort -g | head -1; }
-timeit() {  # runs "$@" $repeats times, prints the fastest wall time in seconds
+# Runs "$@" $repeats times; prints the fastest wall time and the fastest render time (for us
+# from --stats-json, for vdb_render from its -v report), and keeps the last stats in $stats.
+timeit() {
+  local walls=() renders=() s e
   for _ in $(seq "$repeats"); do
-    local s e
-    s=$(date +%s.%N); "$@" >/dev/null 2>&1; e=$(date +%s.%N)
-    python3 -c "print($e - $s)"
-  done | best
+    s=$(date +%s.%N)
+    if [ "$1" = vdb_render ]; then
+      "$@" -v >"$tmp/v.txt" 2>&1; e=$(date +%s.%N)
+      renders+=("$(awk '/ray-tracing/ {getline; print $(NF-1); exit}' "$tmp/v.txt")")
+    else
+      "$@" --stats-json "$tmp/s.json" >/dev/null 2>&1; e=$(date +%s.%N)
+      renders+=("$(python3 -c "import json; print(json.load(open('$tmp/s.json'))['seconds'])")")
+    fi
+    walls+=("$(python3 -c "print($e - $s)")")
+  done
+  echo "$(printf '%s\n' "${walls[@]}" | best) $(printf '%s\n' "${renders[@]}" | best)"
+}
+ours() { "$exe" render "$tmp/scene.json" --res "$res" --threads "$threads" -q "$@"; }
+matched=(--min-density 0.005 --cutoff 0.0408)
+stat() { python3 -c "import json; print(json.load(open('$1'))['$2'])"; }
+measure() {  # name, then the command: sets t_<name>, r_<name> and samples_<name>
+  local name=$1; shift
+  read -r "t_$name" "r_$name" < <(timeit "$@")
+  [ "$1" = vdb_render ] || printf -v "samples_$name" '%s' "$(stat "$tmp/s.json" density_samples)"
 }
 
-t_peer=$(timeit vdb_render "$grid" "$tmp/peer.exr" -res "$res" -translate 0,0.3,4.2 -lookat 0,0,0 -fov 42 \
-  -step "$step" -shadowstep "$shadow" -cpus "$threads" -absorb 0.1,0.1,0.1 -scatter 1.5,1.5,1.5 -compression none)
-t_ours=$(timeit "$exe" render "$tmp/scene.json" -o "$tmp/ours.exr" --res "$res" --threads "$threads" -q)
-t_cut=$(timeit "$exe" render "$tmp/scene.json" -o "$tmp/cut.exr" --res "$res" --threads "$threads" --cutoff 0.005 -q)
-t_noskip=$(timeit "$exe" render "$tmp/scene.json" -o "$tmp/noskip.exr" --res "$res" --threads "$threads" --no-skip -q)
-"$exe" render "$tmp/scene.json" -o "$tmp/ours.exr" --res "$res" --threads "$threads" -q --stats-json "$tmp/stats.json"
-samples=$(python3 -c "import json; print(json.load(open('$tmp/stats.json'))['density_samples'])")
-"$exe" render "$tmp/scene.json" -o "$tmp/noskip.exr" --res "$res" --threads "$threads" -q --no-skip --stats-json "$tmp/stats2.json"
-samples_noskip=$(python3 -c "import json; print(json.load(open('$tmp/stats2.json'))['density_samples'])")
+peer=(vdb_render "$grid" "$tmp/peer.exr" -res "$res" -translate 0,0.3,4.2 -lookat 0,0,0 -fov 42
+  -step "$step" -shadowstep "$shadow" -cpus "$threads" -absorb 0.1,0.1,0.1 -scatter 1.5,1.5,1.5
+  -light 0.3,0.3,0,0.7,0.7,0.7 -gain 0 -cutoff 0.005 -compression zip)
+measure peer "${peer[@]}"
+measure match ours -o "$tmp/match.exr" "${matched[@]}"
+measure match_noskip ours -o "$tmp/match_noskip.exr" "${matched[@]}" --no-skip
+measure unbiased ours -o "$tmp/unbiased.exr"
+measure unbiased_noskip ours -o "$tmp/unbiased_noskip.exr" --no-skip
+read -r t_start _ < <(timeit "$exe" render "$tmp/scene.json" --res 8x8 --threads "$threads" -q -o "$tmp/tiny.exr")
+diff_match=$("$exe" compare "$tmp/peer.exr" "$tmp/match.exr")
+diff_skip=$("$exe" compare "$tmp/match_noskip.exr" "$tmp/match.exr" | head -1)
+diff_skip_u=$("$exe" compare "$tmp/unbiased_noskip.exr" "$tmp/unbiased.exr" | head -1)
 
-ratio=$(python3 -c "print(f'{$t_peer / $t_ours:.2f}')")
-ratio_cut=$(python3 -c "print(f'{$t_peer / $t_cut:.2f}')")
+ratio() { python3 -c "print(f'{$t_peer / $1:.2f}')"; }
+row() {  # settings, name
+  local t r n
+  t="t_$2" r="r_$2" n="samples_$2"
+  printf '| vdbmarch | %s | %.3f | %.3f | %s | %s |\n' "$1" "${!t}" "${!r}" \
+    "$(python3 -c "print(f'{${!n} / 1e6:.1f} M')")" "$(ratio "${!t}")"
+}
 out=$root/docs/results/cpu-vs-vdb_render.md
 mkdir -p "$(dirname "$out")"
 {
   echo "# vdbmarch vs vdb_render on the CPU"
   echo
   echo "Written by \`bench/cpu_vs_vdb_render.sh\` on $(date -u +%Y-%m-%d) ($(nproc) cores: $(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2 | xargs))."
-  echo "Grid \`data/grids/cloud.vdb\` ($(du -h "$grid" | cut -f1)), $res, primary step $step voxel(s), shadow step $shadow voxels,"
-  echo "one directional light, absorb 0.1 / scatter 1.5 (vdb_render's defaults), $threads threads; fastest of $repeats runs."
+  echo "Grid \`data/grids/cloud.vdb\` ($(du -h "$grid" | cut -f1), voxel $voxel), $res, primary step $step voxel(s), shadow step $shadow voxels,"
+  echo "one directional light, absorb 0.1 / scatter 1.5 per voxel (vdb_render's defaults), $threads threads;"
+  echo "wall seconds of the whole run (start-up, grid load, render, EXR write) and render seconds alone,"
+  echo "each the fastest of $repeats runs (this machine is shared: single runs vary by up to 30%)."
+  echo "The scene is the same for both: see the script's header for how vdb_render's units map to ours."
   echo
-  echo "| renderer | settings | seconds | vdb_render / this |"
-  echo "| --- | --- | --- | --- |"
-  printf '| vdb_render (OpenVDB %s) | defaults (cutoff 0.005) | %.3f | 1.00 |\n' "$(vdb_render -version 2>&1 | grep -o '[0-9.]*' | head -1)" "$t_peer"
-  printf '| vdbmarch | no cutoff (unbiased), skipping | %.3f | %s |\n' "$t_ours" "$ratio"
-  printf '| vdbmarch | cutoff 0.005 (as vdb_render) | %.3f | %s |\n' "$t_cut" "$ratio_cut"
-  printf '| vdbmarch | no cutoff, no empty-space skipping | %.3f | %s |\n' "$t_noskip" "$(python3 -c "print(f'{$t_peer / $t_noskip:.2f}')")"
+  echo "| renderer | settings | wall s | render s | density samples | vdb_render / this (wall) |"
+  echo "| --- | --- | --- | --- | --- | --- |"
+  printf '| vdb_render (OpenVDB %s) | -cutoff 0.005 -gain 0 | %.3f | %.3f | - | 1.00 |\n' \
+    "$(vdb_render -version 2>&1 | grep -o '[0-9.]*' | head -1)" "$t_peer" "$r_peer"
+  row "as vdb_render: --min-density 0.005 --cutoff 0.0408" match
+  row "as vdb_render, no empty-space skipping" match_noskip
+  row "unbiased: no cutoffs" unbiased
+  row "unbiased, no empty-space skipping" unbiased_noskip
   echo
-  echo "vdbmarch took $samples density samples (primary + shadow) with skipping, $samples_noskip without."
+  printf 'vdbmarch start-up (an 8x8 render: process start, crash-isolated VDB parse, NanoVDB conversion, majorant cells, EXR write): %.3f s.\n' "$t_start"
+  echo
+  echo "Image check (\`vdbmarch compare\`, all RGBA values):"
+  echo
+  echo '```'
+  echo "vdb_render vs vdbmarch as vdb_render:"
+  echo "$diff_match"
+  echo "skipping on vs off, as vdb_render: $diff_skip"
+  echo "skipping on vs off, unbiased:      $diff_skip_u"
+  echo '```'
   cat "$root/bench/cpu_vs_vdb_render.analysis.md"
 } >"$out"
 cat "$out"

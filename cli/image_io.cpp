@@ -5,20 +5,20 @@
 #include <ImfHeader.h>
 #include <ImfInputFile.h>
 #include <ImfOutputFile.h>
-
-#ifdef VDBMARCH_HAVE_OIIO
-#include <OpenImageIO/imageio.h>
-#endif
+#include <ImfThreading.h>
 
 #include <unistd.h>
+#include <zlib.h>
 
 #include <cerrno>
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <memory>
+#include <thread>
 #include <vector>
 
 namespace vdbm {
@@ -73,6 +73,11 @@ void writeExr(const std::string& path, const Image& image)
         header.compression() = Imf::ZIP_COMPRESSION;
         const char* names[4] = {"R", "G", "B", "A"};
         for (const char* n : names) header.channels().insert(n, Imf::Channel(Imf::FLOAT));
+        // Compress the scanline blocks on every core (OpenEXR's pool, started once).
+        static const bool pool = (Imf::setGlobalThreadCount(
+                                      int(std::max(1u, std::thread::hardware_concurrency()))),
+                                  true);
+        (void)pool;
         Imf::OutputFile file(tmp.path.c_str(), header);
         Imf::FrameBuffer fb;
         const size_t xStride = 4 * sizeof(float), yStride = xStride * size_t(image.width);
@@ -115,18 +120,43 @@ Image readExr(const std::string& path)
     }
 }
 
-bool pngSupported()
+namespace {
+
+/// Writes size bytes to a temporary file beside path, then renames it to path.
+void writeBytes(const std::string& path, const void* data, size_t size)
 {
-#ifdef VDBMARCH_HAVE_OIIO
-    return true;
-#else
-    return false;
-#endif
+    TemporaryFile tmp{temporaryPathFor(path)};
+    {
+        std::ofstream out(tmp.path, std::ios::binary);
+        out.write(static_cast<const char*>(data), std::streamsize(size));
+        out.close();
+        if (!out) throw ImageError(path + ": cannot write");
+    }
+    publish(tmp.path, path);
+    tmp.keep = true;
 }
+
+void appendBigEndian(std::vector<unsigned char>& out, uint32_t v)
+{
+    for (int shift = 24; shift >= 0; shift -= 8) out.push_back((unsigned char)(v >> shift));
+}
+
+/// One PNG chunk: length, type, data, CRC-32 of type and data.
+void appendChunk(std::vector<unsigned char>& out, const char* type,
+                 const std::vector<unsigned char>& data)
+{
+    appendBigEndian(out, uint32_t(data.size()));
+    const size_t start = out.size();
+    out.insert(out.end(), type, type + 4);
+    out.insert(out.end(), data.begin(), data.end());
+    const uLong crc = crc32(0L, out.data() + start, uInt(out.size() - start));
+    appendBigEndian(out, uint32_t(crc));
+}
+
+}  // namespace
 
 void writePng(const std::string& path, const Image& image, float exposure)
 {
-#ifdef VDBMARCH_HAVE_OIIO
     checkWritableFolder(path);
     const float scale = std::exp2(exposure);
     auto encode = [scale](float linear) {
@@ -135,37 +165,60 @@ void writePng(const std::string& path, const Image& image, float exposure)
         v = v <= 0.0031308f ? 12.92f * v : 1.055f * std::pow(v, 1.0f / 2.4f) - 0.055f;
         return (unsigned char)std::lround(v * 255.0f);
     };
-    std::vector<unsigned char> rgb(size_t(image.width) * image.height * 3);
-    for (size_t i = 0; i < size_t(image.width) * image.height; ++i)
-        for (int c = 0; c < 3; ++c) rgb[i * 3 + c] = encode(image.rgba[i * 4 + c]);
-    TemporaryFile tmp{temporaryPathFor(path)};
-    auto out = OIIO::ImageOutput::create(tmp.path);
-    if (!out) throw ImageError(path + ": cannot write PNG: " + OIIO::geterror());
-    const OIIO::ImageSpec spec(image.width, image.height, 3, OIIO::TypeDesc::UINT8);
-    if (!out->open(tmp.path, spec) || !out->write_image(OIIO::TypeDesc::UINT8, rgb.data()) ||
-        !out->close())
-        throw ImageError(path + ": cannot write PNG: " + out->geterror());
-    publish(tmp.path, path);
-    tmp.keep = true;
-#else
-    (void)image;
-    (void)exposure;
-    throw ImageError(path + ": this build has no PNG support (configure with OpenImageIO)");
-#endif
+    // Rows of 8-bit RGB, each after its filter byte (0: none), deflated by zlib.
+    const size_t w = size_t(image.width), h = size_t(image.height), row = 1 + 3 * w;
+    std::vector<unsigned char> raw(row * h);
+    for (size_t y = 0; y < h; ++y) {
+        raw[y * row] = 0;
+        for (size_t x = 0; x < w; ++x)
+            for (int c = 0; c < 3; ++c)
+                raw[y * row + 1 + 3 * x + c] = encode(image.rgba[(y * w + x) * 4 + c]);
+    }
+    uLongf packedSize = compressBound(uLong(raw.size()));
+    std::vector<unsigned char> packed(packedSize);
+    if (compress2(packed.data(), &packedSize, raw.data(), uLong(raw.size()), 6) != Z_OK)
+        throw ImageError(path + ": cannot write PNG: zlib failed");
+    packed.resize(packedSize);
+
+    std::vector<unsigned char> png = {0x89, 'P', 'N', 'G', '\r', '\n', 0x1a, '\n'};
+    std::vector<unsigned char> header;
+    appendBigEndian(header, uint32_t(w));
+    appendBigEndian(header, uint32_t(h));
+    header.insert(header.end(), {8, 2, 0, 0, 0});  // 8 bits, RGB, deflate, no filter, progressive
+    appendChunk(png, "IHDR", header);
+    appendChunk(png, "IDAT", packed);
+    appendChunk(png, "IEND", {});
+
+    writeBytes(path, png.data(), png.size());
+}
+
+ImageDifference compareImages(const Image& ref, const Image& img)
+{
+    if (ref.width != img.width || ref.height != img.height)
+        throw ImageError("images differ in size: " + std::to_string(ref.width) + "x" +
+                         std::to_string(ref.height) + " and " + std::to_string(img.width) + "x" +
+                         std::to_string(img.height));
+    ImageDifference d;
+    double sum = 0.0, peak = 0.0;
+    for (size_t i = 0; i < ref.rgba.size(); ++i) {
+        const double e = double(img.rgba[i]) - double(ref.rgba[i]);
+        sum += e * e;
+        d.maxError = std::max(d.maxError, std::fabs(e));
+        peak = std::max(peak, double(ref.rgba[i]));
+        d.meanRef[i % 4] += ref.rgba[i];
+        d.meanImg[i % 4] += img.rgba[i];
+    }
+    const double pixels = double(std::max<size_t>(1, ref.rgba.size() / 4));
+    for (int c = 0; c < 4; ++c) d.meanRef[c] /= pixels, d.meanImg[c] /= pixels;
+    d.rmse = std::sqrt(sum / double(std::max<size_t>(1, ref.rgba.size())));
+    d.psnr = d.rmse > 0.0 ? 20.0 * std::log10(std::max(peak, 1e-30) / d.rmse) : 999.0;
+    return d;
 }
 
 void writeTextFile(const std::string& path, const std::string& text)
 {
     checkWritableFolder(path);
-    TemporaryFile tmp{temporaryPathFor(path)};
-    {
-        std::ofstream out(tmp.path, std::ios::binary);
-        out << text;
-        out.close();
-        if (!out) throw ImageError(path + ": cannot write");
-    }
-    publish(tmp.path, path);
-    tmp.keep = true;
+    writeBytes(path, text.data(), text.size());
 }
 
 }  // namespace vdbm

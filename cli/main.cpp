@@ -25,7 +25,7 @@ struct RenderOptions {
     std::string input, output, png, statsJson;
     std::string resolution, attenuation, camera, translate, lookat, up;
     std::optional<int> steps, shadowSteps, spp, seed;
-    std::optional<float> fov, frame, exposure, cutoff;
+    std::optional<float> fov, frame, exposure, cutoff, minDensity;
     std::optional<float> stepVoxels, shadowStepVoxels;
     std::string gridName;
     std::string backend = "auto", shadowStrategy = "inline";
@@ -93,6 +93,7 @@ void applyOverrides(const RenderOptions& o, Scene& scene)
     if (o.spp) job.march.spp = *o.spp;
     if (o.seed) job.march.seed = uint32_t(*o.seed);
     if (o.cutoff) job.march.cutoff = *o.cutoff;
+    if (o.minDensity) job.march.minDensity = *o.minDensity;
     if (o.jitter) job.march.jitter = true;
     if (!o.attenuation.empty()) job.march.attenuation = attenuationFromName(o.attenuation);
     if (!o.camera.empty())
@@ -190,7 +191,7 @@ int runAttenuationBench(const std::string& outDir, bool quick, const std::vector
     writeTextFile(outDir + "/attenuation.csv", attenuationCsv(all));
     writeTextFile(outDir + "/attenuation.md", attenuationMarkdown(all));
     std::printf("%s", attenuationMarkdown(all).c_str());
-    if (pngSupported()) {
+    {
         Chart chart;
         chart.title = "ATTENUATION: ERROR VS COST";
         chart.xLabel = "NS PER STEP (T READ EVERY STEP)";
@@ -226,8 +227,6 @@ int runRender(const RenderOptions& o)
     } catch (const std::invalid_argument& e) {
         throw std::invalid_argument(o.input + ": " + e.what());
     }
-    if (!o.png.empty() && !pngSupported())
-        throw ImageError(o.png + ": this build has no PNG support");
     Image image;
     RenderStats stats;
     {
@@ -317,6 +316,11 @@ int main(int argc, char** argv)
         ->add_option("--cutoff", ro.cutoff,
                      "stop rays whose transmittance falls below this (biased; 0: off)")
         ->check(CLI::Range(0.0, 0.999));
+    render
+        ->add_option("--min-density", ro.minDensity,
+                     "treat samples at or below this density as empty (biased, as vdb_render's "
+                     "-cutoff; 0: off)")
+        ->check(CLI::Range(0.0, 1e30));
     render->add_option("--threads", ro.threads, "CPU threads (0: all cores)")
         ->check(CLI::Range(0, 4096));
     render->add_option("--camera", ro.camera, "persp | ortho")
@@ -394,6 +398,12 @@ int main(int argc, char** argv)
     sweep->add_option("--out", so.outDir, "folder for sweep.csv/.md/.png (default out/sweep)");
     sweep->add_flag("-q,--quiet", so.quiet, "print nothing but errors");
 
+    std::string compareRef, compareImg;
+    CLI::App* compare = app.add_subcommand(
+        "compare", "how an EXR differs from a reference EXR: RMSE, largest difference, means");
+    compare->add_option("reference", compareRef, "reference .exr")->required();
+    compare->add_option("image", compareImg, ".exr to compare")->required();
+
     std::string bakeScene, bakeOut;
     double voxelSize = 0.0;
     bool bakeQuiet = false;
@@ -418,6 +428,20 @@ int main(int argc, char** argv)
     try {
         if (*render) return runRender(ro);
         if (*benchAtt) return runAttenuationBench(benchOut, benchQuick, benchCsv);
+        if (*compare) {
+            const Image ref = readExr(compareRef), img = readExr(compareImg);
+            if (ref.width != img.width || ref.height != img.height)
+                throw ImageError(compareImg + ": " + std::to_string(img.width) + "x" +
+                                 std::to_string(img.height) + ", but the reference " + compareRef +
+                                 " is " + std::to_string(ref.width) + "x" +
+                                 std::to_string(ref.height));
+            const ImageDifference d = compareImages(ref, img);
+            std::printf("rmse %.6g max %.6g psnr %.4g\n", d.rmse, d.maxError, d.psnr);
+            std::printf("mean reference %.6g %.6g %.6g %.6g\nmean image     %.6g %.6g %.6g %.6g\n",
+                        d.meanRef[0], d.meanRef[1], d.meanRef[2], d.meanRef[3], d.meanImg[0],
+                        d.meanImg[1], d.meanImg[2], d.meanImg[3]);
+            return 0;
+        }
         if (*sweep) {
             const auto list = [&](const std::string& text, const char* what) {
                 std::vector<std::string> items;

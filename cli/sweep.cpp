@@ -11,24 +11,6 @@
 
 namespace vdbm {
 
-namespace {
-
-void errors(const Image& ref, const Image& img, SweepRun& run)
-{
-    double sum = 0.0, worst = 0.0, peak = 0.0;
-    for (size_t i = 0; i < ref.rgba.size(); ++i) {
-        const double e = double(img.rgba[i]) - double(ref.rgba[i]);
-        sum += e * e;
-        worst = std::max(worst, std::fabs(e));
-        peak = std::max(peak, double(ref.rgba[i]));
-    }
-    run.rmse = std::sqrt(sum / double(std::max<size_t>(1, ref.rgba.size())));
-    run.maxError = worst;
-    run.psnr = run.rmse > 0.0 ? 20.0 * std::log10(std::max(peak, 1e-30) / run.rmse) : 999.0;
-}
-
-}  // namespace
-
 std::vector<SweepRun> runSweep(const Scene& scene, const SweepOptions& o)
 {
     RenderJob base = scene.job;
@@ -72,7 +54,10 @@ std::vector<SweepRun> runSweep(const Scene& scene, const SweepOptions& o)
                 r.jitter = jitter;
                 r.seconds = st.seconds;
                 r.samples = st.densitySamples;
-                errors(ref, img, r);
+                const ImageDifference d = compareImages(ref, img);
+                r.rmse = d.rmse;
+                r.maxError = d.maxError;
+                r.psnr = d.psnr;
                 runs.push_back(r);
                 if (!o.quiet)
                     std::fprintf(stderr, "vdbmarch: sweep: %4d steps %-13s %-8s %8.3f s  RMSE %.3g\n",
@@ -108,7 +93,7 @@ std::vector<SweepRun> runSweep(const Scene& scene, const SweepOptions& o)
     }
     writeTextFile(o.outDir + "/sweep.csv", csv.str());
     writeTextFile(o.outDir + "/sweep.md", md.str());
-    if (pngSupported()) {
+    {
         Chart chart;
         chart.title = "SWEEP: ERROR VS TIME";
         chart.xLabel = "SECONDS PER FRAME (CPU)";

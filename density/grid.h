@@ -12,15 +12,36 @@
 
 namespace vdbm {
 
+/// Upper bounds of a grid's trilinear density on a dense array of cells, 2^shift voxels on a
+/// side (8, the leaf size, or more where the grid is large), in index space. A cell's value is
+/// the largest voxel over the cell and one voxel layer beyond its high face on each axis
+/// ([lo, lo + 2^shift] inclusive): every trilinear sample at a point in the cell reads only
+/// those voxels, so no sample there exceeds it. Outside the array every sample is 0. Values are
+/// voxel values, before the field's scale. Built on the host (volume/); valid where `values`
+/// is (host or device memory).
+struct MajorantGrid {
+    const float* values = nullptr;  ///< n[0] * n[1] * n[2] cells, z fastest
+    int n[3] = {0, 0, 0};
+    int origin[3] = {0, 0, 0};  ///< index-space low corner of cell (0, 0, 0)
+    int shift = 3;
+
+    VDBM_HOSTDEV float at(int x, int y, int z) const
+    {
+        return values[(size_t(x) * size_t(n[1]) + size_t(y)) * size_t(n[2]) + size_t(z)];
+    }
+};
+
 /// What the integrator needs of a grid: the grid itself (pointer valid on the side that samples
-/// it), a density scale, and the index-space box outside which trilinear samples are zero.
+/// it), a density scale, the index-space box outside which trilinear samples are zero, and the
+/// majorants that let rays skip regions with nothing to see.
 struct GridField {
     const nanovdb::FloatGrid* grid = nullptr;
     float scale = 1.0f;
     float maxValue = 0.0f;  ///< largest voxel value times scale
     Bounds indexBox;        ///< [min - 1, max + 1] of the active voxels: the trilinear support
     Bounds worldBox;        ///< world AABB of indexBox
-    bool skipEmpty = true;  ///< skip empty nodes along rays (same sample positions either way)
+    bool skipEmpty = true;  ///< skip empty cells along rays (same sample positions either way)
+    MajorantGrid majorants;
 
     VDBM_HOSTDEV Bounds bounds() const { return worldBox; }
     VDBM_HOSTDEV float maxDensity() const { return maxValue; }
@@ -64,9 +85,17 @@ public:
             c[0] = vals[n], c[1] = vals[n + 1], c[2] = vals[n + 8], c[3] = vals[n + 9];
             c[4] = vals[n + 64], c[5] = vals[n + 65], c[6] = vals[n + 72], c[7] = vals[n + 73];
         } else {
-            for (int k = 0; k < 8; ++k)
-                c[k] = mAcc.getValue(nanovdb::Coord(ijk[0] + ((k >> 2) & 1),
-                                                    ijk[1] + ((k >> 1) & 1), ijk[2] + (k & 1)));
+            // The stencil crosses into the next leaf on the axes in `cross`: corners on this
+            // side still read this leaf; the others probe theirs (the accessor caches it, so
+            // the 2-4 corners sharing a neighbour cost one traversal). No leaf: a tile's value.
+            const int cross = ((ijk[0] & 7) == 7 ? 4 : 0) | ((ijk[1] & 7) == 7 ? 2 : 0) |
+                              ((ijk[2] & 7) == 7 ? 1 : 0);
+            for (int k = 0; k < 8; ++k) {
+                const nanovdb::Coord q(ijk[0] + ((k >> 2) & 1), ijk[1] + ((k >> 1) & 1),
+                                       ijk[2] + (k & 1));
+                const Leaf* l = (k & cross) ? mAcc.probeLeaf(q) : leaf;
+                c[k] = l ? l->data()->mValues[Leaf::CoordToOffset(q)] : mAcc.getValue(q);
+            }
         }
         // c[k] with k = 4x + 2y + z.
         const float x00 = c[0] + w * (c[1] - c[0]), x01 = c[2] + w * (c[3] - c[2]);
@@ -87,62 +116,65 @@ public:
     }
     VDBM_HOSTDEV const GridField& field() const { return mField; }
 
-    /// For a point p (index space) on index ray ir at parameter t: whether p's node is empty,
-    /// and the t where the ray leaves the region that answer holds for. A node is empty when it
-    /// is an inactive zero tile or background, or a leaf whose maximum is <= 0. Trilinear
-    /// samples at p read voxels floor(p) and floor(p) + 1, so an empty node of dimension D at lo
-    /// is empty for samples in [lo, lo + D - 1) only; an occupied one is answered for [lo, lo + D).
-    VDBM_HOSTDEV bool nodeAt(const Ray& ir, float t, float& tEnd) const
-    {
-        const Vec3 p = ir.at(t);
-        const nanovdb::Coord ijk(int(floorf(p.x)), int(floorf(p.y)), int(floorf(p.z)));
-        int dim = int(mAcc.getDim(ijk, ir));  // the ray argument is unused by NanoVDB
-        bool empty;
-        if (dim == 1) {
-            const Leaf* leaf = mAcc.probeLeaf(ijk);
-            empty = leaf && leaf->maximum() <= 0.0f;
-            dim = 8;
-        } else {
-            empty = mAcc.getValue(ijk) == 0.0f;
-        }
-        const int mask = ~(dim - 1);
-        const Vec3 lo(float(ijk[0] & mask), float(ijk[1] & mask), float(ijk[2] & mask));
-        const Bounds node{lo, lo + Vec3(float(dim - (empty ? 1 : 0)))};
-        Interval seg;
-        tEnd = clipRay(ir, node, t, kInf, seg) ? seg.t1 : t;
-        return empty;
-    }
-
 private:
     const GridField& mField;
     Accessor mAcc;
 };
 
 /// A grid sampled along one ray, in index space: the world-to-index map is applied once per
-/// ray, and empty-space answers are remembered until the ray leaves the node they hold for.
+/// ray, and the majorant cell a sample lies in is remembered until the ray leaves it.
 class GridRaySampler {
 public:
     VDBM_HOSTDEV GridRaySampler(const GridSampler& s, const Ray& world)
         : mS(s), mRay(s.field().indexRay(world))
     {
+        for (int a = 0; a < 3; ++a) mInv[a] = mRay.dir[a] != 0.0f ? 1.0f / mRay.dir[a] : 0.0f;
     }
 
     VDBM_HOSTDEV float operator()(float t) const { return mS.atIndex(mRay.at(t)); }
 
-    /// The t up to which the density is certainly zero, starting from the point at t (t itself
-    /// where that point's node is occupied). Only asked after a zero sample.
-    VDBM_HOSTDEV float emptyUntil(float t) const
+    /// The t up to which every sample is certainly at most `minDensity`, starting from the
+    /// point at t (t itself where that point's cell may hold more): a walk through the majorant
+    /// cells (Amanatides-Woo) while their bound is that low. Only asked after such a sample.
+    VDBM_HOSTDEV float emptyUntil(float t, float minDensity) const
     {
-        if (!mS.field().skipEmpty || t < mOccupiedUntil) return t;
-        float end;
-        if (mS.nodeAt(mRay, t, end)) return end;
-        mOccupiedUntil = end;
-        return t;
+        const GridField& f = mS.field();
+        const MajorantGrid& m = f.majorants;
+        if (!f.skipEmpty || !m.values || t < mOccupiedUntil) return t;
+        const float threshold = f.scale > 0.0f ? minDensity / f.scale : kInf;
+        const Vec3 p = mRay.at(t);
+        const float size = float(1 << m.shift), invSize = 1.0f / size;
+        int c[3], step[3];
+        float next[3], delta[3];
+        for (int a = 0; a < 3; ++a) {
+            const float local = (p[a] - float(m.origin[a])) * invSize;
+            if (!(local >= 0.0f && local < float(m.n[a]))) return t;  // outside: not asked
+            c[a] = int(local);
+            step[a] = mInv[a] > 0.0f ? 1 : (mInv[a] < 0.0f ? -1 : 0);
+            const float face = float(m.origin[a]) + size * float(c[a] + (step[a] > 0 ? 1 : 0));
+            next[a] = step[a] != 0 ? t + (face - p[a]) * mInv[a] : kInf;
+            delta[a] = step[a] != 0 ? size * fabsf(mInv[a]) : kInf;
+        }
+        float enter = t;
+        for (;;) {
+            const int a = next[0] < next[1] ? (next[0] < next[2] ? 0 : 2)
+                                            : (next[1] < next[2] ? 1 : 2);
+            if (m.at(c[0], c[1], c[2]) > threshold) {
+                if (enter == t) mOccupiedUntil = next[a];
+                return enter;
+            }
+            if (step[a] == 0) return kInf;  // a ray that does not move stays in this cell
+            enter = next[a];
+            c[a] += step[a];
+            if (c[a] < 0 || c[a] >= m.n[a]) return kInf;  // left the array: nothing more
+            next[a] += delta[a];
+        }
     }
 
 private:
     const GridSampler& mS;
     Ray mRay;
+    Vec3 mInv;
     mutable float mOccupiedUntil = -kInf;
 };
 

@@ -93,6 +93,10 @@ struct Transmittance<Attenuation::Incremental> {
     {
         return {flushTiny(hi.x + lo.x), flushTiny(hi.y + lo.y), flushTiny(hi.z + lo.z)};
     }
+    VDBM_HOSTDEV VDBM_FORCEINLINE bool below(float cutoff, float) const
+    {
+        return maxComponent(value()) < cutoff;
+    }
 };
 
 template <>
@@ -124,6 +128,10 @@ struct Transmittance<Attenuation::Powf> {
         }
         return t;
     }
+    VDBM_HOSTDEV VDBM_FORCEINLINE bool below(float cutoff, float) const
+    {
+        return maxComponent(value()) < cutoff;
+    }
 };
 
 template <>
@@ -146,6 +154,10 @@ struct Transmittance<Attenuation::Pow> {
         return {flushTiny(float(channel(0))), flushTiny(float(channel(1))),
                 flushTiny(float(channel(2)))};
     }
+    VDBM_HOSTDEV VDBM_FORCEINLINE bool below(float cutoff, float) const
+    {
+        return maxComponent(value()) < cutoff;
+    }
 };
 
 template <>
@@ -167,6 +179,11 @@ struct Transmittance<Attenuation::OpticalDepth> {
         if (grey) return Vec3(flushTiny(expf(-sigmaT.x * d)));
         return {flushTiny(expf(-sigmaT.x * d)), flushTiny(expf(-sigmaT.y * d)),
                 flushTiny(expf(-sigmaT.z * d))};
+    }
+    /// Whether every channel of T is below cutoff, without an exp: sigma_min d > -ln(cutoff).
+    VDBM_HOSTDEV VDBM_FORCEINLINE bool below(float, float logInverseCutoff) const
+    {
+        return minComponent(sigmaT) * depth.value() > logInverseCutoff;
     }
 };
 

@@ -32,18 +32,20 @@ template <class D, class = void>
 struct SkipsEmptySpace : std::false_type {
 };
 template <class D>
-struct SkipsEmptySpace<D, std::void_t<decltype(std::declval<const D&>().emptyUntil(0.0f))>>
+struct SkipsEmptySpace<D,
+                       std::void_t<decltype(std::declval<const D&>().emptyUntil(0.0f, 0.0f))>>
     : std::true_type {
 };
 
-/// Sample index to continue from after a zero sample at index i (position t0 + (i + u) dt).
+/// Sample index to continue from after a sample at index i (position t0 + (i + u) dt) whose
+/// density was at most minDensity: past the region where every density is that low.
 template <class RaySampler>
 VDBM_HOSTDEV VDBM_FORCEINLINE int nextSample(const RaySampler& density, float t0, float dt, float u,
-                                             int i)
+                                             int i, float minDensity)
 {
     if constexpr (SkipsEmptySpace<RaySampler>::value) {
         const float t = t0 + (float(i) + u) * dt;
-        const float end = density.emptyUntil(t);
+        const float end = density.emptyUntil(t, minDensity);
         if (end > t) {
             const float k = ceilf((end - t0) / dt - u);
             if (k > float(i + 1)) return k > 2e9f ? 2000000000 : int(k);
@@ -102,7 +104,9 @@ VDBM_HOSTDEV inline Vec3 lightArriving(const Density& density, const SceneView& 
     Transmittance<A> tr;
     const auto along = alongRay(density, shadow);
     const bool cutoff = s.march.cutoff > 0.0f;
+    const float logInverseCutoff = cutoff ? -logf(s.march.cutoff) : kInf;
     uint64_t taken = 0;
+    const float minDensity = s.march.minDensity;
     forEachSegment(density, shadow, 0.0f, tmax, [&](const Interval& seg) {
         const int n = stepsFor(seg.length, m, s.march.shadowStepSize);
         const float dt = seg.length / float(n);
@@ -111,14 +115,13 @@ VDBM_HOSTDEV inline Vec3 lightArriving(const Density& density, const SceneView& 
         for (int j = 0; j < n;) {
             const float rho = along(t0 + (float(j) + u) * dt);
             ++taken;
-            if (rho > 0.0f) {
+            if (rho > minDensity) {
                 tr.add(rho);
                 ++j;
-                // The (biased) cutoff ends shadow rays too; checked every 8 steps, T costs an exp.
-                if (cutoff && (j & 7) == 0 && maxComponent(tr.value()) < s.march.cutoff)
-                    return false;
+                // The (biased) cutoff ends shadow rays too.
+                if (cutoff && tr.below(s.march.cutoff, logInverseCutoff)) return false;
             } else {
-                j = nextSample(along, t0, dt, u, j);
+                j = nextSample(along, t0, dt, u, j, minDensity);
             }
         }
         return true;
@@ -170,6 +173,8 @@ VDBM_HOSTDEV inline RaySample marchRay(const Density& density, const SceneView& 
     const Vec3 sigmaT = s.medium.sigmaT();
     const Vec3 albedo = s.medium.albedo();
     const bool grey = sigmaT.x == sigmaT.y && sigmaT.y == sigmaT.z;
+    const bool cutoff = s.march.cutoff > 0.0f;
+    const float logInverseCutoff = cutoff ? -logf(s.march.cutoff) : kInf;
     Transmittance<A> tr;
     Vec3 radiance{0.0f};
     const auto along = alongRay(density, ray);
@@ -185,11 +190,11 @@ VDBM_HOSTDEV inline RaySample marchRay(const Density& density, const SceneView& 
             const float ti = t0 + (float(i) + u) * dt;
             const float rho = along(ti);
             ++taken;
-            if (!(rho > 0.0f)) {
-                i = nextSample(along, t0, dt, u, i);
+            if (!(rho > s.march.minDensity)) {
+                i = nextSample(along, t0, dt, u, i, s.march.minDensity);
                 continue;
             }
-            if (s.march.cutoff > 0.0f && maxComponent(tr.value()) < s.march.cutoff) return false;
+            if (cutoff && tr.below(s.march.cutoff, logInverseCutoff)) return false;
             if (Lights::kAny && s.lightCount > 0) {
                 const Vec3 x = ray.at(ti);
                 const Vec3 t = tr.value();

@@ -158,26 +158,18 @@ decltype(auto) dispatchLanes(int lanes, F&& f)
     return f(std::integral_constant<int, 1>{});
 }
 
-/// The field on the device: a grid's pointer replaced by its device copy. The CUDA backend
+/// The field on the device: a grid's pointers replaced by its device copies. The CUDA backend
 /// specializes grids, noise clouds, other single procedural fields (one kind switch per
 /// sample) and sums.
 template <class F>
-decltype(auto) dispatchDeviceField(const DensitySpec& spec, const nanovdb::FloatGrid* deviceGrid,
+decltype(auto) dispatchDeviceField(const DensitySpec& spec, const GridField& deviceGrid,
                                    const MeshBoundsView& deviceBounds, bool specialize, F&& f)
 {
     if (spec.hasBounds) {
-        if (spec.hasGrid) {
-            MeshBounded<GridField> b{spec.grid, deviceBounds};
-            b.field.grid = deviceGrid;
-            return f(b);
-        }
+        if (spec.hasGrid) return f(MeshBounded<GridField>{deviceGrid, deviceBounds});
         return f(MeshBounded<FieldSum>{sumOfLeaves(spec.leaves), deviceBounds});
     }
-    if (spec.hasGrid) {
-        GridField g = spec.grid;
-        g.grid = deviceGrid;
-        return f(g);
-    }
+    if (spec.hasGrid) return f(deviceGrid);
     if (spec.leaves.size() == 1 && specialize) {
         if (spec.leaves[0].kind == FieldKind::Noise) return f(spec.leaves[0].noise);
         return f(spec.leaves[0]);
@@ -262,7 +254,8 @@ RenderStats renderCuda(const DensitySpec& density, const RenderJob& job, Image& 
     VDBM_CUDA_CHECK(cudaSetDevice(0));
     const auto setupStart = std::chrono::steady_clock::now();
 
-    // Scene data on the device: lights, the grid buffer, the framebuffer, two counters.
+    // Scene data on the device: lights, the grid buffer and its majorant cells, the
+    // framebuffer, two counters.
     DeviceArray<Light> lights(job.lights.size(), "the lights");
     if (!job.lights.empty())
         VDBM_CUDA_CHECK(cudaMemcpy(lights.ptr, job.lights.data(), job.lights.size() * sizeof(Light),
@@ -271,6 +264,18 @@ RenderStats renderCuda(const DensitySpec& density, const RenderJob& job, Image& 
     DeviceArray<char> grid(gridBytes, "the grid");
     if (gridBytes)
         VDBM_CUDA_CHECK(cudaMemcpy(grid.ptr, density.grid.grid, gridBytes, cudaMemcpyHostToDevice));
+    const MajorantGrid& hostMajorants = density.grid.majorants;
+    const size_t majorantCount = density.hasGrid && hostMajorants.values
+                                     ? size_t(hostMajorants.n[0]) * hostMajorants.n[1] *
+                                           hostMajorants.n[2]
+                                     : 0;
+    DeviceArray<float> majorants(majorantCount, "the grid's majorant cells");
+    if (majorantCount)
+        VDBM_CUDA_CHECK(cudaMemcpy(majorants.ptr, hostMajorants.values,
+                                   majorantCount * sizeof(float), cudaMemcpyHostToDevice));
+    GridField deviceGrid = density.grid;
+    deviceGrid.grid = reinterpret_cast<const nanovdb::FloatGrid*>(grid.ptr);
+    deviceGrid.majorants.values = majorantCount ? majorants.ptr : nullptr;
     // A bounding mesh's BVH: nodes, triangles in leaf order, their ids.
     const MeshBoundsView& hostBounds = density.bounds;
     const bool mesh = density.hasBounds;
@@ -301,7 +306,7 @@ RenderStats renderCuda(const DensitySpec& density, const RenderJob& job, Image& 
     const auto start = std::chrono::steady_clock::now();
     const bool specialize = job.specializeKernels;
     dispatchDeviceField(
-        density, reinterpret_cast<const nanovdb::FloatGrid*>(grid.ptr), deviceBounds, specialize,
+        density, deviceGrid, deviceBounds, specialize,
         [&](const auto& field) {
             using Field = std::decay_t<decltype(field)>;
             dispatchAttenuation(job.march.attenuation, [&](auto a) {

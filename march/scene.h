@@ -96,6 +96,8 @@ struct MarchSettings {
     Attenuation attenuation = Attenuation::OpticalDepth;
     bool jitter = false;  ///< hashed per-ray offset of the sample positions instead of midpoints
     float cutoff = 0.0f;  ///< stop a ray when every channel of T falls below this (0: never)
+    float minDensity = 0.0f;  ///< samples at or below this density count as empty (vdb_render's
+                              ///< density cutoff; 0: only zero is empty)
     int spp = 1;          ///< samples per pixel
     uint32_t seed = 0;
 };

@@ -18,8 +18,8 @@ target_compile_definitions(vdbmarch_tests PRIVATE
 add_dependencies(vdbmarch_tests vdbmarch)
 gtest_discover_tests(vdbmarch_tests DISCOVERY_TIMEOUT 60)
 
-# GPU tests: a separate binary (no OpenImageIO, so it can be carried to the GPU machine) that
-# skips every test, saying why, where no CUDA device is present.
+# GPU tests: a separate binary (without the cli library, so it stays small enough to carry to the
+# GPU machine) that skips every test, saying why, where no CUDA device is present.
 if(VDBMARCH_CUDA)
   add_executable(vdbmarch_gpu_tests test_gpu.cpp gpu_harness.cu)
   target_compile_options(vdbmarch_gpu_tests PRIVATE $<$<COMPILE_LANGUAGE:CUDA>:--expt-relaxed-constexpr --fmad=false>)

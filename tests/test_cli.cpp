@@ -6,7 +6,9 @@
 
 #include <sys/wait.h>
 #include <unistd.h>
+#include <zlib.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdlib>
 #include <filesystem>
@@ -120,6 +122,10 @@ TEST_F(Cli, MissingSceneAndBadFlagsFail)
                   (dir / "no/such/dir/out.exr").string() + " --res 4x4 -q"),
               0);
     EXPECT_NE(err.find("does not exist"), std::string::npos) << err;
+    EXPECT_NE(run("render " + data("scenes/cloud.json") + " -o " + exr.string() +
+                  " --min-density -1"),
+              0);
+    EXPECT_NE(err.find("--min-density"), std::string::npos) << err;
     EXPECT_EQ(leftovers(), "");
 }
 
@@ -129,15 +135,111 @@ TEST_F(Cli, VersionAndHelp)
     EXPECT_EQ(run("render --help"), 0);
 }
 
+/// Decodes the 8-bit RGB PNGs writePng makes: checks the signature, every chunk's CRC and the
+/// header, inflates the pixel rows and returns them without their filter bytes (which must be 0).
+std::vector<unsigned char> decodeRgbPng(const fs::path& path, uint32_t& width, uint32_t& height)
+{
+    std::ifstream f(path, std::ios::binary);
+    const std::vector<unsigned char> b((std::istreambuf_iterator<char>(f)), {});
+    const unsigned char signature[8] = {0x89, 'P', 'N', 'G', '\r', '\n', 0x1a, '\n'};
+    EXPECT_TRUE(b.size() > 8 && std::equal(signature, signature + 8, b.begin()));
+    auto be32 = [&](size_t at) {
+        return uint32_t(b[at]) << 24 | uint32_t(b[at + 1]) << 16 | uint32_t(b[at + 2]) << 8 |
+               uint32_t(b[at + 3]);
+    };
+    std::vector<unsigned char> idat;
+    bool ended = false;
+    for (size_t at = 8; at + 12 <= b.size() && !ended;) {
+        const uint32_t len = be32(at);
+        const std::string type(b.begin() + at + 4, b.begin() + at + 8);
+        EXPECT_LE(at + 12 + len, b.size());
+        EXPECT_EQ(be32(at + 8 + len), uint32_t(crc32(0L, b.data() + at + 4, len + 4))) << type;
+        if (type == "IHDR") {
+            width = be32(at + 8);
+            height = be32(at + 12);
+            EXPECT_EQ(b[at + 16], 8);  // bit depth
+            EXPECT_EQ(b[at + 17], 2);  // RGB
+        } else if (type == "IDAT") {
+            idat.insert(idat.end(), b.begin() + at + 8, b.begin() + at + 8 + len);
+        }
+        ended = type == "IEND";
+        at += 12 + len;
+    }
+    EXPECT_TRUE(ended);
+    const size_t row = 1 + 3 * size_t(width);
+    std::vector<unsigned char> raw(row * height + 1);
+    uLongf size = uLongf(raw.size());
+    EXPECT_EQ(uncompress(raw.data(), &size, idat.data(), uLong(idat.size())), Z_OK);
+    EXPECT_EQ(size, row * height);
+    std::vector<unsigned char> rgb;
+    for (size_t y = 0; y < height; ++y) {
+        EXPECT_EQ(raw[y * row], 0) << "filter byte of row " << y;
+        rgb.insert(rgb.end(), raw.begin() + y * row + 1, raw.begin() + (y + 1) * row);
+    }
+    return rgb;
+}
+
+// The PNG is the radiance, sRGB encoded and clamped: 0 -> 0, 1 -> 255, 0.5 -> 188, and
+// NaN, negative and over-bright values are clamped.
+TEST_F(Cli, PngEncodesSrgb)
+{
+    Image image;
+    image.width = 3;
+    image.height = 2;
+    image.rgba = {0, 0.5f, 1, 1,  0.25f, 2, -1, 1,  NAN, INFINITY, 0.0031308f, 1,
+                  1, 1, 1, 1,     0, 0, 0, 0,           0.5f, 0.5f, 0.5f, 1};
+    writePng((dir / "p.png").string(), image, 0.0f);
+    uint32_t w = 0, h = 0;
+    const std::vector<unsigned char> rgb = decodeRgbPng(dir / "p.png", w, h);
+    EXPECT_EQ(w, 3u);
+    EXPECT_EQ(h, 2u);
+    const std::vector<unsigned char> expected = {0, 188, 255, 137, 255, 0, 0, 0, 10,
+                                                 255, 255, 255, 0, 0, 0, 188, 188, 188};
+    EXPECT_EQ(rgb, expected);
+    writePng((dir / "q.png").string(), image, -1.0f);  // exposure halves: 1 -> 0.5
+    EXPECT_EQ(decodeRgbPng(dir / "q.png", w, h)[2], 188);
+    EXPECT_THROW(writePng((dir / "no/such/folder/p.png").string(), image, 0.0f), ImageError);
+}
+
+// compareImages measures what `vdbmarch compare` prints; the command names the file at fault.
+TEST_F(Cli, CompareMeasuresDifferencesAndRefusesMismatchedImages)
+{
+    Image a, b;
+    a.width = b.width = 2;
+    a.height = b.height = 1;
+    a.rgba = {0, 0, 0, 1, 1, 1, 1, 1};
+    b.rgba = {0, 0, 0, 1, 1, 1, 1, 0.5f};
+    const ImageDifference d = compareImages(a, b);
+    EXPECT_DOUBLE_EQ(d.maxError, 0.5);
+    EXPECT_DOUBLE_EQ(d.rmse, std::sqrt(0.25 / 8.0));
+    EXPECT_DOUBLE_EQ(d.meanRef[3], 1.0);
+    EXPECT_DOUBLE_EQ(d.meanImg[3], 0.75);
+    EXPECT_EQ(compareImages(a, a).rmse, 0.0);
+    writeExr((dir / "a.exr").string(), a);
+    writeExr((dir / "b.exr").string(), b);
+    EXPECT_EQ(run("compare " + (dir / "a.exr").string() + " " + (dir / "b.exr").string()), 0) << err;
+    Image c = a;
+    c.width = 1;
+    c.height = 2;
+    writeExr((dir / "c.exr").string(), c);
+    EXPECT_NE(run("compare " + (dir / "a.exr").string() + " " + (dir / "c.exr").string()), 0);
+    EXPECT_NE(err.find("c.exr: 1x2, but the reference"), std::string::npos) << err;
+    EXPECT_NE(run("compare " + (dir / "a.exr").string() + " " + (dir / "none.exr").string()), 0);
+    EXPECT_NE(err.find("none.exr"), std::string::npos) << err;
+}
+
 TEST_F(Cli, PreviewPngIsWritten)
 {
     const fs::path exr = dir / "c.exr", png = dir / "c.png";
-    if (!pngSupported()) GTEST_SKIP() << "built without OpenImageIO";
     ASSERT_EQ(run("render " + data("scenes/cutout.json") + " -o " + exr.string() + " --png " +
                   png.string() + " --res 32x18 --steps 32 -q"),
               0)
         << err;
-    EXPECT_GT(fs::file_size(png), 100u);
+    uint32_t w = 0, h = 0;
+    const std::vector<unsigned char> rgb = decodeRgbPng(png, w, h);
+    EXPECT_EQ(w, 32u);
+    EXPECT_EQ(h, 18u);
+    EXPECT_GT(*std::max_element(rgb.begin(), rgb.end()), 0);  // the scene is not black
 }
 
 // The sweep renders a reference and every (steps x attenuation x jitter) run, and its error

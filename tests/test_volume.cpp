@@ -218,25 +218,115 @@ TEST_F(Volume, SkippingEmptySpaceKeepsTheImageAndTakesFewerSamples)
         << "skipping took " << on.densitySamples << " samples, marching " << off.densitySamples;
 }
 
-/// No sample in an empty span has density: emptyUntil is conservative for trilinear sampling.
+/// No sample in a skipped span exceeds the density asked for (0: none has density): the
+/// majorant cells bound trilinear sampling, including the voxel layer past each cell.
 TEST_F(Volume, EmptySpansAreConservative)
 {
     const auto grid = loadGrid(std::string(VDBMARCH_DATA) + "/grids/cloud.vdb");
     const GridField field = makeGridField(*grid, 1.0f, true);
     const GridSampler sampler(field);
+    ASSERT_NE(field.majorants.values, nullptr);
     std::mt19937 rng(2);
     const Bounds b = field.worldBox;
     std::uniform_real_distribution<float> u(0.0f, 1.0f);
-    int skipped = 0;
-    for (int k = 0; k < 3000; ++k) {
-        const Vec3 p = b.lo + (b.hi - b.lo) * Vec3(u(rng), u(rng), u(rng));
-        const Ray ray{p, test::randomUnit(rng)};
-        const float end = alongRay(sampler, ray).emptyUntil(0.0f);
-        if (end <= 0.0f) continue;
-        ++skipped;
-        for (int j = 0; j <= 64; ++j) ASSERT_EQ(sampler(ray.at(end * j / 64.0f * 0.999f)), 0.0f);
+    for (const float minDensity : {0.0f, 0.05f}) {
+        int skipped = 0;
+        for (int k = 0; k < 3000; ++k) {
+            const Vec3 p = b.lo + (b.hi - b.lo) * Vec3(u(rng), u(rng), u(rng));
+            const Ray ray{p, test::randomUnit(rng)};
+            Interval seg;
+            ASSERT_TRUE(field.clip(ray, 0.0f, kInf, seg));
+            // Past the array of cells nothing has density: the answer may be +inf there.
+            const float end = std::min(alongRay(sampler, ray).emptyUntil(0.0f, minDensity), seg.t1);
+            if (end <= 0.0f) continue;
+            ++skipped;
+            for (int j = 0; j <= 256; ++j)
+                ASSERT_LE(sampler(ray.at(end * j / 256.0f * 0.999f)), minDensity)
+                    << "ray " << k << ", " << j << "/256 of the skipped span";
+        }
+        EXPECT_GT(skipped, 300) << "min density " << minDensity;
     }
-    EXPECT_GT(skipped, 100);
+}
+
+/// No trilinear sample exceeds the majorant of the cell it lies in (random points over the
+/// whole array of cells, and points on cell faces and in each cell's last voxel layer).
+TEST_F(Volume, NoSampleExceedsItsCellMajorant)
+{
+    const auto grid = loadGrid(std::string(VDBMARCH_DATA) + "/grids/cloud.vdb");
+    const GridField field = makeGridField(*grid, 1.0f, true);
+    const GridSampler sampler(field);
+    const MajorantGrid& m = field.majorants;
+    const float size = float(1 << m.shift);
+    std::mt19937 rng(5);
+    std::uniform_real_distribution<float> u(0.0f, 1.0f);
+    int occupied = 0;
+    for (int k = 0; k < 200000; ++k) {
+        int c[3];
+        Vec3 p;
+        for (int a = 0; a < 3; ++a) {
+            c[a] = std::min(m.n[a] - 1, int(u(rng) * float(m.n[a])));
+            // A third of the points on the cell's low face or in its last voxel layer.
+            const float r = u(rng);
+            const float f = k % 3 == 0 ? 0.0f : (k % 3 == 1 ? (size - std::max(r, 1e-3f)) / size : r);
+            p[a] = float(m.origin[a]) + size * (float(c[a]) + f);
+        }
+        const float bound = m.at(c[0], c[1], c[2]);
+        occupied += bound > 0.0f;
+        ASSERT_LE(sampler.atIndex(p), bound) << "cell " << c[0] << " " << c[1] << " " << c[2];
+    }
+    EXPECT_GT(occupied, 1000);
+}
+
+/// A minimum density (vdb_render's density cutoff) makes thinner samples empty: above the
+/// grid's maximum nothing is seen; in between, skipping still leaves the image as marching it
+/// sample by sample does, and skips more.
+TEST_F(Volume, MinDensityTreatsThinSamplesAsEmpty)
+{
+    const auto grid = loadGrid(std::string(VDBMARCH_DATA) + "/grids/cloud.vdb");
+    RenderJob job = smallJob();
+    RenderStats plain, thin, thinNoSkip, none;
+    renderSpec(gridSpec(grid), job, &plain);
+    job.march.minDensity = 0.2f;
+    const Image a = renderSpec(gridSpec(grid), job, &thin);
+    const Image b = renderSpec(gridSpec(grid, false), job, &thinNoSkip);
+    for (size_t i = 0; i < a.rgba.size(); ++i) ASSERT_NEAR(a.rgba[i], b.rgba[i], 1e-6f) << i;
+    EXPECT_LT(thin.densitySamples, thinNoSkip.densitySamples);
+    EXPECT_LT(thin.densitySamples, plain.densitySamples);
+    job.march.minDensity = 1.5f;  // the cloud's densities are at most 1
+    const Image c = renderSpec(gridSpec(grid), job, &none);
+    for (size_t i = 0; i < c.rgba.size(); ++i) ASSERT_EQ(c.rgba[i], 0.0f) << i;
+    EXPECT_EQ(none.shadowSamples, 0u);
+}
+
+/// The majorant cells hold the largest voxel a sample in them can read: a single voxel raises
+/// its own cell and, on a cell's low face, the cells below it, and no other cell.
+TEST_F(Volume, MajorantsCoverTheTrilinearStencil)
+{
+    auto g = openvdb::FloatGrid::create(0.0f);
+    g->setGridClass(openvdb::GRID_FOG_VOLUME);
+    g->tree().setValue(openvdb::Coord(16, 20, 21), 0.5f);  // on the low x face of a cell
+    g->tree().setValue(openvdb::Coord(3, 4, 5), 0.25f);     // inside a cell
+    write(path("two.vdb"), {g});
+    const auto grid = loadGrid(path("two.vdb"));
+    const MajorantGrid& m = grid->majorants;
+    ASSERT_EQ(m.shift, 3);
+    int raised = 0;
+    for (int x = 0; x < m.n[0]; ++x)
+        for (int y = 0; y < m.n[1]; ++y)
+            for (int z = 0; z < m.n[2]; ++z) {
+                const int cx = m.origin[0] + 8 * x, cy = m.origin[1] + 8 * y,
+                          cz = m.origin[2] + 8 * z;
+                auto reads = [&](int vx, int vy, int vz) {  // cell [c, c + 8] holds the voxel
+                    return vx >= cx && vx <= cx + 8 && vy >= cy && vy <= cy + 8 && vz >= cz &&
+                           vz <= cz + 8;
+                };
+                float expected = 0.0f;
+                if (reads(16, 20, 21)) expected = 0.5f;
+                if (reads(3, 4, 5)) expected = std::max(expected, 0.25f);
+                EXPECT_EQ(m.at(x, y, z), expected) << x << " " << y << " " << z;
+                raised += expected > 0.0f;
+            }
+    EXPECT_EQ(raised, 3);  // (3,4,5)'s cell; (16,20,21)'s cell and the one below in x
 }
 
 TEST_F(Volume, NanoVdbRoundTripRendersTheSame)

@@ -144,9 +144,10 @@ std::string gridList(const openvdb::GridPtrVec& grids)
 
 /// Parses a VDB file in a child process (march/isolate.h). OpenVDB trusts the sizes and counts
 /// it reads, so a truncated or corrupted file can make it crash, hang or allocate without bound;
-/// the child checks that the file was read to its end, and sends the grids back re-serialized
-/// by OpenVDB itself (uncompressed), which the parent then parses safely.
-std::string parseInChild(const std::string& path, uint64_t fileSize)
+/// the child checks that the file parses and was read to its end. Parsing is deterministic, so
+/// the parent then reads the same file by the same code path safely. (Sending the grids back
+/// re-serialized cost more than parsing twice: 0.2 s of copies for a 2 MB file.)
+void parseInChild(const std::string& path, uint64_t fileSize)
 {
     const IsolatedResult r = runIsolated(
         [&]() -> std::string {
@@ -160,11 +161,7 @@ std::string parseInChild(const std::string& path, uint64_t fileSize)
                     throw std::runtime_error("truncated or corrupt VDB file (read " +
                                              std::to_string(int64_t(pos)) + " of " +
                                              std::to_string(fileSize) + " bytes)");
-                std::ostringstream os(std::ios::binary);
-                openvdb::io::Stream out(os);
-                out.setCompression(openvdb::io::COMPRESS_NONE);
-                out.write(*grids);
-                return os.str();
+                return std::string();
             } catch (const std::ios_base::failure&) {
                 throw std::runtime_error("truncated or corrupt VDB file (read past its end)");
             } catch (const std::bad_alloc&) {
@@ -177,7 +174,7 @@ std::string parseInChild(const std::string& path, uint64_t fileSize)
             }
         },
         (2ull << 30) + fileSize * 64, unsigned(30 + fileSize / (8 << 20)));
-    if (r.ok) return r.data;
+    if (r.ok) return;
     if (r.error.rfind("the reader", 0) == 0) fail(path, "corrupt VDB file (" + r.error + ")");
     fail(path, r.error);
 }
@@ -188,9 +185,10 @@ openvdb::GridPtrVecPtr readAllGrids(const std::string& path)
     std::error_code ec;
     const uint64_t size = std::filesystem::file_size(path, ec);
     if (ec) fail(path, "cannot open the file: " + ec.message());
-    const std::string data = parseInChild(path, size);
+    parseInChild(path, size);
     try {
-        std::istringstream in(data, std::ios::binary);
+        std::ifstream in(path, std::ios::binary);
+        in.exceptions(std::ios::failbit | std::ios::badbit);
         openvdb::io::Stream stream(in, false);
         return stream.getGrids();
     } catch (const std::exception& e) {
@@ -293,7 +291,8 @@ std::shared_ptr<LoadedGrid> loadOpenVdb(const std::string& path, const LoadOptio
     checkExtent(path, out->info);
     try {
         out->handle =
-            nanovdb::openToNanoVDB(*grid, nanovdb::StatsMode::All, nanovdb::ChecksumMode::Full);
+            nanovdb::openToNanoVDB(*grid, nanovdb::StatsMode::MinMax,
+                                   nanovdb::ChecksumMode::Disable);
     } catch (const std::exception& e) {
         fail(path, std::string("cannot convert grid '") + name + "' to NanoVDB: " + e.what());
     }
@@ -403,11 +402,104 @@ std::shared_ptr<LoadedGrid> loadNanoVdb(const std::string& path, const LoadOptio
 
 }  // namespace
 
+/// Largest value over the voxels v with lo <= v <= hi (inclusive) of a majorant cell range.
+struct CellRange {
+    int lo[3], hi[3];
+};
+
+/// The majorant cells whose samples can read a voxel in [lo, lo + dim): cells containing
+/// lo - 1 .. lo + dim - 1 on each axis (a cell reads one voxel layer beyond its high face).
+CellRange cellsReading(const MajorantGrid& m, const nanovdb::Coord& lo, int dim)
+{
+    CellRange r;
+    for (int a = 0; a < 3; ++a) {
+        r.lo[a] = std::max(0, (lo[a] - 1 - m.origin[a]) >> m.shift);
+        r.hi[a] = std::min(m.n[a] - 1, (lo[a] + dim - 1 - m.origin[a]) >> m.shift);
+    }
+    return r;
+}
+
+/// Raises every cell of r to at least v.
+void raise(MajorantGrid& m, std::vector<float>& values, const CellRange& r, float v)
+{
+    for (int x = r.lo[0]; x <= r.hi[0]; ++x)
+        for (int y = r.lo[1]; y <= r.hi[1]; ++y)
+            for (int z = r.lo[2]; z <= r.hi[2]; ++z) {
+                float& cell = values[(size_t(x) * m.n[1] + y) * m.n[2] + z];
+                cell = std::max(cell, v);
+            }
+}
+
+/// Tiles of value > 0 in the internal nodes of level L raise the cells reading them.
+template <int L>
+void raiseTiles(const nanovdb::FloatGrid& grid, MajorantGrid& m, std::vector<float>& values)
+{
+    using Node = typename nanovdb::NodeTrait<const nanovdb::NanoRoot<float>, L>::type;
+    const Node* node = grid.tree().template getFirstNode<L>();
+    for (uint32_t i = 0; i < grid.tree().nodeCount(L); ++i, ++node) {
+        for (uint32_t n = 0; n < Node::SIZE; ++n) {
+            if (node->childMask().isOn(n)) continue;
+            const float v = node->data()->getValue(n);
+            if (v > 0.0f)
+                raise(m, values,
+                      cellsReading(m, node->offsetToGlobalCoord(n), int(Node::ChildNodeType::DIM)),
+                      v);
+        }
+    }
+}
+
+/// The majorant grid of a loaded grid (density/grid.h): cells of 8 voxels, or of 16, 32, ...
+/// where more than 2^24 cells (64 MiB) would be needed.
+void buildMajorants(LoadedGrid& loaded)
+{
+    const nanovdb::FloatGrid& grid = *loaded.grid();
+    const auto ib = grid.indexBBox();
+    MajorantGrid& m = loaded.majorants;
+    for (m.shift = 3;; ++m.shift) {
+        size_t cells = 1;
+        for (int a = 0; a < 3; ++a) {
+            m.origin[a] = ((ib.min()[a] - 1) >> m.shift) << m.shift;
+            m.n[a] = ((ib.max()[a] + 1 - m.origin[a]) >> m.shift) + 1;
+            cells *= size_t(m.n[a]);
+        }
+        if (cells <= (size_t(1) << 24) || m.shift >= 20) break;
+    }
+    std::vector<float>& values = loaded.majorantValues;
+    values.assign(size_t(m.n[0]) * m.n[1] * m.n[2], 0.0f);
+    // Leaves: every value, active or not (trilinear samples read both), raises the leaf's own
+    // cell; one on a low face (local coordinate 0) also raises the cells below that face.
+    const auto* leaf = grid.tree().getFirstNode<0>();
+    for (uint32_t l = 0; l < grid.tree().nodeCount(0); ++l, ++leaf) {
+        const nanovdb::Coord o = leaf->origin();
+        const float* v = leaf->data()->mValues;
+        float top = 0.0f;
+        for (int n = 0; n < 512; ++n) {
+            top = std::max(top, v[n]);
+            const int i = n >> 6, j = (n >> 3) & 7, k = n & 7;
+            if (v[n] > 0.0f && (i == 0 || j == 0 || k == 0))
+                raise(m, values, cellsReading(m, o + nanovdb::Coord(i, j, k), 1), v[n]);
+        }
+        raise(m, values, cellsReading(m, o + nanovdb::Coord(1), 7), top);
+    }
+    raiseTiles<1>(grid, m, values);
+    raiseTiles<2>(grid, m, values);
+    const auto& root = grid.tree().root();
+    for (uint32_t i = 0; i < root.tileCount(); ++i) {
+        const auto* tile = root.data()->tile(i);
+        if (!tile->isChild() && tile->value > 0.0f)
+            raise(m, values, cellsReading(m, tile->origin(), int(nanovdb::NanoUpper<float>::DIM)),
+                  tile->value);
+    }
+    m.values = values.data();
+}
+
 std::shared_ptr<LoadedGrid> loadGrid(const std::string& path, const LoadOptions& options)
 {
     try {
-        return sniff(path) == FileKind::OpenVdb ? loadOpenVdb(path, options)
-                                                : loadNanoVdb(path, options);
+        auto loaded = sniff(path) == FileKind::OpenVdb ? loadOpenVdb(path, options)
+                                                       : loadNanoVdb(path, options);
+        buildMajorants(*loaded);
+        return loaded;
     } catch (const VolumeError&) {
         throw;
     } catch (const std::exception& e) {
@@ -483,6 +575,11 @@ void publishFile(const std::string& tmp, const std::string& path)
 GridInfo convertToNanoVdb(const std::string& in, const std::string& out, const LoadOptions& options)
 {
     const auto grid = loadGrid(in, options);
+    // Rendering needs only min/max node statistics and no checksum; a file gets both in full.
+    if (nanovdb::FloatGrid* g = grid->handle.grid<float>()) {
+        nanovdb::gridStats(*g, nanovdb::StatsMode::All);
+        nanovdb::updateChecksum(*g, nanovdb::ChecksumMode::Full);
+    }
     const std::string tmp = temporaryBeside(out);
     try {
         nanovdb::io::writeGrid(tmp, grid->handle, nanovdb::io::Codec::NONE);
@@ -552,6 +649,7 @@ GridField makeGridField(const LoadedGrid& loaded, float scale, bool skipEmpty)
     f.scale = scale;
     f.skipEmpty = skipEmpty;
     f.maxValue = float(f.grid->tree().root().maximum()) * scale;
+    f.majorants = loaded.majorants;
     const auto ib = f.grid->indexBBox();
     f.indexBox =
         Bounds{Vec3(float(ib.min()[0] - 1), float(ib.min()[1] - 1), float(ib.min()[2] - 1)),

@@ -44,6 +44,8 @@ struct GridInfo {
 /// A float grid ready to render: a NanoVDB buffer on the host.
 struct LoadedGrid {
     nanovdb::GridHandle<nanovdb::HostBuffer> handle;
+    MajorantGrid majorants;            ///< points into majorantValues
+    std::vector<float> majorantValues;
     GridInfo info;
     std::vector<std::string> warnings;  ///< what was changed on load (level set, NaN, negatives)
     const nanovdb::FloatGrid* grid() const { return handle.grid<float>(); }
