@@ -39,41 +39,42 @@ cat >"$tmp/scene.json" <<JSON
 JSON
 
 best() { sort -g | head -1; }
-# Runs "$@" $repeats times; prints the fastest wall time and the fastest render time (for us
-# from --stats-json, for vdb_render from its -v report), and keeps the last stats in $stats.
-timeit() {
-  local walls=() renders=() s e
-  for _ in $(seq "$repeats"); do
-    s=$(date +%s.%N)
-    if [ "$1" = vdb_render ]; then
-      "$@" -v >"$tmp/v.txt" 2>&1; e=$(date +%s.%N)
-      renders+=("$(awk '/ray-tracing/ {getline; print $(NF-1); exit}' "$tmp/v.txt")")
-    else
-      "$@" --stats-json "$tmp/s.json" >/dev/null 2>&1; e=$(date +%s.%N)
-      renders+=("$(python3 -c "import json; print(json.load(open('$tmp/s.json'))['seconds'])")")
-    fi
-    walls+=("$(python3 -c "print($e - $s)")")
-  done
-  echo "$(printf '%s\n' "${walls[@]}" | best) $(printf '%s\n' "${renders[@]}" | best)"
+# Runs a command once, as configuration `name`: appends its wall time and render time (ours
+# from --stats-json, vdb_render's from its -v report) to $tmp/name.wall and $tmp/name.render.
+once() {
+  local name=$1 s e; shift
+  s=$(date +%s.%N)
+  if [ "$1" = vdb_render ]; then
+    "$@" -v >"$tmp/v.txt" 2>&1; e=$(date +%s.%N)
+    awk '/ray-tracing/ {getline; print $(NF-1); exit}' "$tmp/v.txt" >>"$tmp/$name.render"
+  else
+    "$@" --stats-json "$tmp/$name.json" >/dev/null 2>&1; e=$(date +%s.%N)
+    python3 -c "import json; print(json.load(open('$tmp/$name.json'))['seconds'])" >>"$tmp/$name.render"
+  fi
+  python3 -c "print($e - $s)" >>"$tmp/$name.wall"
 }
+stat() { python3 -c "import json; print(json.load(open('$1'))['$2'])"; }
 ours() { "$exe" render "$tmp/scene.json" --res "$res" --threads "$threads" -q "$@"; }
 matched=(--min-density 0.005 --cutoff 0.0408)
-stat() { python3 -c "import json; print(json.load(open('$1'))['$2'])"; }
-measure() {  # name, then the command: sets t_<name>, r_<name> and samples_<name>
-  local name=$1; shift
-  read -r "t_$name" "r_$name" < <(timeit "$@")
-  [ "$1" = vdb_render ] || printf -v "samples_$name" '%s' "$(stat "$tmp/s.json" density_samples)"
-}
-
 peer=(vdb_render "$grid" "$tmp/peer.exr" -res "$res" -translate 0,0.3,4.2 -lookat 0,0,0 -fov 42
   -step "$step" -shadowstep "$shadow" -cpus "$threads" -absorb 0.1,0.1,0.1 -scatter 1.5,1.5,1.5
   -light 0.3,0.3,0,0.7,0.7,0.7 -gain 0 -cutoff 0.005 -compression zip)
-measure peer "${peer[@]}"
-measure match ours -o "$tmp/match.exr" "${matched[@]}"
-measure match_noskip ours -o "$tmp/match_noskip.exr" "${matched[@]}" --no-skip
-measure unbiased ours -o "$tmp/unbiased.exr"
-measure unbiased_noskip ours -o "$tmp/unbiased_noskip.exr" --no-skip
-read -r t_start _ < <(timeit "$exe" render "$tmp/scene.json" --res 8x8 --threads "$threads" -q -o "$tmp/tiny.exr")
+
+# The configurations take turns, so a slow spell of this shared machine hits them all alike;
+# each keeps its fastest run.
+for _ in $(seq "$repeats"); do
+  once peer "${peer[@]}"
+  once match ours -o "$tmp/match.exr" "${matched[@]}"
+  once match_noskip ours -o "$tmp/match_noskip.exr" "${matched[@]}" --no-skip
+  once unbiased ours -o "$tmp/unbiased.exr"
+  once unbiased_noskip ours -o "$tmp/unbiased_noskip.exr" --no-skip
+  once start "$exe" render "$tmp/scene.json" --res 8x8 --threads "$threads" -q -o "$tmp/tiny.exr"
+done
+for name in peer match match_noskip unbiased unbiased_noskip start; do
+  printf -v "t_$name" '%s' "$(best <"$tmp/$name.wall")"
+  printf -v "r_$name" '%s' "$(best <"$tmp/$name.render")"
+  [ "$name" = peer ] || printf -v "samples_$name" '%s' "$(stat "$tmp/$name.json" density_samples)"
+done
 diff_match=$("$exe" compare "$tmp/peer.exr" "$tmp/match.exr")
 diff_skip=$("$exe" compare "$tmp/match_noskip.exr" "$tmp/match.exr" | head -1)
 diff_skip_u=$("$exe" compare "$tmp/unbiased_noskip.exr" "$tmp/unbiased.exr" | head -1)
@@ -94,7 +95,7 @@ mkdir -p "$(dirname "$out")"
   echo "Grid \`data/grids/cloud.vdb\` ($(du -h "$grid" | cut -f1), voxel $voxel), $res, primary step $step voxel(s), shadow step $shadow voxels,"
   echo "one directional light, absorb 0.1 / scatter 1.5 per voxel (vdb_render's defaults), $threads threads;"
   echo "wall seconds of the whole run (start-up, grid load, render, EXR write) and render seconds alone,"
-  echo "each the fastest of $repeats runs (this machine is shared: single runs vary by up to 30%)."
+  echo "each the fastest of $repeats runs taken in turns (this machine is shared: single runs vary by up to 30%)."
   echo "The scene is the same for both: see the script's header for how vdb_render's units map to ours."
   echo
   echo "| renderer | settings | wall s | render s | density samples | vdb_render / this (wall) |"
