@@ -25,10 +25,11 @@ struct MajorantGrid {
     int origin[3] = {0, 0, 0};  ///< index-space low corner of cell (0, 0, 0)
     int shift = 3;
 
-    VDBM_HOSTDEV float at(int x, int y, int z) const
+    VDBM_HOSTDEV size_t index(int x, int y, int z) const
     {
-        return values[(size_t(x) * size_t(n[1]) + size_t(y)) * size_t(n[2]) + size_t(z)];
+        return (size_t(x) * size_t(n[1]) + size_t(y)) * size_t(n[2]) + size_t(z);
     }
+    VDBM_HOSTDEV float at(int x, int y, int z) const { return values[index(x, y, z)]; }
 };
 
 /// What the integrator needs of a grid: the grid itself (pointer valid on the side that samples

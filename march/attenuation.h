@@ -93,10 +93,6 @@ struct Transmittance<Attenuation::Incremental> {
     {
         return {flushTiny(hi.x + lo.x), flushTiny(hi.y + lo.y), flushTiny(hi.z + lo.z)};
     }
-    VDBM_HOSTDEV VDBM_FORCEINLINE bool below(float cutoff, float) const
-    {
-        return maxComponent(value()) < cutoff;
-    }
 };
 
 template <>
@@ -128,10 +124,6 @@ struct Transmittance<Attenuation::Powf> {
         }
         return t;
     }
-    VDBM_HOSTDEV VDBM_FORCEINLINE bool below(float cutoff, float) const
-    {
-        return maxComponent(value()) < cutoff;
-    }
 };
 
 template <>
@@ -153,10 +145,6 @@ struct Transmittance<Attenuation::Pow> {
     {
         return {flushTiny(float(channel(0))), flushTiny(float(channel(1))),
                 flushTiny(float(channel(2)))};
-    }
-    VDBM_HOSTDEV VDBM_FORCEINLINE bool below(float cutoff, float) const
-    {
-        return maxComponent(value()) < cutoff;
     }
 };
 
@@ -180,12 +168,19 @@ struct Transmittance<Attenuation::OpticalDepth> {
         return {flushTiny(expf(-sigmaT.x * d)), flushTiny(expf(-sigmaT.y * d)),
                 flushTiny(expf(-sigmaT.z * d))};
     }
-    /// Whether every channel of T is below cutoff, without an exp: sigma_min d > -ln(cutoff).
-    VDBM_HOSTDEV VDBM_FORCEINLINE bool below(float, float logInverseCutoff) const
-    {
-        return minComponent(sigmaT) * depth.value() > logInverseCutoff;
-    }
 };
+
+/// Whether every channel of T is below `cutoff` (logInverseCutoff = -ln cutoff): optical depth
+/// answers without an exp (sigma_min D > -ln cutoff), the other variants from T itself.
+template <Attenuation A>
+VDBM_HOSTDEV VDBM_FORCEINLINE bool transmittanceBelow(const Transmittance<A>& tr, float cutoff,
+                                                      float logInverseCutoff)
+{
+    if constexpr (A == Attenuation::OpticalDepth)
+        return minComponent(tr.sigmaT) * tr.depth.value() > logInverseCutoff;
+    else
+        return maxComponent(tr.value()) < cutoff;
+}
 
 inline constexpr Attenuation kAttenuations[] = {Attenuation::Incremental, Attenuation::Powf,
                                                 Attenuation::Pow, Attenuation::OpticalDepth};

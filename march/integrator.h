@@ -119,7 +119,7 @@ VDBM_HOSTDEV inline Vec3 lightArriving(const Density& density, const SceneView& 
                 tr.add(rho);
                 ++j;
                 // The (biased) cutoff ends shadow rays too.
-                if (cutoff && tr.below(s.march.cutoff, logInverseCutoff)) return false;
+                if (cutoff && transmittanceBelow(tr, s.march.cutoff, logInverseCutoff)) return false;
             } else {
                 j = nextSample(along, t0, dt, u, j, minDensity);
             }
@@ -194,7 +194,7 @@ VDBM_HOSTDEV inline RaySample marchRay(const Density& density, const SceneView& 
                 i = nextSample(along, t0, dt, u, i, s.march.minDensity);
                 continue;
             }
-            if (cutoff && tr.below(s.march.cutoff, logInverseCutoff)) return false;
+            if (cutoff && transmittanceBelow(tr, s.march.cutoff, logInverseCutoff)) return false;
             if (Lights::kAny && s.lightCount > 0) {
                 const Vec3 x = ray.at(ti);
                 const Vec3 t = tr.value();

@@ -402,7 +402,7 @@ std::shared_ptr<LoadedGrid> loadNanoVdb(const std::string& path, const LoadOptio
 
 }  // namespace
 
-/// Largest value over the voxels v with lo <= v <= hi (inclusive) of a majorant cell range.
+/// A box of majorant cells, lo..hi inclusive on each axis.
 struct CellRange {
     int lo[3], hi[3];
 };
@@ -420,19 +420,19 @@ CellRange cellsReading(const MajorantGrid& m, const nanovdb::Coord& lo, int dim)
 }
 
 /// Raises every cell of r to at least v.
-void raise(MajorantGrid& m, std::vector<float>& values, const CellRange& r, float v)
+void raise(const MajorantGrid& m, std::vector<float>& values, const CellRange& r, float v)
 {
     for (int x = r.lo[0]; x <= r.hi[0]; ++x)
         for (int y = r.lo[1]; y <= r.hi[1]; ++y)
             for (int z = r.lo[2]; z <= r.hi[2]; ++z) {
-                float& cell = values[(size_t(x) * m.n[1] + y) * m.n[2] + z];
+                float& cell = values[m.index(x, y, z)];
                 cell = std::max(cell, v);
             }
 }
 
 /// Tiles of value > 0 in the internal nodes of level L raise the cells reading them.
 template <int L>
-void raiseTiles(const nanovdb::FloatGrid& grid, MajorantGrid& m, std::vector<float>& values)
+void raiseTiles(const nanovdb::FloatGrid& grid, const MajorantGrid& m, std::vector<float>& values)
 {
     using Node = typename nanovdb::NodeTrait<const nanovdb::NanoRoot<float>, L>::type;
     const Node* node = grid.tree().template getFirstNode<L>();
