@@ -23,9 +23,9 @@ using namespace vdbm;
 
 struct RenderOptions {
     std::string input, output, png, statsJson;
-    std::string resolution, attenuation, camera, translate, lookat, up;
+    std::string resolution, attenuation, estimator, camera, translate, lookat, up;
     std::optional<int> steps, shadowSteps, spp, seed;
-    std::optional<float> fov, frame, exposure, cutoff, minDensity;
+    std::optional<float> fov, frame, exposure, cutoff, minDensity, stepDepth;
     std::optional<float> stepVoxels, shadowStepVoxels;
     std::string gridName;
     std::string backend = "auto", shadowStrategy = "inline";
@@ -96,6 +96,8 @@ void applyOverrides(const RenderOptions& o, Scene& scene)
     if (o.minDensity) job.march.minDensity = *o.minDensity;
     if (o.jitter) job.march.jitter = true;
     if (!o.attenuation.empty()) job.march.attenuation = attenuationFromName(o.attenuation);
+    if (!o.estimator.empty()) job.march.estimator = estimatorFromName(o.estimator);
+    if (o.stepDepth) job.march.stepDepth = *o.stepDepth;
     if (!o.camera.empty())
         job.camera.projection =
             o.camera == "ortho" ? Projection::Orthographic : Projection::Perspective;
@@ -119,7 +121,9 @@ std::string statsJson(const RenderStats& stats, const Scene& scene)
     j["shadow_steps"] = job.march.shadowSteps;
     j["lights"] = job.lights.size();
     j["spp"] = job.march.spp;
-    j["attenuation"] = attenuationName(job.march.attenuation);
+    j["estimator"] = estimatorName(job.march.estimator);
+    if (job.march.estimator == Estimator::Adaptive) j["step_depth"] = job.march.stepDepth;
+    j["attenuation"] = isTracking(job.march.estimator) ? "none" : attenuationName(job.march.attenuation);
     j["jitter"] = job.march.jitter;
     j["density_samples"] = stats.densitySamples;
     j["shadow_samples"] = stats.shadowSamples;
@@ -309,6 +313,15 @@ int main(int argc, char** argv)
         ->check(CLI::Range(0, 100000000));
     render->add_option("--attenuation", ro.attenuation, "incremental | powf | pow | optical-depth")
         ->check(CLI::IsMember({"incremental", "powf", "pow", "optical-depth"}));
+    render
+        ->add_option("--estimator", ro.estimator,
+                     "march (fixed steps) | adaptive (steps sized by the majorants) | ratio | "
+                     "delta (unbiased tracking)")
+        ->check(CLI::IsMember({"march", "adaptive", "ratio", "delta"}));
+    render
+        ->add_option("--step-depth", ro.stepDepth,
+                     "adaptive: the most optical depth one step may hold (default 0.1)")
+        ->check(CLI::Range(1e-6, 100.0));
     render->add_option("--spp", ro.spp, "samples per pixel")->check(CLI::Range(1, 65536));
     render->add_option("--seed", ro.seed, "seed of the jitter hash")->check(CLI::Range(0, 1 << 30));
     render->add_flag("--jitter", ro.jitter, "jittered sample positions instead of midpoints");
@@ -383,13 +396,19 @@ int main(int argc, char** argv)
     bench->require_subcommand(1);
 
     std::string sweepScene, sweepSteps = "8,16,32,64,128", sweepAtt = "all", sweepRes;
-    std::string sweepJitter = "both";
+    std::string sweepJitter = "both", sweepEstimators = "march", sweepDepths, sweepSpp;
     SweepOptions so;
     CLI::App* sweep = app.add_subcommand(
-        "sweep", "error against a reference vs time over steps x attenuation x jitter (CPU)");
+        "sweep", "error against a reference vs time over estimators, steps, attenuation, jitter (CPU)");
     sweep->add_option("scene", sweepScene, "scene file (.json)")->required();
     sweep->add_option("--steps", sweepSteps, "primary step counts, comma-separated (shadow steps scale alike)");
     sweep->add_option("--attenuation", sweepAtt, "all, or a comma-separated list of variants");
+    sweep->add_option("--estimators", sweepEstimators,
+                      "comma-separated: march, adaptive, ratio, delta (default march)");
+    sweep->add_option("--step-depths", sweepDepths,
+                      "adaptive step depths, comma-separated (default 0.8,0.4,0.2,0.1,0.05)");
+    sweep->add_option("--spp", sweepSpp,
+                      "samples per pixel of the tracking runs, comma-separated (default 1,4,16,64)");
     sweep->add_option("--jitter", sweepJitter, "off | on | both")->check(CLI::IsMember({"off", "on", "both"}));
     sweep->add_option("--reference-steps", so.referenceSteps, "reference steps (default 8 x the most)")
         ->check(CLI::Range(1, 100000000));
@@ -463,6 +482,30 @@ int main(int argc, char** argv)
                 so.attenuations.clear();
                 for (const std::string& a : list(sweepAtt, "--attenuation"))
                     so.attenuations.push_back(attenuationFromName(a));
+            }
+            so.estimators.clear();
+            for (const std::string& e : list(sweepEstimators, "--estimators"))
+                so.estimators.push_back(estimatorFromName(e));
+            if (!sweepDepths.empty()) {
+                so.stepDepths.clear();
+                for (const std::string& s : list(sweepDepths, "--step-depths")) {
+                    char* end = nullptr;
+                    const float v = std::strtof(s.c_str(), &end);
+                    if (*end || !(v >= 1e-6f && v <= 100.0f))
+                        throw std::invalid_argument("--step-depths: '" + s +
+                                                    "' is not a step depth (1e-6..100)");
+                    so.stepDepths.push_back(v);
+                }
+            }
+            if (!sweepSpp.empty()) {
+                so.spp.clear();
+                for (const std::string& s : list(sweepSpp, "--spp")) {
+                    char* end = nullptr;
+                    const long v = std::strtol(s.c_str(), &end, 10);
+                    if (*end || v < 1 || v > 65536)
+                        throw std::invalid_argument("--spp: '" + s + "' is not a sample count (1..65536)");
+                    so.spp.push_back(int(v));
+                }
             }
             so.jitter = sweepJitter == "both" ? std::vector<bool>{false, true}
                                               : std::vector<bool>{sweepJitter == "on"};

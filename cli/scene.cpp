@@ -393,7 +393,7 @@ void readRender(const Reader& r, Scene& scene)
 {
     r.allow({"resolution", "steps", "step_size", "step_size_voxels", "shadow_steps",
              "shadow_step_size", "shadow_step_size_voxels", "attenuation", "jitter", "spp", "seed",
-             "cutoff", "min_density", "exposure"});
+             "cutoff", "min_density", "exposure", "estimator", "step_depth"});
     RenderJob& job = scene.job;
     if (r.has("resolution")) {
         const json& res = r.raw("resolution");
@@ -425,6 +425,12 @@ void readRender(const Reader& r, Scene& scene)
                                            {"powf", Attenuation::Powf},
                                            {"pow", Attenuation::Pow},
                                            {"optical-depth", Attenuation::OpticalDepth}});
+    m.estimator = r.choice<Estimator>("estimator", "march",
+                                      {{"march", Estimator::March},
+                                       {"adaptive", Estimator::Adaptive},
+                                       {"ratio", Estimator::Ratio},
+                                       {"delta", Estimator::Delta}});
+    m.stepDepth = float(r.number("step_depth", m.stepDepth, 1e-6, 100.0));
     m.jitter = r.boolean("jitter", false);
     m.spp = r.integer("spp", 1, 1, 65536);
     m.seed = uint32_t(r.integer("seed", 0, 0, 1 << 30));
@@ -544,6 +550,13 @@ Attenuation attenuationFromName(const std::string& name)
         if (name == attenuationName(a)) return a;
     throw std::invalid_argument("unknown attenuation '" + name +
                                 "' (incremental, powf, pow, optical-depth)");
+}
+
+Estimator estimatorFromName(const std::string& name)
+{
+    for (Estimator e : kEstimators)
+        if (name == estimatorName(e)) return e;
+    throw std::invalid_argument("unknown estimator '" + name + "' (march, adaptive, ratio, delta)");
 }
 
 }  // namespace vdbm

@@ -58,4 +58,7 @@ void applyVoxelSteps(Scene& scene);
 /// std::invalid_argument naming the choices.
 Attenuation attenuationFromName(const std::string& name);
 
+/// march, adaptive, ratio, delta; throws std::invalid_argument naming the choices.
+Estimator estimatorFromName(const std::string& name);
+
 }  // namespace vdbm

@@ -11,6 +11,25 @@
 
 namespace vdbm {
 
+namespace {
+
+/// "march 32 optical-depth + jitter", "adaptive 0.1 pow", "ratio 16 spp".
+std::string label(const SweepRun& r)
+{
+    char buf[96];
+    if (isTracking(r.estimator))
+        std::snprintf(buf, sizeof buf, "%s %d spp", estimatorName(r.estimator), r.spp);
+    else if (r.estimator == Estimator::Adaptive)
+        std::snprintf(buf, sizeof buf, "adaptive %g %s%s", r.stepDepth, attenuationName(r.attenuation),
+                      r.jitter ? " + jitter" : "");
+    else
+        std::snprintf(buf, sizeof buf, "march %d %s%s", r.steps, attenuationName(r.attenuation),
+                      r.jitter ? " + jitter" : "");
+    return buf;
+}
+
+}  // namespace
+
 std::vector<SweepRun> runSweep(const Scene& scene, const SweepOptions& o)
 {
     RenderJob base = scene.job;
@@ -29,8 +48,21 @@ std::vector<SweepRun> runSweep(const Scene& scene, const SweepOptions& o)
     refJob.march.steps = refSteps;
     refJob.march.shadowSteps = shadowFor(refSteps);
     refJob.march.attenuation = Attenuation::Pow;
+    refJob.march.estimator = Estimator::March;
     refJob.march.jitter = false;
     validateJob(refJob);
+    // Every estimator's job is checked before the reference is spent (delta needs grey media).
+    for (Estimator e : o.estimators) {
+        RenderJob job = base;
+        job.march.estimator = e;
+        if (isTracking(e)) job.march.cutoff = 0.0f, job.march.minDensity = 0.0f;
+        if (e == Estimator::Adaptive) job.march.stepDepth = o.stepDepths.front();
+        try {
+            validateJob(job);
+        } catch (const std::invalid_argument& err) {
+            throw std::invalid_argument(std::string("sweep: ") + estimatorName(e) + ": " + err.what());
+        }
+    }
     if (!o.quiet)
         std::fprintf(stderr, "vdbmarch: sweep: reference (%d steps, %d shadow steps, pow)\n",
                      refSteps, refJob.march.shadowSteps);
@@ -38,32 +70,54 @@ std::vector<SweepRun> runSweep(const Scene& scene, const SweepOptions& o)
     renderCpu(scene.density, refJob, ref, {}, o.threads);
 
     std::vector<SweepRun> runs;
-    for (int steps : o.steps)
-        for (Attenuation a : o.attenuations)
-            for (bool jitter : o.jitter) {
-                RenderJob job = base;
-                job.march.steps = steps;
-                job.march.shadowSteps = shadowFor(steps);
-                job.march.attenuation = a;
-                job.march.jitter = jitter;
-                Image img;
-                const RenderStats st = renderCpu(scene.density, job, img, {}, o.threads);
-                SweepRun r;
-                r.steps = steps;
-                r.attenuation = a;
-                r.jitter = jitter;
-                r.seconds = st.seconds;
-                r.samples = st.densitySamples;
-                const ImageDifference d = compareImages(ref, img);
-                r.rmse = d.rmse;
-                r.maxError = d.maxError;
-                r.psnr = d.psnr;
-                runs.push_back(r);
-                if (!o.quiet)
-                    std::fprintf(stderr, "vdbmarch: sweep: %4d steps %-13s %-8s %8.3f s  RMSE %.3g\n",
-                                 steps, attenuationName(a), jitter ? "jitter" : "midpoint",
-                                 r.seconds, r.rmse);
-            }
+    const auto run = [&](RenderJob job, SweepRun r) {
+        job.march.estimator = r.estimator;
+        job.march.attenuation = r.attenuation;
+        job.march.jitter = r.jitter;
+        if (r.estimator == Estimator::March) {
+            job.march.steps = r.steps;
+            job.march.shadowSteps = shadowFor(r.steps);
+        } else if (r.estimator == Estimator::Adaptive) {
+            job.march.stepDepth = r.stepDepth;
+        } else {
+            job.march.spp = r.spp;
+            job.march.cutoff = 0.0f;  // tracking is unbiased: no shortcuts
+            job.march.minDensity = 0.0f;
+        }
+        Image img;
+        const RenderStats st = renderCpu(scene.density, job, img, {}, o.threads);
+        r.seconds = st.seconds;
+        r.samples = st.densitySamples;
+        const ImageDifference d = compareImages(ref, img);
+        r.rmse = d.rmse;
+        r.maxError = d.maxError;
+        r.psnr = d.psnr;
+        runs.push_back(r);
+        if (!o.quiet)
+            std::fprintf(stderr, "vdbmarch: sweep: %-30s %8.3f s  RMSE %.3g\n", label(r).c_str(),
+                         r.seconds, r.rmse);
+    };
+    for (Estimator e : o.estimators) {
+        SweepRun r;
+        r.estimator = e;
+        r.spp = base.march.spp;
+        if (isTracking(e)) {
+            for (int spp : o.spp) r.spp = spp, run(base, r);
+            continue;
+        }
+        const size_t count = e == Estimator::March ? o.steps.size() : o.stepDepths.size();
+        for (size_t k = 0; k < count; ++k)
+            for (Attenuation a : o.attenuations)
+                for (bool jitter : o.jitter) {
+                    if (e == Estimator::March)
+                        r.steps = o.steps[k];
+                    else
+                        r.stepDepth = o.stepDepths[k];
+                    r.attenuation = a;
+                    r.jitter = jitter;
+                    run(base, r);
+                }
+    }
     for (SweepRun& r : runs) {
         r.pareto = true;
         for (const SweepRun& q : runs)
@@ -74,20 +128,22 @@ std::vector<SweepRun> runSweep(const Scene& scene, const SweepOptions& o)
 
     std::filesystem::create_directories(o.outDir);
     std::ostringstream csv, md;
-    csv << "steps,shadow_steps,attenuation,jitter,seconds,density_samples,rmse,max_error,psnr_db,"
-           "pareto\n";
+    csv << "estimator,steps,shadow_steps,step_depth,spp,attenuation,jitter,seconds,density_samples,"
+           "rmse,max_error,psnr_db,pareto\n";
     md << "Reference: " << refSteps << " steps, " << refJob.march.shadowSteps
        << " shadow steps, pow (double precision), midpoints; " << base.width << "x" << base.height
-       << ", CPU.\n\n| steps | attenuation | samples | seconds | RMSE | max error | PSNR dB | "
-          "Pareto |\n| --- | --- | --- | --- | --- | --- | --- | --- |\n";
+       << ", CPU.\n\n| run | samples | seconds | RMSE | max error | PSNR dB | Pareto |\n"
+          "| --- | --- | --- | --- | --- | --- | --- |\n";
     char buf[256];
     for (const SweepRun& r : runs) {
-        csv << r.steps << ',' << shadowFor(r.steps) << ',' << attenuationName(r.attenuation) << ','
+        const bool tracking = isTracking(r.estimator);
+        csv << estimatorName(r.estimator) << ',' << r.steps << ','
+            << (r.estimator == Estimator::March ? shadowFor(r.steps) : 0) << ',' << r.stepDepth
+            << ',' << r.spp << ',' << (tracking ? "none" : attenuationName(r.attenuation)) << ','
             << (r.jitter ? 1 : 0) << ',' << r.seconds << ',' << r.samples << ',' << r.rmse << ','
             << r.maxError << ',' << r.psnr << ',' << (r.pareto ? 1 : 0) << '\n';
-        std::snprintf(buf, sizeof buf, "| %d | %s%s | %.3g | %.3f | %.3g | %.3g | %.1f | %s |\n",
-                      r.steps, attenuationName(r.attenuation), r.jitter ? " + jitter" : "",
-                      double(r.samples), r.seconds, r.rmse, r.maxError, r.psnr,
+        std::snprintf(buf, sizeof buf, "| %s | %.3g | %.3f | %.3g | %.3g | %.1f | %s |\n",
+                      label(r).c_str(), double(r.samples), r.seconds, r.rmse, r.maxError, r.psnr,
                       r.pareto ? "yes" : "");
         md << buf;
     }
@@ -98,17 +154,28 @@ std::vector<SweepRun> runSweep(const Scene& scene, const SweepOptions& o)
         chart.title = "SWEEP: ERROR VS TIME";
         chart.xLabel = "SECONDS PER FRAME (CPU)";
         chart.yLabel = "RMSE AGAINST THE REFERENCE";
-        for (Attenuation a : o.attenuations)
-            for (bool jitter : o.jitter) {
-                ChartSeries s;
-                s.name = std::string(attenuationName(a)) + (jitter ? " jit" : "");
-                s.color = jitter ? chartColor(int(a)) * 0.55f : chartColor(int(a));
-                s.connect = true;
-                for (const SweepRun& r : runs)
-                    if (r.attenuation == a && r.jitter == jitter)
-                        s.points.push_back({r.seconds, std::max(r.rmse, 1e-12)});
-                chart.series.push_back(s);
-            }
+        // One series per estimator x attenuation x jitter (tracking: per estimator).
+        int colour = 0;
+        for (Estimator e : o.estimators) {
+            const bool tracking = isTracking(e);
+            for (Attenuation a : o.attenuations)
+                for (bool jitter : o.jitter) {
+                    ChartSeries s;
+                    s.name = tracking ? std::string(estimatorName(e))
+                                      : std::string(e == Estimator::Adaptive ? "ad " : "") +
+                                            attenuationName(a) + (jitter ? " jit" : "");
+                    s.color = chartColor(colour) * (jitter && !tracking ? 0.55f : 1.0f);
+                    s.connect = true;
+                    for (const SweepRun& r : runs)
+                        if (r.estimator == e &&
+                            (tracking || (r.attenuation == a && r.jitter == jitter)))
+                            s.points.push_back({r.seconds, std::max(r.rmse, 1e-12)});
+                    chart.series.push_back(s);
+                    if (tracking) break;
+                    if (jitter || o.jitter.size() == 1) ++colour;
+                }
+            if (tracking) ++colour;
+        }
         ChartSeries front;
         front.name = "pareto front";
         front.color = Vec3(0.0f);

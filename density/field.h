@@ -132,6 +132,8 @@ struct FieldRaySampler {
     const Density& density;
     Ray ray;
     VDBM_HOSTDEV float operator()(float t) const { return density(ray.at(t)); }
+    /// Procedural fields bound their density by one number.
+    VDBM_HOSTDEV MajorantSpan majorant(float) const { return {density.maxDensity(), kInf}; }
 };
 
 template <class Density>

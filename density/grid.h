@@ -172,6 +172,33 @@ public:
         }
     }
 
+    /// The bound of the majorant cell the ray is in at t, and how far along the ray it holds:
+    /// to the face where the ray leaves the cell. A point on a face belongs to the cell the ray
+    /// enters, so the span is never empty. Cells outside the array bound 0 (nothing is there);
+    /// without majorant cells (or with skipping off) the grid's largest value bounds the ray.
+    VDBM_HOSTDEV MajorantSpan majorant(float t) const
+    {
+        const GridField& f = mS.field();
+        const MajorantGrid& m = f.majorants;
+        if (!f.skipEmpty || !m.values) return {f.maxValue, kInf};
+        const Vec3 p = mRay.at(t);
+        const float size = float(1 << m.shift), invSize = 1.0f / size;
+        float length = kInf;
+        bool inside = true;
+        int c[3];
+        for (int a = 0; a < 3; ++a) {
+            const float local = (p[a] - float(m.origin[a])) * invSize;
+            const float cell = mInv[a] < 0.0f ? ceilf(local) - 1.0f : floorf(local);
+            inside = inside && cell >= 0.0f && cell < float(m.n[a]);
+            c[a] = inside ? int(cell) : 0;
+            if (mInv[a] != 0.0f) {
+                const float face = float(m.origin[a]) + size * (cell + (mInv[a] > 0.0f ? 1.0f : 0.0f));
+                length = fminf(length, (face - p[a]) * mInv[a]);
+            }
+        }
+        return {inside ? m.at(c[0], c[1], c[2]) * f.scale : 0.0f, length};
+    }
+
 private:
     const GridSampler& mS;
     Ray mRay;

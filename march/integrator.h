@@ -10,6 +10,7 @@
 #include "density/field.h"
 #include "march/attenuation.h"
 #include "march/scene.h"
+#include "march/tracking.h"
 
 #include <type_traits>
 
@@ -78,10 +79,38 @@ struct RaySample {
     uint64_t shadowSamples = 0;   ///< density evaluations on shadow rays
 };
 
+/// Shadow transmittance by ratio or delta tracking over [0, tmax] of the shadow ray.
+template <Estimator E, class Density, class Along>
+VDBM_HOSTDEV inline Vec3 trackShadow(const Density& density, const Along& along, const Ray& shadow,
+                                     float tmax, Vec3 sigmaT, uint32_t key, uint64_t& samples)
+{
+    static_assert(isTracking(E), "tracking estimators only");
+    HashStream rng{key};
+    Vec3 T{1.0f};
+    const float sigmaMax = maxComponent(sigmaT);
+    forEachSegment(density, shadow, 0.0f, tmax, [&](const Interval& seg) {
+        return forEachCollision(along, seg, sigmaMax, rng, samples,
+                                [&](float, float rho, float sigmaBar) {
+                                    if constexpr (E == Estimator::Delta) {
+                                        if (rng.next() * sigmaBar < sigmaT.x * rho) {
+                                            T = Vec3(0.0f);
+                                            return false;
+                                        }
+                                        return true;
+                                    } else {
+                                        T = T * (Vec3(1.0f) - sigmaT * (rho / sigmaBar));
+                                        return rouletteSurvives(T, rng);
+                                    }
+                                });
+    });
+    return T;
+}
+
 /// Light arriving at x from light l: E_l * Tshadow, and the direction toward the light.
-/// Tshadow marches `shadowSteps` steps from x to where the ray leaves the field (or reaches a
-/// point light), with the same attenuation variant as the primary ray.
-template <Attenuation A, class Density>
+/// Tshadow is estimated from x to where the ray leaves the field (or reaches a point light)
+/// with the primary ray's estimator: `shadowSteps` steps (march), majorant-sized steps
+/// (adaptive) or tracking; march and adaptive use the primary ray's attenuation variant.
+template <Attenuation A, Estimator E = Estimator::March, class Density>
 VDBM_HOSTDEV inline Vec3 lightArriving(const Density& density, const SceneView& s,
                                        const Light& light, Vec3 x, uint32_t key, Vec3& toLight,
                                        uint64_t& samples)
@@ -100,17 +129,18 @@ VDBM_HOSTDEV inline Vec3 lightArriving(const Density& density, const SceneView& 
     const int m = s.march.shadowSteps;
     if (m <= 0 && s.march.shadowStepSize <= 0.0f) return e;
     const Ray shadow{x, toLight};
+    const auto along = alongRay(density, shadow);
+    if constexpr (isTracking(E))
+        return e * trackShadow<E>(density, along, shadow, tmax, s.medium.sigmaT(), key, samples);
     const float u = s.march.jitter ? hashToUnit(key) : 0.5f;
     Transmittance<A> tr;
-    const auto along = alongRay(density, shadow);
     const bool cutoff = s.march.cutoff > 0.0f;
     const float logInverseCutoff = cutoff ? -logf(s.march.cutoff) : kInf;
     uint64_t taken = 0;
     const float minDensity = s.march.minDensity;
-    forEachSegment(density, shadow, 0.0f, tmax, [&](const Interval& seg) {
-        const int n = stepsFor(seg.length, m, s.march.shadowStepSize);
-        const float dt = seg.length / float(n);
-        const float t0 = seg.t0;
+    // n steps over [t0, t0 + length]: a segment (march) or a majorant span (adaptive).
+    const auto marchSteps = [&](float t0, float length, int n) {
+        const float dt = length / float(n);
         tr.begin(s.medium.sigmaT(), dt);
         for (int j = 0; j < n;) {
             const float rho = along(t0 + (float(j) + u) * dt);
@@ -125,6 +155,13 @@ VDBM_HOSTDEV inline Vec3 lightArriving(const Density& density, const SceneView& 
             }
         }
         return true;
+    };
+    forEachSegment(density, shadow, 0.0f, tmax, [&](const Interval& seg) {
+        if constexpr (E == Estimator::Adaptive)
+            return forEachAdaptiveSpan(along, seg, maxComponent(s.medium.sigmaT()),
+                                       s.march.stepDepth, minDensity, marchSteps);
+        else
+            return marchSteps(seg.t0, seg.length, stepsFor(seg.length, m, s.march.shadowStepSize));
     });
     samples += taken;
     return e * tr.value();
@@ -137,14 +174,14 @@ VDBM_HOSTDEV inline Vec3 lightArriving(const Density& density, const SceneView& 
 struct AllLights {
     static constexpr bool kAny = true;
     int first = 0, stride = 1;
-    template <Attenuation A, class Density>
+    template <Attenuation A, Estimator E = Estimator::March, class Density>
     VDBM_HOSTDEV Vec3 operator()(const Density& density, const SceneView& s, Vec3 x, Vec3 rayDir,
                                  uint32_t key, uint64_t& samples) const
     {
         Vec3 sum{0.0f};
         for (int l = first; l < s.lightCount; l += stride) {
             Vec3 toLight;
-            const Vec3 e = lightArriving<A>(density, s, s.lights[l], x,
+            const Vec3 e = lightArriving<A, E>(density, s, s.lights[l], x,
                                             hashCombine(key, uint32_t(l)), toLight, samples);
             sum += e * phaseHG(dot(toLight, rayDir), s.medium.g);
         }
@@ -155,7 +192,7 @@ struct AllLights {
 /// A scene without lights: no shadow or in-scattering code is compiled in.
 struct NoLights {
     static constexpr bool kAny = false;
-    template <Attenuation A, class Density>
+    template <Attenuation A, Estimator E = Estimator::March, class Density>
     VDBM_HOSTDEV Vec3 operator()(const Density&, const SceneView&, Vec3, Vec3, uint32_t,
                                  uint64_t&) const
     {
@@ -163,8 +200,9 @@ struct NoLights {
     }
 };
 
-/// Marches one primary ray. `key` seeds the jitter hash of this ray.
-template <Attenuation A, class Density, class Lights = AllLights>
+/// Marches one primary ray with fixed steps per segment (march) or majorant-sized steps
+/// (adaptive). `key` seeds the jitter hash of this ray.
+template <Attenuation A, Estimator E = Estimator::March, class Density, class Lights = AllLights>
 VDBM_HOSTDEV inline RaySample marchRay(const Density& density, const SceneView& s, const Ray& ray,
                                        uint32_t key, const Lights& lights = Lights{})
 {
@@ -180,11 +218,10 @@ VDBM_HOSTDEV inline RaySample marchRay(const Density& density, const SceneView& 
     const auto along = alongRay(density, ray);
     uint64_t taken = 0;
     uint32_t stepBase = 0;  // steps of earlier segments: shadow-ray keys stay distinct
-    forEachSegment(density, ray, 0.0f, kInf, [&](const Interval& seg) {
-        const int n = stepsFor(seg.length, s.march.steps, s.march.stepSize);
+    // n steps over [t0, t0 + length]: a segment (march) or a majorant span (adaptive).
+    const auto marchSteps = [&](float t0, float length, int n) {
         if (n <= 0) return true;
-        const float dt = seg.length / float(n);
-        const float t0 = seg.t0;
+        const float dt = length / float(n);
         tr.begin(sigmaT, dt);
         for (int i = 0; i < n;) {
             const float ti = t0 + (float(i) + u) * dt;
@@ -202,7 +239,7 @@ VDBM_HOSTDEV inline RaySample marchRay(const Density& density, const SceneView& 
                     grey ? Vec3(-expm1f(-sigmaT.x * rho * dt))
                          : Vec3(-expm1f(-sigmaT.x * rho * dt), -expm1f(-sigmaT.y * rho * dt),
                                 -expm1f(-sigmaT.z * rho * dt));
-                const Vec3 inscatter = lights.template operator()<A>(
+                const Vec3 inscatter = lights.template operator()<A, E>(
                     density, s, x, ray.dir, hashCombine(key, stepBase + uint32_t(i) + 1u),
                     out.shadowSamples);
                 radiance += t * stepAlpha * albedo * inscatter;
@@ -212,11 +249,75 @@ VDBM_HOSTDEV inline RaySample marchRay(const Density& density, const SceneView& 
         }
         stepBase += uint32_t(n);
         return true;
+    };
+    forEachSegment(density, ray, 0.0f, kInf, [&](const Interval& seg) {
+        if constexpr (E == Estimator::Adaptive)
+            return forEachAdaptiveSpan(along, seg, maxComponent(sigmaT), s.march.stepDepth,
+                                       s.march.minDensity, marchSteps);
+        else
+            return marchSteps(seg.t0, seg.length,
+                              stepsFor(seg.length, s.march.steps, s.march.stepSize));
     });
     out.primarySamples += taken;
     out.radiance = radiance;
     out.transmittance = tr.value();
     return out;
+}
+
+/// One primary ray by ratio or delta tracking (tracking.h): radiance and transmittance with
+/// the expectations of the march's sums, without their step bias. `key` seeds its streams.
+template <Attenuation A, Estimator E, class Density, class Lights = AllLights>
+VDBM_HOSTDEV inline RaySample trackRay(const Density& density, const SceneView& s, const Ray& ray,
+                                       uint32_t key, const Lights& lights = Lights{})
+{
+    static_assert(isTracking(E), "tracking estimators only");
+    RaySample out;
+    const Vec3 sigmaT = s.medium.sigmaT();
+    const float sigmaMax = maxComponent(sigmaT);
+    HashStream rng{hashCombine(key, 0x74726bu)};
+    Vec3 T{1.0f}, radiance{0.0f};
+    const auto along = alongRay(density, ray);
+    const bool lit = Lights::kAny && s.lightCount > 0;
+    uint32_t collision = 0;  // tentative collisions with density: keys of their shadow rays
+    forEachSegment(density, ray, 0.0f, kInf, [&](const Interval& seg) {
+        return forEachCollision(
+            along, seg, sigmaMax, rng, out.primarySamples, [&](float t, float rho, float sigmaBar) {
+                if (!(rho > 0.0f)) return true;  // a null collision of weight 1
+                ++collision;
+                if constexpr (E == Estimator::Delta) {
+                    if (!(rng.next() * sigmaBar < sigmaT.x * rho)) return true;
+                    if (lit)
+                        radiance = s.medium.albedo() *
+                                   lights.template operator()<A, E>(
+                                       density, s, ray.at(t), ray.dir, hashCombine(key, collision),
+                                       out.shadowSamples);
+                    T = Vec3(0.0f);
+                    return false;
+                } else {
+                    if (lit)
+                        radiance += T * s.medium.sigmaS * (rho / sigmaBar) *
+                                    lights.template operator()<A, E>(
+                                        density, s, ray.at(t), ray.dir, hashCombine(key, collision),
+                                        out.shadowSamples);
+                    T = T * (Vec3(1.0f) - sigmaT * (rho / sigmaBar));
+                    return rouletteSurvives(T, rng);
+                }
+            });
+    });
+    out.radiance = radiance;
+    out.transmittance = T;
+    return out;
+}
+
+/// One primary ray with the estimator E.
+template <Attenuation A, Estimator E, class Density, class Lights>
+VDBM_HOSTDEV VDBM_FORCEINLINE RaySample traceRay(const Density& density, const SceneView& s,
+                                                 const Ray& ray, uint32_t key, const Lights& lights)
+{
+    if constexpr (isTracking(E))
+        return trackRay<A, E>(density, s, ray, key, lights);
+    else
+        return marchRay<A, E>(density, s, ray, key, lights);
 }
 
 /// Key of the hash sequence for pixel (x, y), sample `sample`: the same on every backend.
@@ -232,7 +333,7 @@ struct PixelSample {
 
 /// The colour of one pixel: RGBA with alpha = 1 - mean transmittance, averaged over spp samples
 /// (pixel centre for one sample, hashed sub-pixel positions for more).
-template <Attenuation A, class Density, class Lights = AllLights>
+template <Attenuation A, Estimator E = Estimator::March, class Density, class Lights = AllLights>
 VDBM_HOSTDEV inline PixelSample shadePixel(const Density& density, const SceneView& s, int x, int y,
                                            const Lights& lights = Lights{})
 {
@@ -246,7 +347,7 @@ VDBM_HOSTDEV inline PixelSample shadePixel(const Density& density, const SceneVi
             ox = hashToUnit(hashCombine(key, 0x51u));
             oy = hashToUnit(hashCombine(key, 0xa7u));
         }
-        const RaySample r = marchRay<A>(
+        const RaySample r = traceRay<A, E>(
             density, s, s.camera.ray(float(x) + ox, float(y) + oy, s.width, s.height), key, lights);
         sumL += r.radiance;
         sumT += r.transmittance;
@@ -259,6 +360,29 @@ VDBM_HOSTDEV inline PixelSample shadePixel(const Density& density, const SceneVi
     out.rgba[2] = sumL.z * inv;
     out.rgba[3] = 1.0f - (sumT.x + sumT.y + sumT.z) * inv / 3.0f;
     return out;
+}
+
+/// Calls f(attenuation tag, estimator tag) for the settings' choice. Tracking estimators do no
+/// attenuation arithmetic: they take one instantiation (the incremental tag, unused).
+template <class F>
+decltype(auto) dispatchEstimator(const MarchSettings& m, F&& f)
+{
+    using Tag = std::integral_constant<Attenuation, Attenuation::Incremental>;
+    switch (m.estimator) {
+        case Estimator::Ratio:
+            return f(Tag{}, std::integral_constant<Estimator, Estimator::Ratio>{});
+        case Estimator::Delta:
+            return f(Tag{}, std::integral_constant<Estimator, Estimator::Delta>{});
+        case Estimator::Adaptive:
+            return dispatchAttenuation(m.attenuation, [&](auto a) {
+                return f(a, std::integral_constant<Estimator, Estimator::Adaptive>{});
+            });
+        case Estimator::March:
+            break;
+    }
+    return dispatchAttenuation(m.attenuation, [&](auto a) {
+        return f(a, std::integral_constant<Estimator, Estimator::March>{});
+    });
 }
 
 /// Calls f(AllLights{}) when the scene has lights, else f(NoLights{}).

@@ -30,6 +30,20 @@ void validateJob(const RenderJob& job)
     if (!(m.cutoff >= 0.0f && m.cutoff < 1.0f)) fail("cutoff must be in [0, 1)");
     if (!(m.minDensity >= 0.0f && m.minDensity < 1e30f)) fail("min density must be >= 0 and finite");
     if (!(job.medium.g > -1.0f && job.medium.g < 1.0f)) fail("medium g must be in (-1, 1)");
+    if (m.estimator == Estimator::Adaptive && !(m.stepDepth >= 1e-6f && m.stepDepth <= 100.0f))
+        fail("step depth (adaptive estimator) must be between 1e-6 and 100");
+    if (isTracking(m.estimator)) {
+        const char* name = estimatorName(m.estimator);
+        if (m.cutoff > 0.0f)
+            fail(std::string(name) + " tracking is unbiased: it takes no cutoff (set cutoff 0)");
+        if (m.minDensity > 0.0f)
+            fail(std::string(name) + " tracking is unbiased: it takes no min density (set 0)");
+    }
+    if (m.estimator == Estimator::Delta) {
+        const Vec3 t = job.medium.sigmaT();
+        if (!(t.x == t.y && t.y == t.z))
+            fail("delta tracking needs a grey medium (equal sigma_t in R, G, B); use ratio");
+    }
     const Vec3 forward = job.camera.lookAt - job.camera.position;
     if (length(forward) == 0.0f) fail("camera position and lookat must differ");
     if (length(cross(normalize(forward), job.camera.up)) < 1e-6f)
@@ -59,7 +73,7 @@ struct SampleCounts {
     uint64_t primary = 0, shadow = 0;
 };
 
-template <Attenuation A, class Field, class Lights>
+template <Attenuation A, Estimator E, class Field, class Lights>
 SampleCounts renderTiles(const Field& field, const SceneView& view, const Lights& lights,
                          Image& image, const ProgressFn& progress)
 {
@@ -79,7 +93,7 @@ SampleCounts renderTiles(const Field& field, const SceneView& view, const Lights
                               x1 = std::min(view.width, (tx + 1) * kTile);
                     for (int y = ty * kTile; y < y1; ++y)
                         for (int x = tx * kTile; x < x1; ++x) {
-                            const PixelSample p = shadePixel<A>(density, view, x, y, lights);
+                            const PixelSample p = shadePixel<A, E>(density, view, x, y, lights);
                             float* out = &image.rgba[(size_t(y) * view.width + x) * 4];
                             for (int c = 0; c < 4; ++c) out[c] = p.rgba[c];
                             local.primary += p.primarySamples;
@@ -120,9 +134,10 @@ RenderStats renderCpu(const DensitySpec& density, const RenderJob& job, Image& i
     stats.device = std::to_string(used) + " thread" + (used == 1 ? "" : "s");
     const SampleCounts counts = dispatchField(density, [&](const auto& field) {
         const SceneView view = makeSceneView(job, job.lights.data());
-        return dispatchAttenuation(job.march.attenuation, [&](auto a) {
+        return dispatchEstimator(job.march, [&](auto a, auto e) {
             return dispatchLights(view.lightCount, [&](auto lights) {
-                return renderTiles<decltype(a)::value>(field, view, lights, image, progress);
+                return renderTiles<decltype(a)::value, decltype(e)::value>(field, view, lights,
+                                                                           image, progress);
             });
         });
     });

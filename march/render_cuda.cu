@@ -57,11 +57,11 @@ struct DeviceArray {
 template <int G>
 struct LaneLights : AllLights {
     unsigned mask = 0xffffffffu;
-    template <Attenuation A, class Density>
+    template <Attenuation A, Estimator E = Estimator::March, class Density>
     __device__ Vec3 operator()(const Density& density, const SceneView& s, Vec3 x, Vec3 rayDir,
                                uint32_t key, uint64_t& samples) const
     {
-        Vec3 sum = AllLights::operator()<A>(density, s, x, rayDir, key, samples);
+        Vec3 sum = AllLights::operator()<A, E>(density, s, x, rayDir, key, samples);
 #pragma unroll
         for (int offset = G / 2; offset > 0; offset /= 2) {
             sum.x += __shfl_xor_sync(mask, sum.x, offset, G);
@@ -100,7 +100,7 @@ constexpr int kBlock = 128;
 #define VDBM_LAUNCH_BOUNDS __launch_bounds__(kBlock)
 #endif
 
-template <Attenuation A, class Field, class Lights, int G>
+template <Attenuation A, Estimator E, class Field, class Lights, int G>
 __global__ void VDBM_LAUNCH_BOUNDS renderKernel(const Field field, const SceneView view, int first, int count, float4* out,
                  unsigned long long* counters)
 {
@@ -112,7 +112,7 @@ __global__ void VDBM_LAUNCH_BOUNDS renderKernel(const Field field, const SceneVi
         const auto& density = makeSampler(field);
         const PolicyFor<G, Lights> lights = lanePolicy<G, PolicyFor<G, Lights>>(lane);
         const PixelSample p =
-            shadePixel<A>(density, view, pixel % view.width, pixel / view.width, lights);
+            shadePixel<A, E>(density, view, pixel % view.width, pixel / view.width, lights);
         if (lane == 0) {
             out[pixel] = make_float4(p.rgba[0], p.rgba[1], p.rgba[2], p.rgba[3]);
             primary = p.primarySamples;
@@ -302,19 +302,23 @@ RenderStats renderCuda(const DensitySpec& density, const RenderJob& job, Image& 
 
     RenderStats stats;
     SceneView view = makeSceneView(job, lights.ptr);
-    const int lanes = strategy == ShadowStrategy::PerLight ? lanesFor(view.lightCount) : 1;
+    // The per-light strategy is built for the fixed-step march; the other estimators run inline.
+    const bool perLight =
+        strategy == ShadowStrategy::PerLight && job.march.estimator == Estimator::March;
+    const int lanes = perLight ? lanesFor(view.lightCount) : 1;
     const auto start = std::chrono::steady_clock::now();
     const bool specialize = job.specializeKernels;
     dispatchDeviceField(
         density, deviceGrid, deviceBounds, specialize,
         [&](const auto& field) {
             using Field = std::decay_t<decltype(field)>;
-            dispatchAttenuation(job.march.attenuation, [&](auto a) {
+            dispatchEstimator(job.march, [&](auto a, auto e) {
+                constexpr Estimator E = decltype(e)::value;
                 dispatchLights(specialize ? view.lightCount : 1, [&](auto l) {
                     using Lights = decltype(l);
                     const auto launch = [&](auto g) {
                         constexpr int G = decltype(g)::value;
-                        const auto kernel = renderKernel<decltype(a)::value, Field, Lights, G>;
+                        const auto kernel = renderKernel<decltype(a)::value, E, Field, Lights, G>;
                         kernelInfo(reinterpret_cast<const void*>(kernel), stats);
                         // Bands of about 2^20 threads: progress between them, and no launch
                         // long enough to trip a display watchdog.
@@ -333,7 +337,7 @@ RenderStats renderCuda(const DensitySpec& density, const RenderJob& job, Image& 
                         return 0;
                     };
                     // Without lights there is one lane per pixel: no other kernel is built.
-                    if constexpr (Lights::kAny)
+                    if constexpr (Lights::kAny && E == Estimator::March)
                         return dispatchLanes(lanes, launch);
                     else
                         return launch(std::integral_constant<int, 1>{});
@@ -354,6 +358,8 @@ RenderStats renderCuda(const DensitySpec& density, const RenderJob& job, Image& 
 
     stats.backend = "cuda";
     stats.device = dev.name + (lanes > 1 ? ", per-light " + std::to_string(lanes) + " lanes" : "");
+    if (strategy == ShadowStrategy::PerLight && !perLight)
+        stats.device += ", inline (per-light is built for the march estimator only)";
     stats.densitySamples = counts[0] + counts[1];
     stats.shadowSamples = counts[1];
     stats.seconds = std::chrono::duration<double>(end - start).count();

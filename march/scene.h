@@ -87,8 +87,44 @@ VDBM_HOSTDEV inline float phaseHG(float cosTheta, float g)
     return (1.0f - g * g) / (4.0f * kPi * denom * sqrtf(denom));
 }
 
+/// How transmittance and in-scattering are estimated along primary and shadow rays
+/// (integrator.h, tracking.h; docs/accuracy.md compares them):
+///   march      fixed steps per segment (midpoints, or jittered): biased by O(dt^2), no noise
+///   adaptive   fixed-step marching whose step follows the majorant cells: each step's optical
+///              depth is at most `stepDepth`, empty cells take no step
+///   ratio      ratio tracking against the majorants: unbiased, noisy, weights per channel
+///   delta      delta tracking: unbiased, binary transmittance, grey media only
+enum class Estimator : uint8_t { March, Adaptive, Ratio, Delta };
+
+inline constexpr Estimator kEstimators[] = {Estimator::March, Estimator::Adaptive,
+                                            Estimator::Ratio, Estimator::Delta};
+
+/// The estimator's name in scenes, flags and results.
+inline const char* estimatorName(Estimator e)
+{
+    switch (e) {
+        case Estimator::March:
+            return "march";
+        case Estimator::Adaptive:
+            return "adaptive";
+        case Estimator::Ratio:
+            return "ratio";
+        case Estimator::Delta:
+            return "delta";
+    }
+    return "?";
+}
+
+/// Whether the estimator is a tracking one (no steps, no attenuation arithmetic, no cutoffs).
+VDBM_HOSTDEV inline constexpr bool isTracking(Estimator e)
+{
+    return e == Estimator::Ratio || e == Estimator::Delta;
+}
+
 /// How rays are marched.
 struct MarchSettings {
+    Estimator estimator = Estimator::March;
+    float stepDepth = 0.1f;       ///< adaptive: the most optical depth one step may hold
     int steps = 128;              ///< primary steps per segment (used when stepSize == 0)
     float stepSize = 0.0f;        ///< primary step length in world units; > 0 overrides steps
     int shadowSteps = 32;         ///< steps per shadow ray; 0 renders without shadows

@@ -126,7 +126,34 @@ TEST_F(Cli, MissingSceneAndBadFlagsFail)
                   " --min-density -1"),
               0);
     EXPECT_NE(err.find("--min-density"), std::string::npos) << err;
+    // Delta tracking on the cloud's coloured medium: refused naming the scene, no output.
+    EXPECT_NE(run("render " + data("scenes/cloud.json") + " -o " + exr.string() +
+                  " --res 4x4 --estimator delta"),
+              0);
+    EXPECT_NE(err.find("cloud.json: delta tracking needs a grey medium"), std::string::npos) << err;
+    EXPECT_NE(run("render " + data("scenes/cloud.json") + " -o " + exr.string() +
+                  " --estimator guess"),
+              0);
     EXPECT_EQ(leftovers(), "");
+}
+
+/// Every estimator renders from the command line and says which ran in its statistics.
+TEST_F(Cli, EstimatorsRenderAndAreReported)
+{
+    for (const std::string e : {"march", "adaptive", "ratio"}) {
+        const fs::path exr = dir / (e + ".exr"), stats = dir / (e + ".json");
+        ASSERT_EQ(run("render " + data("scenes/cloud_grid.json") + " -o " + exr.string() +
+                      " --res 32x18 --step-depth 0.5 --quiet --estimator " + e + " --stats-json " +
+                      stats.string()),
+                  0)
+            << err;
+        std::ifstream in(stats);
+        const nlohmann::json j = nlohmann::json::parse(in);
+        EXPECT_EQ(j["estimator"], e);
+        EXPECT_GT(j["density_samples"].get<double>(), 0.0) << e;
+        EXPECT_EQ(j["attenuation"], e == "ratio" ? "none" : "optical-depth");
+        EXPECT_TRUE(fs::exists(exr));
+    }
 }
 
 TEST_F(Cli, VersionAndHelp)
@@ -242,8 +269,8 @@ TEST_F(Cli, PreviewPngIsWritten)
     EXPECT_GT(*std::max_element(rgb.begin(), rgb.end()), 0);  // the scene is not black
 }
 
-// The sweep renders a reference and every (steps x attenuation x jitter) run, and its error
-// falls as the steps grow; the attenuation microbenchmark writes its table; bad lists fail.
+// The sweep renders a reference and every (estimator x steps x attenuation x jitter) run, and
+// its error falls as the steps (step depths, samples per pixel) grow; the attenuation microbenchmark writes its table; bad lists fail.
 TEST_F(Cli, SweepAndAttenuationBench)
 {
     const std::string out = (dir / "sweep").string();
@@ -254,22 +281,44 @@ TEST_F(Cli, SweepAndAttenuationBench)
     std::ifstream csv(out + "/sweep.csv");
     std::string line;
     std::getline(csv, line);
-    EXPECT_EQ(line.rfind("steps,shadow_steps,attenuation,", 0), 0u) << line;
-    std::map<std::string, std::vector<double>> rmse;  // per variant, in step order
-    int rows = 0;
-    while (std::getline(csv, line)) {
-        std::stringstream ss(line);
-        std::string f[10];
-        for (std::string& x : f) std::getline(ss, x, ',');
-        rmse[f[2]].push_back(std::stod(f[6]));
-        ++rows;
-    }
-    EXPECT_EQ(rows, 6);
+    EXPECT_EQ(line.rfind("estimator,steps,shadow_steps,step_depth,spp,attenuation,", 0), 0u) << line;
+    // Per run label (estimator and attenuation), the RMSE in the order the runs were made.
+    const auto readRmse = [&]() {
+        std::map<std::string, std::vector<double>> rmse;
+        while (std::getline(csv, line)) {
+            std::stringstream ss(line);
+            std::string f[13];
+            for (std::string& x : f) std::getline(ss, x, ',');
+            rmse[f[0] + " " + f[5]].push_back(std::stod(f[9]));
+        }
+        return rmse;
+    };
+    const auto rmse = readRmse();
+    ASSERT_EQ(rmse.size(), 2u);
     for (const auto& [variant, e] : rmse) {
         ASSERT_EQ(e.size(), 3u) << variant;
         EXPECT_GT(e[0], e[1]) << variant;
         EXPECT_GT(e[1], e[2]) << variant;
     }
+    // Adaptive steps (error falls with the step depth) and ratio tracking (falls with spp).
+    ASSERT_EQ(run("sweep " + data("scenes/cloud.json") + " --res 48x27 --steps 64 --estimators "
+                  "adaptive,ratio --step-depths 3.2,0.8 --spp 1,16 --attenuation optical-depth "
+                  "--jitter off --out " + out + " -q"),
+              0)
+        << err;
+    csv = std::ifstream(out + "/sweep.csv");
+    std::getline(csv, line);
+    const auto more = readRmse();
+    ASSERT_EQ(more.count("adaptive optical-depth"), 1u);
+    ASSERT_EQ(more.count("ratio none"), 1u);
+    for (const auto& [variant, e] : more) {
+        ASSERT_EQ(e.size(), 2u) << variant;
+        EXPECT_GT(e[0], 1.5 * e[1]) << variant;
+    }
+    // Delta tracking needs a grey medium, and the cloud's is not: refused before any render.
+    EXPECT_NE(run("sweep " + data("scenes/cloud.json") + " --estimators march,delta --out " + out), 0);
+    EXPECT_NE(err.find("sweep: delta: delta tracking needs a grey medium"), std::string::npos) << err;
+    EXPECT_NE(run("sweep " + data("scenes/cloud.json") + " --estimators nope --out " + out), 0);
     EXPECT_NE(run("sweep " + data("scenes/cloud.json") + " --steps 4,x --out " + out), 0);
     EXPECT_NE(err.find("--steps: 'x' is not a step count"), std::string::npos) << err;
     EXPECT_NE(run("sweep " + data("scenes/cloud.json") + " --attenuation nope --out " + out), 0);

@@ -265,6 +265,60 @@ TEST(Gpu, NoLightsTakesNoShadowSamples)
     expectParity(cpu, gpu, 1e-5, "no lights");
 }
 
+/// The other estimators on the device. Adaptive steps are deterministic: the same image and
+/// sample counts as the CPU. Ratio and delta tracking draw the same streams on both sides, but
+/// the device's logf may place a collision an ulp away and so flip a rare decision: nearly every
+/// value agrees to 1e-3 and the image means agree to 1%.
+TEST(Gpu, EstimatorsMatchCpu)
+{
+    REQUIRE_CUDA();
+    const auto grid = loadGrid(dataDir() + "/grids/cloud.vdb");
+    for (bool useGrid : {true, false}) {
+        DensitySpec spec;
+        if (useGrid) {
+            spec.hasGrid = true;
+            spec.grid = makeGridField(*grid, 1.0f, true);
+            spec.gridOwner = grid;
+        } else {
+            FieldLeaf noise;
+            noise.kind = FieldKind::Noise;
+            noise.noise.radii = Vec3(1.4f, 0.75f, 1.0f);
+            noise.noise.threshold = 0.35f;
+            noise.noise.seed = 7;
+            spec.leaves.push_back(noise);
+        }
+        for (Estimator e : {Estimator::Adaptive, Estimator::Ratio, Estimator::Delta}) {
+            RenderJob job = parityJob();
+            job.medium.sigmaS = Vec3(14.0f);  // grey, for delta tracking
+            job.march.estimator = e;
+            job.march.stepDepth = 0.2f;
+            job.march.spp = 4;
+            Image cpu, gpu;
+            const RenderStats cs = renderCpu(spec, job, cpu);
+            const RenderStats gs = renderCuda(spec, job, gpu, ShadowStrategy::PerLight);
+            const std::string what = std::string(useGrid ? "grid " : "noise ") + estimatorName(e);
+            if (e == Estimator::Adaptive) {
+                expectParity(cpu, gpu, 1e-4, what);
+                EXPECT_EQ(cs.densitySamples, gs.densitySamples) << what;
+                continue;
+            }
+            size_t close = 0;
+            double sumCpu = 0.0, sumGpu = 0.0;
+            for (size_t i = 0; i < cpu.rgba.size(); ++i) {
+                const double a = cpu.rgba[i], b = gpu.rgba[i];
+                ASSERT_TRUE(std::isfinite(b)) << what << " value " << i;
+                close += std::fabs(a - b) <= 1e-3 * std::max(std::fabs(a), 1e-2);
+                sumCpu += a;
+                sumGpu += b;
+            }
+            EXPECT_GT(double(close), 0.97 * double(cpu.rgba.size())) << what;
+            EXPECT_NEAR(sumGpu / sumCpu, 1.0, 0.01) << what;
+            EXPECT_GT(sumCpu, 100.0) << what << ": the medium is visible";
+            EXPECT_NE(gs.device.find("inline"), std::string::npos) << what << ": " << gs.device;
+        }
+    }
+}
+
 TEST(Gpu, AbsurdJobsAreRefusedCleanly)
 {
     REQUIRE_CUDA();

@@ -32,7 +32,8 @@ TEST(Scene, ParsesAFullScene)
       "medium": {"sigma_a": [0.1, 0.2, 0.3], "sigma_s": 2, "g": 0.5},
       "density": [{"type": "noise", "radii": [1, 2, 3], "octaves": 3},
                   {"type": "fog", "min": [-1, 0, -1], "max": [1, 1, 1], "layers": [{"density": 0.2, "falloff": 0.5}]}],
-      "render": {"resolution": [320, 200], "steps": 99, "shadow_steps": 0, "attenuation": "powf", "jitter": true}
+      "render": {"resolution": [320, 200], "steps": 99, "shadow_steps": 0, "attenuation": "powf", "jitter": true,
+                 "estimator": "adaptive", "step_depth": 0.3}
     })",
                                "scene.json");
     EXPECT_EQ(s.job.camera.projection, Projection::Orthographic);
@@ -49,6 +50,8 @@ TEST(Scene, ParsesAFullScene)
     EXPECT_EQ(s.job.march.shadowSteps, 0);
     EXPECT_EQ(s.job.march.attenuation, Attenuation::Powf);
     EXPECT_TRUE(s.job.march.jitter);
+    EXPECT_EQ(s.job.march.estimator, Estimator::Adaptive);
+    EXPECT_FLOAT_EQ(s.job.march.stepDepth, 0.3f);
 }
 
 TEST(Scene, MalformedScenesNameTheKeyAndTheProblem)
@@ -103,6 +106,10 @@ TEST(Scene, MalformedScenesNameTheKeyAndTheProblem)
         {"{" + kDensity + R"(, "render": {"attenuation": "fast"}})",
          "scene.json: render.attenuation: 'fast' is not one of: incremental, powf, pow, "
          "optical-depth"},
+        {"{" + kDensity + R"(, "render": {"estimator": "null"}})",
+         "scene.json: render.estimator: 'null' is not one of: march, adaptive, ratio, delta"},
+        {"{" + kDensity + R"(, "render": {"step_depth": 0}})",
+         "scene.json: render.step_depth: must be between"},
         {"{" + kDensity + R"(, "render": {"jitter": 1}})",
          "scene.json: render.jitter: expected true or false"},
     };

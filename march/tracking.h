@@ -1,0 +1,98 @@
+// Majorant-driven estimators (design.md, "Estimators"): ratio and delta tracking, unbiased, and
+// the adaptive step of the fixed-step march. All of them walk a ray through the spans of its
+// density's majorant (grid.h: the majorant cells, a DDA; procedural fields: one bound).
+//
+// Tracking samples tentative collisions of a Poisson process whose rate is the majorant
+// sigma_bar(t) = max_c sigma_t,c * rho_bar(t) (free flights -ln(1 - u) / sigma_bar, restarted at
+// each span's end: the process is memoryless). At a tentative collision with density rho:
+//   ratio  T_c *= 1 - sigma_t,c rho / sigma_bar   (E[prod] = exp(-int sigma_t,c rho), any rho)
+//   delta  the collision is real with probability sigma_t rho / sigma_bar: T = 0, stop
+// In-scattering on the primary ray: ratio tracking adds T * sigma_s rho / sigma_bar * L_in at
+// every tentative collision (its expectation is int T sigma_s rho L_in dt, as the march's sum);
+// delta tracking takes albedo * L_in at the real collision. Ratio weights below kRouletteBelow
+// are played by Russian roulette (survivors divided by their odds), which keeps the mean.
+#pragma once
+
+#include "march/attenuation.h"
+#include "march/math.h"
+#include "march/scene.h"
+
+namespace vdbm {
+
+/// A counter-based stream of uniform numbers in [0, 1): the same on every backend.
+struct HashStream {
+    uint32_t key = 0;
+    uint32_t n = 0;
+    VDBM_HOSTDEV VDBM_FORCEINLINE float next() { return hashToUnit(hashCombine(key, n++)); }
+};
+
+/// Ratio-tracking weights below this are played by Russian roulette.
+constexpr float kRouletteBelow = 0.05f;
+
+/// Russian roulette on a ratio-tracking weight: returns false when the ray stops (T = 0).
+VDBM_HOSTDEV inline bool rouletteSurvives(Vec3& T, HashStream& rng)
+{
+    const float m = maxComponent(T);
+    if (m >= kRouletteBelow) return true;
+    const float p = m / kRouletteBelow;
+    if (!(m > 0.0f) || rng.next() >= p) {
+        T = Vec3(0.0f);
+        return false;
+    }
+    T = T * (1.0f / p);
+    return true;
+}
+
+/// Calls visit(t, rho, sigmaBar) at each tentative collision along `seg` (the Poisson process of
+/// rate sigmaMax * the majorant), in order, until visit returns false; returns false then.
+/// Positions are kept relative to seg.t0, so the segment keeps its exact length far from the
+/// origin. Spans whose bound is 0 are crossed without a sample.
+template <class RaySampler, class F>
+VDBM_HOSTDEV inline bool forEachCollision(const RaySampler& along, const Interval& seg,
+                                          float sigmaMax, HashStream& rng, uint64_t& samples,
+                                          F&& visit)
+{
+    float s = 0.0f;
+    while (s < seg.length) {
+        const MajorantSpan span = along.majorant(seg.t0 + s);
+        const float end = fminf(seg.length, fmaxf(s + span.length, nextafterf(s, kInf)));
+        const float rate = sigmaMax * span.density;
+        if (rate > 0.0f) {
+            for (;;) {
+                s += -logf(1.0f - rng.next()) / rate;
+                if (!(s < end)) break;
+                const float t = seg.t0 + s;
+                ++samples;
+                if (!visit(t, fmaxf(along(t), 0.0f), rate)) return false;
+            }
+        }
+        s = end;
+    }
+    return true;
+}
+
+/// The spans of the adaptive march along `seg`: calls march(t0, length, n) for each span of the
+/// majorant whose bound is above minDensity, with n steps of optical depth at most stepDepth
+/// (sigmaMax * bound * length / n); spans at or below minDensity take no step. Stops when
+/// march returns false; returns false then.
+template <class RaySampler, class F>
+VDBM_HOSTDEV inline bool forEachAdaptiveSpan(const RaySampler& along, const Interval& seg,
+                                             float sigmaMax, float stepDepth, float minDensity,
+                                             F&& march)
+{
+    float s = 0.0f;
+    while (s < seg.length) {
+        const MajorantSpan span = along.majorant(seg.t0 + s);
+        const float end = fminf(seg.length, fmaxf(s + span.length, nextafterf(s, kInf)));
+        if (span.density > minDensity) {
+            const float depth = sigmaMax * span.density * (end - s);
+            const float n = ceilf(depth / stepDepth);
+            if (!march(seg.t0 + s, end - s, n < 1.0f ? 1 : (n > 1e6f ? 1000000 : int(n))))
+                return false;
+        }
+        s = end;
+    }
+    return true;
+}
+
+}  // namespace vdbm
