@@ -2,7 +2,12 @@
 // lights, on the data/ cloud grid and the procedural cloud. Prints a table and writes
 // render-bench.md and render-bench.csv into the folder given as the first argument.
 //
-//   vdbmarch_bench OUTDIR [--quick] [--no-cpu] [--grid FILE] [--max-seconds S]
+//   vdbmarch_bench OUTDIR [--quick] [--no-cpu] [--grid FILE] [--max-seconds S] [--estimators]
+//
+// --estimators runs the estimator table instead (estimators.md/.csv): every estimator at
+// several costs on the grid and the procedural cloud (grey medium, one light), with its time
+// and its RMSE against a converged march on the same backend (GPU when there is one): the
+// speed-vs-accuracy sweep's device column.
 #include "march/render.h"
 #include "volume/volume.h"
 
@@ -10,9 +15,11 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
+#include <filesystem>
 #include <ctime>
 #include <fstream>
 #include <map>
@@ -81,6 +88,104 @@ double since(std::chrono::steady_clock::time_point t)
     return std::chrono::duration<double>(std::chrono::steady_clock::now() - t).count();
 }
 
+/// RMSE over every RGBA value of two images of the same size.
+double rmse(const Image& a, const Image& b)
+{
+    double sum = 0.0;
+    for (size_t i = 0; i < a.rgba.size(); ++i) {
+        const double d = double(a.rgba[i]) - double(b.rgba[i]);
+        sum += d * d;
+    }
+    return a.rgba.empty() ? 0.0 : std::sqrt(sum / double(a.rgba.size()));
+}
+
+/// The estimator table (see the top of the file).
+int estimatorTable(const std::string& outDir, const DensitySpec& grid, const DensitySpec& proc,
+                   bool quick)
+{
+    const CudaDevice dev = probeCuda();
+    const auto render = [&](const DensitySpec& spec, const RenderJob& job, Image& image) {
+        return dev.available ? renderCuda(spec, job, image) : renderCpu(spec, job, image);
+    };
+    RenderJob base;
+    base.width = quick ? 120 : 480;
+    base.height = quick ? 68 : 270;
+    base.camera.position = Vec3(0.0f, 0.3f, 4.2f);
+    base.camera.lookAt = Vec3(0.0f);
+    base.camera.fovDegrees = 42.0f;
+    base.medium.sigmaA = Vec3(0.4f);
+    base.medium.sigmaS = Vec3(14.0f);  // grey: delta tracking renders it
+    base.medium.g = 0.4f;
+    base.lights = makeLights(1);
+    std::ostringstream md, csv;
+    char date[32];
+    const std::time_t now = std::time(nullptr);
+    std::strftime(date, sizeof date, "%Y-%m-%d %H:%M UTC", std::gmtime(&now));
+    md << "# Estimators: time and error\n\n" << date << ", "
+       << (dev.available ? "GPU: " + dev.name : "CPU (no CUDA device: " + dev.reason + ")")
+       << ", " << base.width << "x" << base.height
+       << ", one light. Written by `vdbmarch_bench OUTDIR --estimators` (bench/render_bench.cpp). "
+          "RMSE over RGBA against a march of "
+       << (quick ? 256 : 2048) << " steps (" << (quick ? 64 : 512)
+       << " shadow steps, pow, midpoints) on the same backend; ms: kernels and the copy back, after one warm-up render.\n\n"
+       << "| field | estimator | setting | ms | samples | RMSE |\n| --- | --- | --- | --- | --- | --- |\n";
+    csv << "field,estimator,setting,ms,density_samples,rmse\n";
+    for (int f = 0; f < 2; ++f) {
+        const std::string field = f == 0 ? "grid" : "procedural";
+        const DensitySpec& spec = f == 0 ? grid : proc;
+        RenderJob refJob = base;
+        refJob.march.steps = quick ? 256 : 2048;
+        refJob.march.shadowSteps = refJob.march.steps / 4;
+        refJob.march.attenuation = Attenuation::Pow;
+        Image ref;
+        render(spec, refJob, ref);
+        struct Config {
+            Estimator e;
+            int steps;
+            float depth;
+            int spp;
+        };
+        std::vector<Config> configs;
+        for (int n : {16, 32, 64, 128, 256}) configs.push_back({Estimator::March, n, 0.0f, 1});
+        for (float d : {1.6f, 0.8f, 0.4f, 0.2f, 0.1f})
+            configs.push_back({Estimator::Adaptive, 0, d, 1});
+        for (Estimator e : {Estimator::Ratio, Estimator::Delta})
+            for (int spp : {1, 4, 16, 64}) configs.push_back({e, 0, 0.0f, spp});
+        for (const Config& c : configs) {
+            RenderJob job = base;
+            job.march.estimator = c.e;
+            job.march.steps = c.steps > 0 ? c.steps : 1;
+            job.march.shadowSteps = c.steps > 0 ? std::max(1, c.steps / 4) : 1;
+            job.march.stepDepth = c.depth > 0.0f ? c.depth : 0.1f;
+            job.march.spp = c.spp;
+            Image image;
+            render(spec, job, image);  // warm-up
+            const RenderStats st = render(spec, job, image);
+            const std::string setting = c.e == Estimator::March    ? std::to_string(c.steps) + " steps"
+                                        : c.e == Estimator::Adaptive ? fmt("depth %g", c.depth)
+                                                                     : std::to_string(c.spp) + " spp";
+            const double err = rmse(ref, image);
+            md << "| " << field << " | " << estimatorName(c.e) << " | " << setting << " | "
+               << fmt("%.2f", st.seconds * 1e3) << " | " << fmt("%.3g", double(st.densitySamples))
+               << " | " << fmt("%.3g", err) << " |\n";
+            csv << field << ',' << estimatorName(c.e) << ',' << setting << ',' << st.seconds * 1e3
+                << ',' << st.densitySamples << ',' << err << '\n';
+            std::fprintf(stderr, "%-10s %-8s %-10s %10.2f ms %10.3g samples RMSE %.3g\n",
+                         field.c_str(), estimatorName(c.e), setting.c_str(), st.seconds * 1e3,
+                         double(st.densitySamples), err);
+        }
+    }
+    std::ofstream mdFile(outDir + "/estimators.md"), csvFile(outDir + "/estimators.csv");
+    mdFile << md.str();
+    csvFile << csv.str();
+    if (!mdFile || !csvFile) {
+        std::fprintf(stderr, "vdbmarch_bench: cannot write %s/estimators.{md,csv}\n", outDir.c_str());
+        return 1;
+    }
+    std::printf("%s", md.str().c_str());
+    return 0;
+}
+
 }  // namespace
 
 int main(int argc, char** argv)
@@ -88,16 +193,18 @@ int main(int argc, char** argv)
     if (argc < 2) {
         std::fprintf(stderr,
                      "usage: vdbmarch_bench OUTDIR [--quick] [--no-cpu] [--grid FILE] "
-                     "[--max-seconds S]\n");
+                     "[--max-seconds S] [--estimators]\n");
         return 2;
     }
     const std::string outDir = argv[1];
-    bool quick = false, cpu = true;
+    bool quick = false, cpu = true, estimators = false;
     double maxSeconds = 420.0;
     std::string gridPath = "data/grids/cloud.vdb";
     for (int i = 2; i < argc; ++i) {
         if (!std::strcmp(argv[i], "--quick"))
             quick = true;
+        else if (!std::strcmp(argv[i], "--estimators"))
+            estimators = true;
         else if (!std::strcmp(argv[i], "--no-cpu"))
             cpu = false;
         else if (!std::strcmp(argv[i], "--grid") && i + 1 < argc)
@@ -108,6 +215,12 @@ int main(int argc, char** argv)
             std::fprintf(stderr, "vdbmarch_bench: unknown argument '%s'\n", argv[i]);
             return 2;
         }
+    }
+    std::error_code made;
+    std::filesystem::create_directories(outDir, made);
+    if (made) {
+        std::fprintf(stderr, "vdbmarch_bench: %s: %s\n", outDir.c_str(), made.message().c_str());
+        return 1;
     }
     const auto benchStart = std::chrono::steady_clock::now();
     const CudaDevice dev = probeCuda();
@@ -128,6 +241,7 @@ int main(int argc, char** argv)
     gridSpec.grid = makeGridField(*grid, 1.0f, true);
     gridSpec.gridOwner = grid;
     const DensitySpec proc = proceduralCloud();
+    if (estimators) return estimatorTable(outDir, gridSpec, proc, quick);
 
     struct Res {
         int w, h;

@@ -154,6 +154,16 @@ std::vector<SweepRun> runSweep(const Scene& scene, const SweepOptions& o)
         chart.title = "SWEEP: ERROR VS TIME";
         chart.xLabel = "SECONDS PER FRAME (CPU)";
         chart.yLabel = "RMSE AGAINST THE REFERENCE";
+        ChartSeries front;
+        front.name = "pareto front";
+        front.color = Vec3(0.0f);
+        front.connect = true;
+        std::vector<SweepRun> p;
+        for (const SweepRun& r : runs)
+            if (r.pareto) p.push_back(r);
+        std::sort(p.begin(), p.end(), [](const SweepRun& a, const SweepRun& b) { return a.seconds < b.seconds; });
+        for (const SweepRun& r : p) front.points.push_back({r.seconds, std::max(r.rmse, 1e-12)});
+        chart.series.push_back(front);  // first: the series are drawn over it
         // One series per estimator x attenuation x jitter (tracking: per estimator).
         int colour = 0;
         for (Estimator e : o.estimators) {
@@ -161,8 +171,9 @@ std::vector<SweepRun> runSweep(const Scene& scene, const SweepOptions& o)
             for (Attenuation a : o.attenuations)
                 for (bool jitter : o.jitter) {
                     ChartSeries s;
+                    const bool named = o.estimators.size() > 1 || e != Estimator::March;
                     s.name = tracking ? std::string(estimatorName(e))
-                                      : std::string(e == Estimator::Adaptive ? "ad " : "") +
+                                      : (named ? std::string(estimatorName(e)) + " " : "") +
                                             attenuationName(a) + (jitter ? " jit" : "");
                     s.color = chartColor(colour) * (jitter && !tracking ? 0.55f : 1.0f);
                     s.connect = true;
@@ -176,16 +187,6 @@ std::vector<SweepRun> runSweep(const Scene& scene, const SweepOptions& o)
                 }
             if (tracking) ++colour;
         }
-        ChartSeries front;
-        front.name = "pareto front";
-        front.color = Vec3(0.0f);
-        front.connect = true;
-        std::vector<SweepRun> p;
-        for (const SweepRun& r : runs)
-            if (r.pareto) p.push_back(r);
-        std::sort(p.begin(), p.end(), [](const SweepRun& a, const SweepRun& b) { return a.seconds < b.seconds; });
-        for (const SweepRun& r : p) front.points.push_back({r.seconds, std::max(r.rmse, 1e-12)});
-        chart.series.push_back(front);
         writePng(o.outDir + "/sweep.png", drawChart(chart), 0.0f);
     }
     return runs;

@@ -158,8 +158,9 @@ VDBM_HOSTDEV inline Vec3 lightArriving(const Density& density, const SceneView& 
     };
     forEachSegment(density, shadow, 0.0f, tmax, [&](const Interval& seg) {
         if constexpr (E == Estimator::Adaptive)
-            return forEachAdaptiveSpan(along, seg, maxComponent(s.medium.sigmaT()),
-                                       s.march.stepDepth, minDensity, marchSteps);
+            return forEachAdaptiveSpan(
+                along, seg, maxComponent(s.medium.sigmaT()), s.march.stepDepth, minDensity,
+                [&] { return maxComponent(tr.value()); }, marchSteps);
         else
             return marchSteps(seg.t0, seg.length, stepsFor(seg.length, m, s.march.shadowStepSize));
     });
@@ -252,8 +253,9 @@ VDBM_HOSTDEV inline RaySample marchRay(const Density& density, const SceneView& 
     };
     forEachSegment(density, ray, 0.0f, kInf, [&](const Interval& seg) {
         if constexpr (E == Estimator::Adaptive)
-            return forEachAdaptiveSpan(along, seg, maxComponent(sigmaT), s.march.stepDepth,
-                                       s.march.minDensity, marchSteps);
+            return forEachAdaptiveSpan(
+                along, seg, maxComponent(sigmaT), s.march.stepDepth, s.march.minDensity,
+                [&] { return maxComponent(tr.value()); }, marchSteps);
         else
             return marchSteps(seg.t0, seg.length,
                               stepsFor(seg.length, s.march.steps, s.march.stepSize));

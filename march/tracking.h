@@ -72,20 +72,23 @@ VDBM_HOSTDEV inline bool forEachCollision(const RaySampler& along, const Interva
 }
 
 /// The spans of the adaptive march along `seg`: calls march(t0, length, n) for each span of the
-/// majorant whose bound is above minDensity, with n steps of optical depth at most stepDepth
-/// (sigmaMax * bound * length / n); spans at or below minDensity take no step. Stops when
-/// march returns false; returns false then.
-template <class RaySampler, class F>
+/// majorant whose bound is above minDensity, with n steps whose optical depth bound, weighted by
+/// the transmittance at the span's start (weight(): the largest channel), is at most stepDepth:
+/// sigmaMax * bound * length * T / n <= stepDepth. A step's error in T is at most about T times
+/// its optical depth, so this bounds each step's error; where T is small, strides are long.
+/// Spans at or below minDensity take no step. Stops when march returns false; returns false
+/// then.
+template <class RaySampler, class W, class F>
 VDBM_HOSTDEV inline bool forEachAdaptiveSpan(const RaySampler& along, const Interval& seg,
                                              float sigmaMax, float stepDepth, float minDensity,
-                                             F&& march)
+                                             W&& weight, F&& march)
 {
     float s = 0.0f;
     while (s < seg.length) {
         const MajorantSpan span = along.majorant(seg.t0 + s);
         const float end = fminf(seg.length, fmaxf(s + span.length, nextafterf(s, kInf)));
         if (span.density > minDensity) {
-            const float depth = sigmaMax * span.density * (end - s);
+            const float depth = sigmaMax * span.density * (end - s) * weight();
             const float n = ceilf(depth / stepDepth);
             if (!march(seg.t0 + s, end - s, n < 1.0f ? 1 : (n > 1e6f ? 1000000 : int(n))))
                 return false;

@@ -132,7 +132,7 @@ TEST(Scene, MissingFileIsNamed)
 
 TEST(Scene, BundledScenesParse)
 {
-    for (const char* name : {"cloud.json", "cutout.json", "fog.json"}) {
+    for (const char* name : {"cloud.json", "cutout.json", "fog.json", "cloud_grid.json", "cloud_grid_grey.json"}) {
         const std::string path = std::string(VDBMARCH_DATA) + "/scenes/" + name;
         EXPECT_NO_THROW(loadScene(path)) << path;
     }
