@@ -132,8 +132,14 @@ struct FieldRaySampler {
     const Density& density;
     Ray ray;
     VDBM_HOSTDEV float operator()(float t) const { return density(ray.at(t)); }
-    /// Procedural fields bound their density by one number.
-    VDBM_HOSTDEV MajorantSpan majorant(float) const { return {density.maxDensity(), kInf}; }
+    /// Procedural fields bound their density by one number: one span, the whole ray.
+    struct MajorantWalk {
+        float bound;
+        VDBM_HOSTDEV float density() const { return bound; }
+        VDBM_HOSTDEV float exit() const { return kInf; }
+        VDBM_HOSTDEV void advance() {}
+    };
+    VDBM_HOSTDEV MajorantWalk majorants(float) const { return {density.maxDensity()}; }
 };
 
 template <class Density>

@@ -136,68 +136,86 @@ public:
 
     /// The t up to which every sample is certainly at most `minDensity`, starting from the
     /// point at t (t itself where that point's cell may hold more): a walk through the majorant
-    /// cells (Amanatides-Woo) while their bound is that low. Only asked after such a sample.
+    /// cells while their bound is that low. Only asked after such a sample.
     VDBM_HOSTDEV float emptyUntil(float t, float minDensity) const
     {
         const GridField& f = mS.field();
-        const MajorantGrid& m = f.majorants;
-        if (!f.skipEmpty || !m.values || t < mOccupiedUntil) return t;
-        const float threshold = f.scale > 0.0f ? minDensity / f.scale : kInf;
-        const Vec3 p = mRay.at(t);
-        const float size = float(1 << m.shift), invSize = 1.0f / size;
-        int c[3], step[3];
-        float next[3], delta[3];
-        for (int a = 0; a < 3; ++a) {
-            const float local = (p[a] - float(m.origin[a])) * invSize;
-            if (!(local >= 0.0f && local < float(m.n[a]))) return t;  // outside: not asked
-            c[a] = int(local);
-            step[a] = mInv[a] > 0.0f ? 1 : (mInv[a] < 0.0f ? -1 : 0);
-            const float face = float(m.origin[a]) + size * float(c[a] + (step[a] > 0 ? 1 : 0));
-            next[a] = step[a] != 0 ? t + (face - p[a]) * mInv[a] : kInf;
-            delta[a] = step[a] != 0 ? size * fabsf(mInv[a]) : kInf;
-        }
+        if (!f.skipEmpty || !f.majorants.values || t < mOccupiedUntil) return t;
+        MajorantWalk walk(*this, t);
+        if (!walk.inside()) return t;  // outside the cells (rounding at the box): not asked
         float enter = t;
-        for (;;) {
-            const int a = next[0] < next[1] ? (next[0] < next[2] ? 0 : 2)
-                                            : (next[1] < next[2] ? 1 : 2);
-            if (m.at(c[0], c[1], c[2]) > threshold) {
-                if (enter == t) mOccupiedUntil = next[a];
-                return enter;
-            }
-            if (step[a] == 0) return kInf;  // a ray that does not move stays in this cell
-            enter = next[a];
-            c[a] += step[a];
-            if (c[a] < 0 || c[a] >= m.n[a]) return kInf;  // left the array: nothing more
-            next[a] += delta[a];
+        while (!(walk.density() > minDensity)) {
+            enter = walk.exit();
+            if (enter == kInf) return kInf;  // a ray that does not move stays in its cell
+            walk.advance();
+            if (!walk.inside()) return kInf;  // left the array: nothing more
         }
+        if (enter == t) mOccupiedUntil = walk.exit();
+        return enter;
     }
 
-    /// The bound of the majorant cell the ray is in at t, and how far along the ray it holds:
-    /// to the face where the ray leaves the cell. A point on a face belongs to the cell the ray
-    /// enters, so the span is never empty. Cells outside the array bound 0 (nothing is there);
-    /// without majorant cells (or with skipping off) the grid's largest value bounds the ray.
-    VDBM_HOSTDEV MajorantSpan majorant(float t) const
-    {
-        const GridField& f = mS.field();
-        const MajorantGrid& m = f.majorants;
-        if (!f.skipEmpty || !m.values) return {f.maxValue, kInf};
-        const Vec3 p = mRay.at(t);
-        const float size = float(1 << m.shift), invSize = 1.0f / size;
-        float length = kInf;
-        bool inside = true;
-        int c[3];
-        for (int a = 0; a < 3; ++a) {
-            const float local = (p[a] - float(m.origin[a])) * invSize;
-            const float cell = mInv[a] < 0.0f ? ceilf(local) - 1.0f : floorf(local);
-            inside = inside && cell >= 0.0f && cell < float(m.n[a]);
-            c[a] = inside ? int(cell) : 0;
-            if (mInv[a] != 0.0f) {
-                const float face = float(m.origin[a]) + size * (cell + (mInv[a] > 0.0f ? 1.0f : 0.0f));
-                length = fminf(length, (face - p[a]) * mInv[a]);
+    /// The majorant cells along the ray from t on, one at a time (an Amanatides-Woo walk):
+    /// density() bounds every sample in the current cell, exit() is the t where the ray leaves
+    /// it, advance() steps into the next. A point on a face belongs to the cell the ray enters,
+    /// so no cell is empty. Cells outside the array bound 0 (nothing is there); without
+    /// majorant cells (or with skipping off) one span of the grid's largest value.
+    class MajorantWalk {
+    public:
+        VDBM_HOSTDEV MajorantWalk(const GridRaySampler& r, float t) : mM(r.mS.field().majorants)
+        {
+            const GridField& f = r.mS.field();
+            mScale = f.scale;
+            if (!f.skipEmpty || !mM.values) {
+                mConstant = true;
+                mDensity = f.maxValue;
+                return;
             }
+            const Vec3 p = r.mRay.at(t);
+            const float size = float(1 << mM.shift), invSize = 1.0f / size;
+            for (int a = 0; a < 3; ++a) {
+                const float inv = r.mInv[a];
+                const float local = (p[a] - float(mM.origin[a])) * invSize;
+                // Clamped one cell beyond the array: outside, every cell bounds 0.
+                const float cell = clampf(inv < 0.0f ? ceilf(local) - 1.0f : floorf(local), -1.0f,
+                                          float(mM.n[a]));
+                mCell[a] = int(cell);
+                mStep[a] = inv > 0.0f ? 1 : (inv < 0.0f ? -1 : 0);
+                const float face = float(mM.origin[a]) + size * (cell + (inv > 0.0f ? 1.0f : 0.0f));
+                mNext[a] = inv != 0.0f ? t + (face - p[a]) * inv : kInf;
+                mDelta[a] = inv != 0.0f ? size * fabsf(inv) : kInf;
+            }
+            load();
         }
-        return {inside ? m.at(c[0], c[1], c[2]) * f.scale : 0.0f, length};
-    }
+        VDBM_HOSTDEV float density() const { return mDensity; }
+        VDBM_HOSTDEV bool inside() const { return mInside; }
+        VDBM_HOSTDEV float exit() const
+        {
+            return mConstant ? kInf : minf(mNext[0], minf(mNext[1], mNext[2]));
+        }
+        VDBM_HOSTDEV void advance()
+        {
+            if (mConstant) return;
+            const int a = mNext[0] < mNext[1] ? (mNext[0] < mNext[2] ? 0 : 2)
+                                              : (mNext[1] < mNext[2] ? 1 : 2);
+            mCell[a] += mStep[a];
+            mNext[a] += mDelta[a];
+            load();
+        }
+
+    private:
+        VDBM_HOSTDEV void load()
+        {
+            mInside = true;
+            for (int a = 0; a < 3; ++a) mInside = mInside && mCell[a] >= 0 && mCell[a] < mM.n[a];
+            mDensity = mInside ? mM.at(mCell[0], mCell[1], mCell[2]) * mScale : 0.0f;
+        }
+        const MajorantGrid& mM;
+        float mScale = 1.0f, mDensity = 0.0f;
+        bool mConstant = false, mInside = true;
+        int mCell[3] = {0, 0, 0}, mStep[3] = {0, 0, 0};
+        float mNext[3] = {kInf, kInf, kInf}, mDelta[3] = {kInf, kInf, kInf};
+    };
+    VDBM_HOSTDEV MajorantWalk majorants(float t) const { return MajorantWalk(*this, t); }
 
 private:
     const GridSampler& mS;

@@ -114,13 +114,6 @@ struct Interval {
     float t0 = 0.0f, t1 = 0.0f, length = 0.0f;
 };
 
-/// An upper bound of the density along part of a ray: every sample at t' in [t, t + length),
-/// for the t it was asked at, is at most `density` (length kInf: to the end of the ray).
-struct MajorantSpan {
-    float density = 0.0f;
-    float length = 0.0f;
-};
-
 VDBM_HOSTDEV inline Interval makeInterval(double t0, double t1)
 {
     return {float(t0), float(t1), float(t1 - t0)};

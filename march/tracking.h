@@ -52,23 +52,24 @@ VDBM_HOSTDEV inline bool forEachCollision(const RaySampler& along, const Interva
                                           float sigmaMax, HashStream& rng, uint64_t& samples,
                                           F&& visit)
 {
+    auto walk = along.majorants(seg.t0);
     float s = 0.0f;
-    while (s < seg.length) {
-        const MajorantSpan span = along.majorant(seg.t0 + s);
-        const float end = fminf(seg.length, fmaxf(s + span.length, nextafterf(s, kInf)));
-        const float rate = sigmaMax * span.density;
+    for (;;) {
+        const float end = minf(seg.length, walk.exit() - seg.t0);
+        const float rate = sigmaMax * walk.density();
         if (rate > 0.0f) {
             for (;;) {
                 s += -logf(1.0f - rng.next()) / rate;
                 if (!(s < end)) break;
                 const float t = seg.t0 + s;
                 ++samples;
-                if (!visit(t, fmaxf(along(t), 0.0f), rate)) return false;
+                if (!visit(t, maxf(along(t), 0.0f), rate)) return false;
             }
         }
-        s = end;
+        if (!(end < seg.length)) return true;
+        s = maxf(end, 0.0f);  // the flight that overshot restarts here (memoryless)
+        walk.advance();
     }
-    return true;
 }
 
 /// The spans of the adaptive march along `seg`: calls march(t0, length, n) for each span of the
@@ -83,19 +84,20 @@ VDBM_HOSTDEV inline bool forEachAdaptiveSpan(const RaySampler& along, const Inte
                                              float sigmaMax, float stepDepth, float minDensity,
                                              W&& weight, F&& march)
 {
+    auto walk = along.majorants(seg.t0);
     float s = 0.0f;
-    while (s < seg.length) {
-        const MajorantSpan span = along.majorant(seg.t0 + s);
-        const float end = fminf(seg.length, fmaxf(s + span.length, nextafterf(s, kInf)));
-        if (span.density > minDensity) {
-            const float depth = sigmaMax * span.density * (end - s) * weight();
+    for (;;) {
+        const float end = minf(seg.length, walk.exit() - seg.t0);
+        if (walk.density() > minDensity && end > s) {
+            const float depth = sigmaMax * walk.density() * (end - s) * weight();
             const float n = ceilf(depth / stepDepth);
             if (!march(seg.t0 + s, end - s, n < 1.0f ? 1 : (n > 1e6f ? 1000000 : int(n))))
                 return false;
         }
-        s = end;
+        if (!(end < seg.length)) return true;
+        s = maxf(s, end);
+        walk.advance();
     }
-    return true;
 }
 
 }  // namespace vdbm

@@ -148,15 +148,7 @@ TEST(Estimators, SingleScatteringSlabInTheMean)
     spec.leaves[0].box = ConstantBox{Bounds{Vec3(-50.0f, -50.0f, -D), Vec3(50.0f, 50.0f, 0.0f)}, density};
     spec.leaves[1].kind = FieldKind::ConstantBox;
     spec.leaves[1].box = ConstantBox{Bounds{Vec3(60.0f), Vec3(61.0f)}, 1.5f};
-    RenderJob job;
-    job.width = job.height = 24;
-    job.camera.projection = Projection::Orthographic;
-    job.camera.position = Vec3(0, 0, 10);
-    job.camera.lookAt = Vec3(0, 0, 0);
-    job.camera.frameWidth = 1.0f;
-    job.medium.sigmaS = Vec3(albedo * sigmaT);
-    job.medium.sigmaA = Vec3((1.0f - albedo) * sigmaT);
-    job.lights.push_back(Light{LightType::Directional, Vec3(0, 0, 1), Vec3(), Vec3(1.0f), E});
+    RenderJob job = test::slabJob(sigmaT, albedo, E, 24, 24);
     job.march.spp = 16;
     const double tau = sigmaT * density * D;
     const double exactL = E * albedo / (4.0 * M_PI) * (1.0 - std::exp(-2.0 * tau)) / 2.0;

@@ -28,16 +28,7 @@ TEST(Integrator, SingleScatteringSlabMatchesClosedForm)
     for (float sigmaT : {0.1f, 1.0f, 4.0f}) {
         const float D = 0.8f, albedo = 0.7f, E = 3.0f;
         ConstantBox slab{Bounds{Vec3(-50.0f, -50.0f, -D), Vec3(50.0f, 50.0f, 0.0f)}, 1.0f};
-        RenderJob job;
-        job.width = 4;
-        job.height = 4;
-        job.camera.projection = Projection::Orthographic;
-        job.camera.position = Vec3(0, 0, 10);
-        job.camera.lookAt = Vec3(0, 0, 0);
-        job.camera.frameWidth = 1.0f;
-        job.medium.sigmaS = Vec3(albedo * sigmaT);
-        job.medium.sigmaA = Vec3((1.0f - albedo) * sigmaT);
-        job.lights.push_back(Light{LightType::Directional, Vec3(0, 0, 1), Vec3(), Vec3(1.0f), E});
+        RenderJob job = test::slabJob(sigmaT, albedo, E, 4, 4);
         job.march.steps = 4096;
         job.march.shadowSteps = 64;
         for (Attenuation a : test::kAllVariants) {

@@ -2,6 +2,7 @@
 #pragma once
 
 #include "march/integrator.h"
+#include "march/render.h"
 
 #include <random>
 
@@ -26,6 +27,24 @@ Vec3 transmittance(const Field& field, const SceneView& s, const Ray& ray, Atten
     return dispatchAttenuation(a, [&](auto tag) {
         return marchRay<decltype(tag)::value>(field, s, ray, 1u).transmittance;
     });
+}
+
+/// The single-scattering slab view of design.md's closed form: an orthographic camera looking
+/// down -z at a slab below z = 0, a directional light of irradiance E behind the camera, an
+/// isotropic medium of extinction sigmaT and the given albedo. width x height pixels.
+inline RenderJob slabJob(float sigmaT, float albedo, float E, int width, int height)
+{
+    RenderJob job;
+    job.width = width;
+    job.height = height;
+    job.camera.projection = Projection::Orthographic;
+    job.camera.position = Vec3(0, 0, 10);
+    job.camera.lookAt = Vec3(0, 0, 0);
+    job.camera.frameWidth = 1.0f;
+    job.medium.sigmaS = Vec3(albedo * sigmaT);
+    job.medium.sigmaA = Vec3((1.0f - albedo) * sigmaT);
+    job.lights.push_back(Light{LightType::Directional, Vec3(0, 0, 1), Vec3(), Vec3(1.0f), E});
+    return job;
 }
 
 inline Vec3 randomUnit(std::mt19937& rng)
