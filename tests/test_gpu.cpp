@@ -121,6 +121,17 @@ void expectParity(const Image& cpu, const Image& gpu, double rel, const std::str
                           << gpu.rgba[at];
 }
 
+/// The data/ cloud grid as a scene's density.
+DensitySpec cloudGridSpec()
+{
+    static const auto grid = loadGrid(dataDir() + "/grids/cloud.vdb");
+    DensitySpec spec;
+    spec.hasGrid = true;
+    spec.grid = makeGridField(*grid, 1.0f, true);
+    spec.gridOwner = grid;
+    return spec;
+}
+
 RenderJob parityJob()
 {
     RenderJob job;
@@ -146,11 +157,7 @@ RenderJob parityJob()
 TEST(Gpu, GridRenderMatchesCpu)
 {
     REQUIRE_CUDA();
-    const auto grid = loadGrid(dataDir() + "/grids/cloud.vdb");
-    DensitySpec spec;
-    spec.hasGrid = true;
-    spec.grid = makeGridField(*grid, 1.0f, true);
-    spec.gridOwner = grid;
+    const DensitySpec spec = cloudGridSpec();
     for (Attenuation a : test::kAllVariants)
         for (bool jitter : {false, true})
             for (ShadowStrategy strategy : {ShadowStrategy::Inline, ShadowStrategy::PerLight}) {
@@ -212,13 +219,10 @@ TEST(Gpu, MeshBoundedRenderMatchesCpu)
     two.vertices.insert(two.vertices.end(), cube.vertices.begin(), cube.vertices.end());
     for (uint32_t i : cube.indices) two.indices.push_back(base + i);
     const MeshBvh bvh = buildBvh(two);
-    const auto grid = loadGrid(dataDir() + "/grids/cloud.vdb");
     for (bool useGrid : {true, false}) {
         DensitySpec spec;
         if (useGrid) {
-            spec.hasGrid = true;
-            spec.grid = makeGridField(*grid, 1.0f, true);
-            spec.gridOwner = grid;
+            spec = cloudGridSpec();
         } else {
             FieldLeaf box;
             box.kind = FieldKind::ConstantBox;
@@ -272,13 +276,10 @@ TEST(Gpu, NoLightsTakesNoShadowSamples)
 TEST(Gpu, EstimatorsMatchCpu)
 {
     REQUIRE_CUDA();
-    const auto grid = loadGrid(dataDir() + "/grids/cloud.vdb");
     for (bool useGrid : {true, false}) {
         DensitySpec spec;
         if (useGrid) {
-            spec.hasGrid = true;
-            spec.grid = makeGridField(*grid, 1.0f, true);
-            spec.gridOwner = grid;
+            spec = cloudGridSpec();
         } else {
             FieldLeaf noise;
             noise.kind = FieldKind::Noise;
