@@ -207,7 +207,6 @@ public:
             load();
         }
         VDBM_HOSTDEV float density() const { return mDensity; }
-        VDBM_HOSTDEV bool inside() const { return mInside; }
         VDBM_HOSTDEV float exit() const
         {
             return mConstant ? kInf : minf(mNext[0], minf(mNext[1], mNext[2]));
@@ -225,13 +224,13 @@ public:
     private:
         VDBM_HOSTDEV void load()
         {
-            mInside = true;
-            for (int a = 0; a < 3; ++a) mInside = mInside && mCell[a] >= 0 && mCell[a] < mM.n[a];
-            mDensity = mInside ? mM.at(mCell[0], mCell[1], mCell[2]) * mScale : 0.0f;
+            bool inside = true;
+            for (int a = 0; a < 3; ++a) inside = inside && mCell[a] >= 0 && mCell[a] < mM.n[a];
+            mDensity = inside ? mM.at(mCell[0], mCell[1], mCell[2]) * mScale : 0.0f;
         }
         const MajorantGrid& mM;
         float mScale = 1.0f, mDensity = 0.0f;
-        bool mConstant = false, mInside = true;
+        bool mConstant = false;
         int mCell[3] = {0, 0, 0}, mStep[3] = {0, 0, 0};
         float mNext[3] = {kInf, kInf, kInf}, mDelta[3] = {kInf, kInf, kInf};
     };

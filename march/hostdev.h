@@ -4,10 +4,11 @@
 #if defined(__CUDACC__)
 #define VDBM_HOSTDEV __host__ __device__
 #define VDBM_FORCEINLINE __forceinline__
-#define VDBM_INLINE_LAMBDA
+#define VDBM_ALWAYS_INLINE
 #else
 #define VDBM_HOSTDEV
 #define VDBM_FORCEINLINE inline
-// A lambda the host compiler must inline (the device compiler inlines them by itself).
-#define VDBM_INLINE_LAMBDA __attribute__((always_inline))
+// A function the host compiler must inline where its heuristics would not (the device compiler
+// inlines VDBM_FORCEINLINE functions by itself).
+#define VDBM_ALWAYS_INLINE __attribute__((always_inline))
 #endif

@@ -92,14 +92,12 @@ VDBM_HOSTDEV inline Vec3 trackShadow(const Density& density, const Along& along,
         return forEachCollision(along, seg, sigmaMax, rng, samples,
                                 [&](float, float rho, float sigmaBar) {
                                     if constexpr (E == Estimator::Delta) {
-                                        if (rng.next() * sigmaBar < sigmaT.x * rho) {
-                                            T = Vec3(0.0f);
-                                            return false;
-                                        }
-                                        return true;
+                                        if (!realCollision(rng, sigmaT.x * rho, sigmaBar))
+                                            return true;
+                                        T = Vec3(0.0f);
+                                        return false;
                                     } else {
-                                        T = T * (Vec3(1.0f) - sigmaT * (rho / sigmaBar));
-                                        return rouletteSurvives(T, rng);
+                                        return ratioStep(T, sigmaT, rho, sigmaBar, rng);
                                     }
                                 });
     });
@@ -286,23 +284,20 @@ VDBM_HOSTDEV inline RaySample trackRay(const Density& density, const SceneView& 
             along, seg, sigmaMax, rng, out.primarySamples, [&](float t, float rho, float sigmaBar) {
                 if (!(rho > 0.0f)) return true;  // a null collision of weight 1
                 ++collision;
+                // Light in-scattered at the collision, through this collision's shadow rays.
+                const auto inscatter = [&] {
+                    return lights.template operator()<A, E>(density, s, ray.at(t), ray.dir,
+                                                            hashCombine(key, collision),
+                                                            out.shadowSamples);
+                };
                 if constexpr (E == Estimator::Delta) {
-                    if (!(rng.next() * sigmaBar < sigmaT.x * rho)) return true;
-                    if (lit)
-                        radiance = s.medium.albedo() *
-                                   lights.template operator()<A, E>(
-                                       density, s, ray.at(t), ray.dir, hashCombine(key, collision),
-                                       out.shadowSamples);
+                    if (!realCollision(rng, sigmaT.x * rho, sigmaBar)) return true;
+                    if (lit) radiance = s.medium.albedo() * inscatter();
                     T = Vec3(0.0f);
                     return false;
                 } else {
-                    if (lit)
-                        radiance += T * s.medium.sigmaS * (rho / sigmaBar) *
-                                    lights.template operator()<A, E>(
-                                        density, s, ray.at(t), ray.dir, hashCombine(key, collision),
-                                        out.shadowSamples);
-                    T = T * (Vec3(1.0f) - sigmaT * (rho / sigmaBar));
-                    return rouletteSurvives(T, rng);
+                    if (lit) radiance += T * s.medium.sigmaS * (rho / sigmaBar) * inscatter();
+                    return ratioStep(T, sigmaT, rho, sigmaBar, rng);
                 }
             });
     });

@@ -43,33 +43,43 @@ VDBM_HOSTDEV inline bool rouletteSurvives(Vec3& T, HashStream& rng)
     return true;
 }
 
-/// Calls visit(t, rho, sigmaBar) at each tentative collision along `seg` (the Poisson process of
-/// rate sigmaMax * the majorant), in order, until visit returns false; returns false then.
-/// Positions are kept relative to seg.t0, so the segment keeps its exact length far from the
-/// origin. Spans whose bound is 0 are crossed without a sample.
+/// Calls f(s0, s1, bound) for each span [s0, s1) of `seg` over which the majorant is `bound`,
+/// in order, until f returns false; returns false then. Positions are relative to seg.t0, so
+/// the segment keeps its exact length far from the origin.
 template <class RaySampler, class F>
-VDBM_HOSTDEV inline bool forEachCollision(const RaySampler& along, const Interval& seg,
-                                          float sigmaMax, HashStream& rng, uint64_t& samples,
-                                          F&& visit)
+VDBM_HOSTDEV inline bool forEachMajorantSpan(const RaySampler& along, const Interval& seg, F&& f)
 {
     auto walk = along.majorants(seg.t0);
     float s = 0.0f;
     for (;;) {
         const float end = minf(seg.length, walk.exit() - seg.t0);
-        const float rate = sigmaMax * walk.density();
-        if (rate > 0.0f) {
-            for (;;) {
-                s += -logf(1.0f - rng.next()) / rate;
-                if (!(s < end)) break;
-                const float t = seg.t0 + s;
-                ++samples;
-                if (!visit(t, maxf(along(t), 0.0f), rate)) return false;
-            }
-        }
+        if (!f(s, end, walk.density())) return false;
         if (!(end < seg.length)) return true;
-        s = maxf(end, 0.0f);  // the flight that overshot restarts here (memoryless)
+        s = maxf(s, end);
         walk.advance();
     }
+}
+
+/// Calls visit(t, rho, sigmaBar) at each tentative collision along `seg` (the Poisson process of
+/// rate sigmaMax * the majorant), in order, until visit returns false; returns false then. A
+/// flight that overshoots its span restarts at the span's end (memoryless); spans whose bound
+/// is 0 are crossed without a sample.
+template <class RaySampler, class F>
+VDBM_HOSTDEV inline bool forEachCollision(const RaySampler& along, const Interval& seg,
+                                          float sigmaMax, HashStream& rng, uint64_t& samples,
+                                          F&& visit)
+{
+    return forEachMajorantSpan(along, seg, [&](float s, float end, float bound) {
+        const float rate = sigmaMax * bound;
+        if (!(rate > 0.0f)) return true;
+        for (;;) {
+            s += -logf(1.0f - rng.next()) / rate;
+            if (!(s < end)) return true;
+            const float t = seg.t0 + s;
+            ++samples;
+            if (!visit(t, maxf(along(t), 0.0f), rate)) return false;
+        }
+    });
 }
 
 /// The spans of the adaptive march along `seg`: calls march(t0, length, n) for each span of the
@@ -84,20 +94,26 @@ VDBM_HOSTDEV inline bool forEachAdaptiveSpan(const RaySampler& along, const Inte
                                              float sigmaMax, float stepDepth, float minDensity,
                                              W&& weight, F&& march)
 {
-    auto walk = along.majorants(seg.t0);
-    float s = 0.0f;
-    for (;;) {
-        const float end = minf(seg.length, walk.exit() - seg.t0);
-        if (walk.density() > minDensity && end > s) {
-            const float depth = sigmaMax * walk.density() * (end - s) * weight();
-            const float n = ceilf(depth / stepDepth);
-            if (!march(seg.t0 + s, end - s, n < 1.0f ? 1 : (n > 1e6f ? 1000000 : int(n))))
-                return false;
-        }
-        if (!(end < seg.length)) return true;
-        s = maxf(s, end);
-        walk.advance();
-    }
+    return forEachMajorantSpan(along, seg, [&](float s, float end, float bound) {
+        if (!(bound > minDensity && end > s)) return true;
+        const float n = ceilf(sigmaMax * bound * (end - s) * weight() / stepDepth);
+        return march(seg.t0 + s, end - s, n < 1.0f ? 1 : (n > 1e6f ? 1000000 : int(n)));
+    });
+}
+
+/// Delta tracking: whether a tentative collision is a real one (probability sigma / sigmaBar).
+VDBM_HOSTDEV inline bool realCollision(HashStream& rng, float sigma, float sigmaBar)
+{
+    return rng.next() * sigmaBar < sigma;
+}
+
+/// Ratio tracking: T times the null-collision weight 1 - sigma_t rho / sigmaBar per channel,
+/// then Russian roulette; false when the ray stops.
+VDBM_HOSTDEV inline bool ratioStep(Vec3& T, Vec3 sigmaT, float rho, float sigmaBar,
+                                   HashStream& rng)
+{
+    T = T * (Vec3(1.0f) - sigmaT * (rho / sigmaBar));
+    return rouletteSurvives(T, rng);
 }
 
 }  // namespace vdbm
