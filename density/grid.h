@@ -32,6 +32,28 @@ struct MajorantGrid {
     VDBM_HOSTDEV float at(int x, int y, int z) const { return values[index(x, y, z)]; }
 };
 
+/// Where each 8^3 block of a grid's voxels lives, on a dense array over the grid's index box
+/// (one voxel beyond it on each side, the trilinear support): the index of the NanoVDB leaf
+/// holding the block, or ~k where no leaf does and the block is filled with tiles[k] (a tile's
+/// value, or the background). A voxel is then one array read and one leaf read, instead of the
+/// tree's root-to-leaf descent or an accessor's cached keys (about 60 bytes a thread, registers
+/// on the GPU). Outside the array every voxel is the background. Built on the host (volume/);
+/// valid where `cells` and `tiles` are. Without cells (a grid too large for the array), voxels
+/// are read through the tree.
+struct LeafTable {
+    const int32_t* cells = nullptr;  ///< n[0] * n[1] * n[2] blocks, z fastest
+    const float* tiles = nullptr;    ///< the values of blocks without a leaf
+    uint32_t tileCount = 0;
+    int n[3] = {0, 0, 0};
+    int origin[3] = {0, 0, 0};  ///< index-space low corner of block (0, 0, 0), a multiple of 8
+    float background = 0.0f;
+
+    VDBM_HOSTDEV size_t index(int x, int y, int z) const
+    {
+        return (size_t(x) * size_t(n[1]) + size_t(y)) * size_t(n[2]) + size_t(z);
+    }
+};
+
 /// What the integrator needs of a grid: the grid itself (pointer valid on the side that samples
 /// it), a density scale, the index-space box outside which trilinear samples are zero, and the
 /// majorants that let rays skip regions with nothing to see.
@@ -43,6 +65,7 @@ struct GridField {
     Bounds worldBox;        ///< world AABB of indexBox
     bool skipEmpty = true;  ///< skip empty cells along rays (same sample positions either way)
     MajorantGrid majorants;
+    LeafTable leaves;
 
     VDBM_HOSTDEV Bounds bounds() const { return worldBox; }
     VDBM_HOSTDEV float maxDensity() const { return maxValue; }
@@ -60,45 +83,69 @@ struct GridField {
     }
 };
 
-/// A per-thread view of a GridField: holds the NanoVDB accessor (node cache).
+/// A per-thread view of a GridField: trilinear samples through its leaf table.
 class GridSampler {
 public:
-    using Accessor = nanovdb::DefaultReadAccessor<float>;
     using Leaf = nanovdb::NanoLeaf<float>;
 
-    VDBM_HOSTDEV explicit GridSampler(const GridField& f) : mField(f), mAcc(f.grid->getAccessor())
+    VDBM_HOSTDEV explicit GridSampler(const GridField& f)
+        : mField(f), mLeaves(f.grid->tree().getFirstNode<0>())
     {
     }
 
+    /// The 512 values of the block holding voxel (x, y, z), or null where the block has no leaf
+    /// and every voxel in it is `fill`.
+    VDBM_HOSTDEV const float* block(int x, int y, int z, float& fill) const
+    {
+        const LeafTable& t = mField.leaves;
+        if (!t.cells) {  // no table: through the tree
+            const nanovdb::Coord ijk(x, y, z);
+            const auto& root = mField.grid->tree().root();
+            if (const Leaf* leaf = root.probeLeaf(ijk)) return leaf->data()->mValues;
+            fill = root.getValue(ijk);
+            return nullptr;
+        }
+        const int bx = (x - t.origin[0]) >> 3, by = (y - t.origin[1]) >> 3,
+                  bz = (z - t.origin[2]) >> 3;
+        if (!(unsigned(bx) < unsigned(t.n[0]) && unsigned(by) < unsigned(t.n[1]) &&
+              unsigned(bz) < unsigned(t.n[2]))) {
+            fill = t.background;
+            return nullptr;
+        }
+        const int32_t e = t.cells[t.index(bx, by, bz)];
+        if (e < 0) {
+            fill = t.tiles[~e];
+            return nullptr;
+        }
+        return mLeaves[e].data()->mValues;
+    }
+
     /// Trilinear density at index-space position p: voxels floor(p) and floor(p) + 1. When the
-    /// 2x2x2 stencil lies in one leaf (7 of 8 positions per axis) its values are read from the
-    /// leaf directly instead of through eight accessor look-ups.
+    /// 2x2x2 stencil lies in one block (7 of 8 positions per axis) its values come from that
+    /// block's leaf, or are its fill value; otherwise each corner past a block face looks up
+    /// its own block.
     VDBM_HOSTDEV float atIndex(Vec3 p) const
     {
         const float fx = floorf(p.x), fy = floorf(p.y), fz = floorf(p.z);
-        const nanovdb::Coord ijk{int(fx), int(fy), int(fz)};
+        const int x = int(fx), y = int(fy), z = int(fz);
         const float u = p.x - fx, v = p.y - fy, w = p.z - fz;
-        float c[8];
-        const Leaf* leaf = mAcc.probeLeaf(ijk);
-        if (leaf && (ijk[0] & 7) < 7 && (ijk[1] & 7) < 7 && (ijk[2] & 7) < 7) {
-            const float* vals = leaf->data()->mValues;
-            const uint32_t n = Leaf::CoordToOffset(ijk);
+        float fill = 0.0f;
+        const float* vals = block(x, y, z, fill);
+        const int cross = ((x & 7) == 7 ? 4 : 0) | ((y & 7) == 7 ? 2 : 0) | ((z & 7) == 7 ? 1 : 0);
+        float c[8];  // c[k] with k = 4x + 2y + z
+        if (!cross) {
+            if (!vals) return fill * mField.scale;
+            const uint32_t n = Leaf::CoordToOffset(nanovdb::Coord(x, y, z));
             c[0] = vals[n], c[1] = vals[n + 1], c[2] = vals[n + 8], c[3] = vals[n + 9];
             c[4] = vals[n + 64], c[5] = vals[n + 65], c[6] = vals[n + 72], c[7] = vals[n + 73];
         } else {
-            // The stencil crosses into the next leaf on the axes in `cross`: corners on this
-            // side still read this leaf; the others probe theirs (the accessor caches it, so
-            // the 2-4 corners sharing a neighbour cost one traversal). No leaf: a tile's value.
-            const int cross = ((ijk[0] & 7) == 7 ? 4 : 0) | ((ijk[1] & 7) == 7 ? 2 : 0) |
-                              ((ijk[2] & 7) == 7 ? 1 : 0);
             for (int k = 0; k < 8; ++k) {
-                const nanovdb::Coord q(ijk[0] + ((k >> 2) & 1), ijk[1] + ((k >> 1) & 1),
-                                       ijk[2] + (k & 1));
-                const Leaf* l = (k & cross) ? mAcc.probeLeaf(q) : leaf;
-                c[k] = l ? l->data()->mValues[Leaf::CoordToOffset(q)] : mAcc.getValue(q);
+                const int qx = x + ((k >> 2) & 1), qy = y + ((k >> 1) & 1), qz = z + (k & 1);
+                float f = fill;
+                const float* b = (k & cross) ? block(qx, qy, qz, f) : vals;
+                c[k] = b ? b[Leaf::CoordToOffset(nanovdb::Coord(qx, qy, qz))] : f;
             }
         }
-        // c[k] with k = 4x + 2y + z.
         const float x00 = c[0] + w * (c[1] - c[0]), x01 = c[2] + w * (c[3] - c[2]);
         const float x10 = c[4] + w * (c[5] - c[4]), x11 = c[6] + w * (c[7] - c[6]);
         const float y0 = x00 + v * (x01 - x00), y1 = x10 + v * (x11 - x10);
@@ -119,7 +166,7 @@ public:
 
 private:
     const GridField& mField;
-    Accessor mAcc;
+    const Leaf* mLeaves;  ///< the grid's leaves, in the order the table's indices count
 };
 
 /// A grid sampled along one ray, in index space: the world-to-index map is applied once per

@@ -273,9 +273,25 @@ RenderStats renderCuda(const DensitySpec& density, const RenderJob& job, Image& 
     if (majorantCount)
         VDBM_CUDA_CHECK(cudaMemcpy(majorants.ptr, hostMajorants.values,
                                    majorantCount * sizeof(float), cudaMemcpyHostToDevice));
+    const LeafTable& hostLeaves = density.grid.leaves;
+    const size_t blockCount =
+        density.hasGrid && hostLeaves.cells
+            ? size_t(hostLeaves.n[0]) * hostLeaves.n[1] * hostLeaves.n[2]
+            : 0;
+    DeviceArray<int32_t> leafCells(blockCount, "the grid's leaf table");
+    if (blockCount)
+        VDBM_CUDA_CHECK(cudaMemcpy(leafCells.ptr, hostLeaves.cells, blockCount * sizeof(int32_t),
+                                   cudaMemcpyHostToDevice));
+    const size_t tileCount = blockCount ? hostLeaves.tileCount : 0;
+    DeviceArray<float> tiles(tileCount, "the grid's tile values");
+    if (tileCount)
+        VDBM_CUDA_CHECK(cudaMemcpy(tiles.ptr, hostLeaves.tiles, tileCount * sizeof(float),
+                                   cudaMemcpyHostToDevice));
     GridField deviceGrid = density.grid;
     deviceGrid.grid = reinterpret_cast<const nanovdb::FloatGrid*>(grid.ptr);
     deviceGrid.majorants.values = majorantCount ? majorants.ptr : nullptr;
+    deviceGrid.leaves.cells = blockCount ? leafCells.ptr : nullptr;
+    deviceGrid.leaves.tiles = tileCount ? tiles.ptr : nullptr;
     // A bounding mesh's BVH: nodes, triangles in leaf order, their ids.
     const MeshBoundsView& hostBounds = density.bounds;
     const bool mesh = density.hasBounds;

@@ -329,6 +329,48 @@ TEST_F(Volume, MajorantsCoverTheTrilinearStencil)
     EXPECT_EQ(raised, 3);  // (3,4,5)'s cell; (16,20,21)'s cell and the one below in x
 }
 
+/// The leaf table reads every voxel as the tree does (leaves, tiles of two values, background,
+/// negative coordinates, the layer beyond the index box), and trilinear samples through it
+/// equal those taken through the tree bit for bit.
+TEST_F(Volume, LeafTableReadsWhatTheTreeHolds)
+{
+    auto g = openvdb::FloatGrid::create(0.0f);
+    g->setGridClass(openvdb::GRID_FOG_VOLUME);
+    g->fill(openvdb::CoordBBox(openvdb::Coord(-40), openvdb::Coord(23)), 0.5f, true);  // tiles
+    g->fill(openvdb::CoordBBox(openvdb::Coord(24, -8, -8), openvdb::Coord(39, 7, 7)), 0.25f,
+            true);
+    std::mt19937 rng(11);
+    std::uniform_int_distribution<int> coord(-45, 45);
+    std::uniform_real_distribution<float> value(0.0f, 1.0f);
+    for (int k = 0; k < 400; ++k)  // leaves among the tiles and outside them
+        g->tree().setValue(openvdb::Coord(coord(rng), coord(rng), coord(rng)), value(rng));
+    write(path("tiles.vdb"), {g});
+    const auto grid = loadGrid(path("tiles.vdb"));
+    const GridField field = makeGridField(*grid, 1.0f, true);
+    ASSERT_NE(field.leaves.cells, nullptr);
+    EXPECT_GE(field.leaves.tileCount, 3u) << "0.5, 0.25 and the background";
+    GridField tree = field;
+    tree.leaves.cells = nullptr;
+    const GridSampler viaTable(field), viaTree(tree);
+    const auto& nano = grid->grid()->tree();
+    const Bounds b = field.indexBox;
+    int filled = 0;
+    for (int x = int(b.lo.x) - 2; x <= int(b.hi.x) + 2; ++x)
+        for (int y = int(b.lo.y) - 2; y <= int(b.hi.y) + 2; ++y)
+            for (int z = int(b.lo.z) - 2; z <= int(b.hi.z) + 2; ++z) {
+                const float v = nano.getValue(nanovdb::Coord(x, y, z));
+                ASSERT_EQ(viaTable.atIndex(Vec3(float(x), float(y), float(z))), v)
+                    << x << " " << y << " " << z;
+                filled += v == 0.5f || v == 0.25f;
+            }
+    EXPECT_GT(filled, 60000);
+    std::uniform_real_distribution<float> u(0.0f, 1.0f);
+    for (int k = 0; k < 200000; ++k) {
+        const Vec3 p = b.lo - Vec3(2.0f) + (b.hi - b.lo + Vec3(4.0f)) * Vec3(u(rng), u(rng), u(rng));
+        ASSERT_EQ(viaTable.atIndex(p), viaTree.atIndex(p)) << p.x << " " << p.y << " " << p.z;
+    }
+}
+
 TEST_F(Volume, NanoVdbRoundTripRendersTheSame)
 {
     const std::string vdb = std::string(VDBMARCH_DATA) + "/grids/cloud.vdb";

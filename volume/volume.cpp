@@ -23,6 +23,7 @@
 #include <cstdio>
 #include <cstring>
 #include <fstream>
+#include <map>
 #include <mutex>
 #include <sstream>
 
@@ -493,12 +494,61 @@ void buildMajorants(LoadedGrid& loaded)
     m.values = values.data();
 }
 
+/// The leaf table of a loaded grid (density/grid.h) over [min - 1, max + 1] of its index box;
+/// none (samples descend the tree) where it would need more than 2^26 blocks (256 MiB).
+void buildLeafTable(LoadedGrid& loaded)
+{
+    const nanovdb::FloatGrid& grid = *loaded.grid();
+    const auto ib = grid.indexBBox();
+    LeafTable& t = loaded.leafTable;
+    size_t count = 1;
+    for (int a = 0; a < 3; ++a) {
+        t.origin[a] = ((ib.min()[a] - 1) >> 3) * 8;
+        t.n[a] = ((ib.max()[a] + 1 - t.origin[a]) >> 3) + 1;
+        count *= size_t(t.n[a]);
+    }
+    t.background = grid.tree().background();
+    if (count > (size_t(1) << 26)) return;
+    std::vector<int32_t>& cells = loaded.leafCells;
+    cells.assign(count, -1);
+    const auto* leaf = grid.tree().getFirstNode<0>();
+    for (uint32_t l = 0; l < grid.tree().nodeCount(0); ++l, ++leaf) {
+        const nanovdb::Coord o = leaf->origin();
+        const int bx = (o[0] - t.origin[0]) >> 3, by = (o[1] - t.origin[1]) >> 3,
+                  bz = (o[2] - t.origin[2]) >> 3;
+        if (bx >= 0 && bx < t.n[0] && by >= 0 && by < t.n[1] && bz >= 0 && bz < t.n[2])
+            cells[t.index(bx, by, bz)] = int32_t(l);
+    }
+    // Blocks without a leaf: the tile (or background) value that fills each, numbered once.
+    std::vector<float>& tiles = loaded.tileValues;
+    std::map<uint32_t, int32_t> number;  // by the value's bits
+    auto acc = grid.getAccessor();
+    for (int x = 0; x < t.n[0]; ++x)
+        for (int y = 0; y < t.n[1]; ++y)
+            for (int z = 0; z < t.n[2]; ++z) {
+                int32_t& cell = cells[t.index(x, y, z)];
+                if (cell >= 0) continue;
+                const float v = acc.getValue(nanovdb::Coord(t.origin[0] + 8 * x,
+                                                            t.origin[1] + 8 * y,
+                                                            t.origin[2] + 8 * z));
+                uint32_t bits;
+                std::memcpy(&bits, &v, sizeof bits);
+                const auto found = number.emplace(bits, int32_t(tiles.size()));
+                if (found.second) tiles.push_back(v);
+                cell = ~found.first->second;
+            }
+    t.cells = cells.data();
+    t.tiles = tiles.data();
+    t.tileCount = uint32_t(tiles.size());
+}
+
 std::shared_ptr<LoadedGrid> loadGrid(const std::string& path, const LoadOptions& options)
 {
     try {
         auto loaded = sniff(path) == FileKind::OpenVdb ? loadOpenVdb(path, options)
                                                        : loadNanoVdb(path, options);
         buildMajorants(*loaded);
+        buildLeafTable(*loaded);
         return loaded;
     } catch (const VolumeError&) {
         throw;
@@ -650,6 +700,7 @@ GridField makeGridField(const LoadedGrid& loaded, float scale, bool skipEmpty)
     f.skipEmpty = skipEmpty;
     f.maxValue = float(f.grid->tree().root().maximum()) * scale;
     f.majorants = loaded.majorants;
+    f.leaves = loaded.leafTable;
     const auto ib = f.grid->indexBBox();
     f.indexBox =
         Bounds{Vec3(float(ib.min()[0] - 1), float(ib.min()[1] - 1), float(ib.min()[2] - 1)),

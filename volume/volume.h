@@ -46,6 +46,9 @@ struct LoadedGrid {
     nanovdb::GridHandle<nanovdb::HostBuffer> handle;
     MajorantGrid majorants;            ///< points into majorantValues
     std::vector<float> majorantValues;
+    LeafTable leafTable;               ///< points into leafCells and tileValues
+    std::vector<int32_t> leafCells;
+    std::vector<float> tileValues;
     GridInfo info;
     std::vector<std::string> warnings;  ///< what was changed on load (level set, NaN, negatives)
     const nanovdb::FloatGrid* grid() const { return handle.grid<float>(); }
