@@ -193,12 +193,12 @@ int main(int argc, char** argv)
     if (argc < 2) {
         std::fprintf(stderr,
                      "usage: vdbmarch_bench OUTDIR [--quick] [--no-cpu] [--grid FILE] "
-                     "[--max-seconds S] [--estimators]\n");
+                     "[--max-seconds S] [--gpu-row-seconds S] [--estimators]\n");
         return 2;
     }
     const std::string outDir = argv[1];
     bool quick = false, cpu = true, estimators = false;
-    double maxSeconds = 420.0;
+    double maxSeconds = 420.0, gpuRowSeconds = 0.0;
     std::string gridPath = "data/grids/cloud.vdb";
     for (int i = 2; i < argc; ++i) {
         if (!std::strcmp(argv[i], "--quick"))
@@ -211,6 +211,8 @@ int main(int argc, char** argv)
             gridPath = argv[++i];
         else if (!std::strcmp(argv[i], "--max-seconds") && i + 1 < argc)
             maxSeconds = std::atof(argv[++i]);
+        else if (!std::strcmp(argv[i], "--gpu-row-seconds") && i + 1 < argc)
+            gpuRowSeconds = std::atof(argv[++i]);
         else {
             std::fprintf(stderr, "vdbmarch_bench: unknown argument '%s'\n", argv[i]);
             return 2;
@@ -250,7 +252,9 @@ int main(int argc, char** argv)
     // the warm-up, and its time predicts the full render's. A full render predicted to take
     // longer than these is not run (its row says so), nor is anything once the whole
     // benchmark passes --max-seconds: every row is a measurement, never an extrapolation.
-    const double gpuMaxRun = quick ? 1.0 : 6.0, cpuMaxRun = quick ? 1.0 : 4.0;
+    // --gpu-row-seconds raises the GPU's (to measure the seed-paper worst case on the grid).
+    const double gpuMaxRun = gpuRowSeconds > 0.0 ? gpuRowSeconds : (quick ? 1.0 : 6.0);
+    const double cpuMaxRun = quick ? 1.0 : 4.0;
 
     std::vector<Row> rows;
     std::map<std::string, double> cpuRate;  // slowest CPU samples/s seen, per field

@@ -92,16 +92,19 @@ using PolicyFor = std::conditional_t<(G > 1), LaneLights<G>, Lights>;
 
 /// Renders pixels [first, first + count) of the image; G lanes per pixel.
 // Threads per block, and the blocks per SM the compiler must leave registers for
-// (VDBMARCH_CUDA_MIN_BLOCKS, a CMake cache option; 0: the compiler's choice).
+// (VDBMARCH_CUDA_MIN_BLOCKS, a CMake cache option, for every kernel; 0: 4 for the per-light
+// kernels, the compiler's choice for the rest). On an H100 (docs/results/gpu.md, run 3) four
+// blocks (128 registers) made every per-light row 4-20% faster and most inline rows with
+// shadows 3-15% slower.
 constexpr int kBlock = 128;
 #if VDBM_CUDA_MIN_BLOCKS > 0
-#define VDBM_LAUNCH_BOUNDS __launch_bounds__(kBlock, VDBM_CUDA_MIN_BLOCKS)
+#define VDBM_LAUNCH_BOUNDS(G) __launch_bounds__(kBlock, VDBM_CUDA_MIN_BLOCKS)
 #else
-#define VDBM_LAUNCH_BOUNDS __launch_bounds__(kBlock)
+#define VDBM_LAUNCH_BOUNDS(G) __launch_bounds__(kBlock, (G) > 1 ? 4 : 1)
 #endif
 
 template <Attenuation A, Estimator E, class Field, class Lights, int G>
-__global__ void VDBM_LAUNCH_BOUNDS renderKernel(const Field field, const SceneView view, int first, int count, float4* out,
+__global__ void VDBM_LAUNCH_BOUNDS(G) renderKernel(const Field field, const SceneView view, int first, int count, float4* out,
                  unsigned long long* counters)
 {
     const int tid = blockIdx.x * blockDim.x + threadIdx.x;
