@@ -345,8 +345,25 @@ int main(int argc, char** argv)
         }
         Image image;
         if (dev.available) {
-            const RenderStats probe = renderCuda(spec, sized(4), image, strategy);
-            const double predicted = probe.seconds * scaleUp(4);
+            // The probe's time scales by waves of resident threads, not by pixels: a probe
+            // smaller than the device runs in about the time of its slowest thread (480x360
+            // at 10000 steps was predicted at 7 s by pixels and took 0.21 s). A kernel's first
+            // launch also pays its loading, so a probe that predicts a skip is taken again.
+            const int lanes = strategy == ShadowStrategy::PerLight && lights > 1
+                                  ? (lights <= 2 ? 2 : lights <= 4 ? 4 : lights <= 8 ? 8 : 32)
+                                  : 1;
+            const auto predict = [&](const RenderStats& probe) {
+                const double resident =
+                    std::max(1.0, probe.occupancy * 2048.0 * std::max(1, dev.multiprocessors));
+                const RenderJob small = sized(4);
+                const auto waves = [&](double pixels) {
+                    return std::max(1.0, pixels * lanes / resident);
+                };
+                return probe.seconds * waves(double(r.w) * r.h) /
+                       waves(double(small.width) * small.height);
+            };
+            double predicted = predict(renderCuda(spec, sized(4), image, strategy));
+            if (predicted > gpuMaxRun) predicted = predict(renderCuda(spec, sized(4), image, strategy));
             if (predicted > gpuMaxRun) {
                 skipped = "GPU not run: about " + fmt("%.0f", predicted) + " s";
             } else {

@@ -28,7 +28,7 @@ struct RenderOptions {
     std::optional<float> fov, frame, exposure, cutoff, minDensity, stepDepth;
     std::optional<float> stepVoxels, shadowStepVoxels;
     std::string gridName;
-    std::string backend = "auto", shadowStrategy = "inline";
+    std::string backend = "auto", shadowStrategy = "auto";
     bool jitter = false, quiet = false, nanToZero = false, noSkip = false;
     int threads = 0;
 };
@@ -245,8 +245,9 @@ int runRender(const RenderOptions& o)
                     stderr, "vdbmarch: backend auto: %s\n",
                     cuda ? ("cuda (" + dev.name + ")").c_str() : ("cpu; " + dev.reason).c_str());
         }
-        const ShadowStrategy strategy =
-            o.shadowStrategy == "per-light" ? ShadowStrategy::PerLight : ShadowStrategy::Inline;
+        const ShadowStrategy strategy = o.shadowStrategy == "per-light" ? ShadowStrategy::PerLight
+                                        : o.shadowStrategy == "inline"  ? ShadowStrategy::Inline
+                                                                        : ShadowStrategy::Auto;
         stats = cuda ? renderCuda(scene.density, scene.job, image, strategy, progress)
                      : renderCpu(scene.density, scene.job, image, progress, o.threads);
     }
@@ -364,8 +365,9 @@ int main(int argc, char** argv)
     render
         ->add_option(
             "--shadow-strategy", ro.shadowStrategy,
-            "CUDA shadow rays: inline (one thread per pixel) | per-light (a lane per light)")
-        ->check(CLI::IsMember({"inline", "per-light"}));
+            "CUDA shadow rays: auto (per-light for small images with 4+ lights, else inline) | "
+            "inline (one thread per pixel) | per-light (a lane per light)")
+        ->check(CLI::IsMember({"auto", "inline", "per-light"}));
     render->add_flag("-q,--quiet", ro.quiet, "print nothing but errors");
 
     std::string infoFile;

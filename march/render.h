@@ -55,8 +55,10 @@ SceneView makeSceneView(const RenderJob& job, const Light* lights);
 /// How the CUDA backend spreads a pixel's shadow rays: `inline`, one thread marches the primary
 /// ray and every light's shadow rays; `per-light`, a group of lanes of a warp walks the same
 /// primary ray and each lane marches the shadow rays of its own lights, a warp shuffle adding
-/// their contributions per step.
-enum class ShadowStrategy : uint8_t { Inline, PerLight };
+/// their contributions per step; `auto`, per-light where the image has fewer pixels than the
+/// device holds threads (2048 per SM) and there are at least 4 lights, else inline (chosen from
+/// the H100 numbers in docs/results/gpu.md, run 4).
+enum class ShadowStrategy : uint8_t { Inline, PerLight, Auto };
 
 /// Whether a CUDA device can be used, its name, or why not. Never throws.
 struct CudaDevice {
@@ -74,7 +76,7 @@ double measureCudaBandwidth();
 /// Renders on the first CUDA device; throws std::runtime_error naming the CUDA call and the
 /// error when anything fails (no device, out of memory, a failed launch).
 RenderStats renderCuda(const DensitySpec& density, const RenderJob& job, Image& image,
-                       ShadowStrategy strategy = ShadowStrategy::Inline,
+                       ShadowStrategy strategy = ShadowStrategy::Auto,
                        const ProgressFn& progress = {});
 
 /// Renders on the CPU with `threads` TBB threads (0: all cores).

@@ -322,8 +322,14 @@ RenderStats renderCuda(const DensitySpec& density, const RenderJob& job, Image& 
     RenderStats stats;
     SceneView view = makeSceneView(job, lights.ptr);
     // The per-light strategy is built for the fixed-step march; the other estimators run inline.
-    const bool perLight =
-        strategy == ShadowStrategy::PerLight && job.march.estimator == Estimator::March;
+    // Auto: per-light where its lanes fill a device the pixels alone would leave idle (on an
+    // H100 it was 1.05-1.67x faster at 480x270 with 4 and 32 lights, inline 1.2-1.8x faster at
+    // 1920x1080).
+    const bool wantPerLight =
+        strategy == ShadowStrategy::PerLight ||
+        (strategy == ShadowStrategy::Auto && view.lightCount >= 4 &&
+         pixels <= size_t(2048) * size_t(std::max(1, dev.multiprocessors)));
+    const bool perLight = wantPerLight && job.march.estimator == Estimator::March;
     const int lanes = perLight ? lanesFor(view.lightCount) : 1;
     const auto start = std::chrono::steady_clock::now();
     const bool specialize = job.specializeKernels;
@@ -377,7 +383,9 @@ RenderStats renderCuda(const DensitySpec& density, const RenderJob& job, Image& 
 
     stats.backend = "cuda";
     stats.device = dev.name + (lanes > 1 ? ", per-light " + std::to_string(lanes) + " lanes" : "");
-    if (strategy == ShadowStrategy::PerLight && !perLight)
+    if (strategy == ShadowStrategy::Auto)
+        stats.device += lanes > 1 ? " (auto)" : ", inline (auto)";
+    if (wantPerLight && !perLight)
         stats.device += ", inline (per-light is built for the march estimator only)";
     stats.densitySamples = counts[0] + counts[1];
     stats.shadowSamples = counts[1];

@@ -105,6 +105,75 @@ TEST(Gpu, TransmittanceStaysBoundedAndUnderflowsToZero)
             }
 }
 
+/// The extremes of tests/test_extremes.cpp on the device (issue 6 asks for both backends): a
+/// million steps, sigma_t * dt of 50 and of 2e4 in one step, a sphere 1e6 units from the
+/// origin, rays grazing a box's face, edge and corners or tangent to a sphere, a zero-length
+/// segment. On the device T is finite and in [0, 1], exactly 0 or 1 where the CPU's is, and
+/// otherwise within issue 4's parity tolerance (1e-4 relative) of the CPU's, which
+/// test_extremes.cpp holds to the closed forms.
+TEST(Gpu, ExtremesAgreeWithTheCpu)
+{
+    REQUIRE_CUDA();
+    auto sphere = [](Vec3 c, float r, float density) {
+        FieldLeaf l;
+        l.kind = FieldKind::ConstantSphere;
+        l.sphere = ConstantSphere{c, r, density};
+        return l;
+    };
+    FieldLeaf box;
+    box.box = ConstantBox{Bounds{Vec3(-1.0f), Vec3(1.0f)}, 3.0f};
+    struct Case {
+        const char* what;
+        FieldLeaf field;
+        SceneView view;
+        std::vector<Ray> rays;
+    };
+    std::vector<Case> cases;
+    const Ray through{Vec3(0.1f, 0.5f, 5.0f), normalize(Vec3(0.0f, -0.05f, -1.0f))};
+    for (float sigma : {1e-3f, 1.0f, 10.0f})
+        cases.push_back({"a million steps", sphere(Vec3(0.1f, 0.2f, -0.3f), 1.0f, 1.0f),
+                         test::transmittanceView(1000000, Vec3(sigma)), {through}});
+    const Ray axis{Vec3(0.0f, 0.0f, 5.0f), Vec3(0.0f, 0.0f, -1.0f)};  // chord 2
+    cases.push_back({"sigma dt 50", sphere(Vec3(0.0f), 1.0f, 1.0f),
+                     test::transmittanceView(1, Vec3(25.0f)), {axis}});
+    cases.push_back({"sigma dt 1e4", sphere(Vec3(0.0f), 1.0f, 1.0f),
+                     test::transmittanceView(4, Vec3(2e4f)), {axis}});
+    const Vec3 far(1.0e6f, -2.0e5f, 5.0e5f);
+    std::vector<Ray> farRays;
+    for (int k = 0; k < 8; ++k)
+        farRays.push_back(
+            {far + Vec3(3.0f * k, 20.0f, 300.0f), normalize(Vec3(-0.01f * k, -0.05f, -1.0f))});
+    cases.push_back({"1e6 from the origin", sphere(far, 100.0f, 1.0f),
+                     test::transmittanceView(1000, Vec3(0.01f)), farRays});
+    const std::vector<Ray> grazing = {
+        {Vec3(-5.0f, 1.0f, 0.0f), Vec3(1.0f, 0.0f, 0.0f)},               // along the top face
+        {Vec3(-5.0f, 1.0f, 1.0f), Vec3(1.0f, 0.0f, 0.0f)},               // along an edge
+        {Vec3(-5.0f, -5.0f, -5.0f), normalize(Vec3(1.0f))},              // through two corners
+        {Vec3(-5.0f, 1.0f, 1.0f), normalize(Vec3(1.0f, 0.0f, -1e-7f))},  // tangent, almost
+        {Vec3(1.0f, 1.0f, 1.0f), Vec3(1.0f, 0.0f, 0.0f)},                // zero-length segment
+        {Vec3(0.0f, 1.0f, -5.0f), Vec3(0.0f, 0.0f, 1.0f)},               // tangent to the sphere
+    };
+    cases.push_back({"grazing a box", box, test::transmittanceView(64), grazing});
+    cases.push_back(
+        {"grazing a sphere", sphere(Vec3(0.0f), 1.0f, 3.0f), test::transmittanceView(64), grazing});
+    for (const Case& c : cases)
+        for (Attenuation a : test::kAllVariants) {
+            const std::vector<float> gpu = test::deviceTransmittance(c.field, c.view, c.rays, a);
+            for (size_t i = 0; i < c.rays.size(); ++i) {
+                const float cpu = test::transmittance(c.field, c.view, c.rays[i], a).x;
+                const std::string where = std::string(c.what) + ", variant " +
+                                          std::to_string(int(a)) + ", ray " + std::to_string(i);
+                ASSERT_TRUE(std::isfinite(gpu[i])) << where;
+                EXPECT_GE(gpu[i], 0.0f) << where;
+                EXPECT_LE(gpu[i], 1.0f) << where;
+                if (cpu == 0.0f || cpu == 1.0f)
+                    EXPECT_EQ(gpu[i], cpu) << where;
+                else
+                    EXPECT_NEAR(gpu[i] / cpu, 1.0f, 1e-4f) << where << ": cpu " << cpu;
+            }
+        }
+}
+
 void expectParity(const Image& cpu, const Image& gpu, double rel, const std::string& what)
 {
     ASSERT_EQ(cpu.rgba.size(), gpu.rgba.size());
@@ -152,6 +221,33 @@ RenderJob parityJob()
     job.march.steps = 96;
     job.march.shadowSteps = 16;
     return job;
+}
+
+/// `auto` picks per-light for an image smaller than the device with 4 or more lights, inline
+/// otherwise (stats.device says which, and that auto chose it), and renders what the CPU does.
+TEST(Gpu, AutoStrategyFollowsImageSizeAndLights)
+{
+    REQUIRE_CUDA();
+    const DensitySpec spec = cloudGridSpec();
+    RenderJob job = parityJob();
+    Image cpu, gpu;
+    renderCpu(spec, job, cpu);
+    RenderStats s = renderCuda(spec, job, gpu, ShadowStrategy::Auto);  // 3 lights
+    EXPECT_NE(s.device.find("inline (auto)"), std::string::npos) << s.device;
+    expectParity(cpu, gpu, 1e-4, "auto, 3 lights");
+    job.lights.push_back(job.lights[0]);
+    job.lights.back().intensity = 0.5f;
+    renderCpu(spec, job, cpu);
+    s = renderCuda(spec, job, gpu, ShadowStrategy::Auto);  // 4 lights, 5184 pixels
+    EXPECT_NE(s.device.find("per-light 4 lanes (auto)"), std::string::npos) << s.device;
+    expectParity(cpu, gpu, 1e-4, "auto, 4 lights");
+    job.width = 1920, job.height = 1080;  // more pixels than an H100 holds threads
+    job.march.steps = 8, job.march.shadowSteps = 2;
+    const int sms = probeCuda().multiprocessors;
+    s = renderCuda(spec, job, gpu, ShadowStrategy::Auto);
+    if (size_t(job.width) * job.height > size_t(2048) * size_t(sms)) {
+        EXPECT_NE(s.device.find("inline (auto)"), std::string::npos) << s.device;
+    }
 }
 
 TEST(Gpu, GridRenderMatchesCpu)
