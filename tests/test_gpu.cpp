@@ -250,6 +250,44 @@ TEST(Gpu, AutoStrategyFollowsImageSizeAndLights)
     }
 }
 
+/// Tiny and huge voxels on the device: a baked constant box of 40 voxels a side at voxel sizes
+/// 2e-5 to 1e6, seen by an orthographic camera scaled with it, renders what the CPU renders
+/// (tests/test_volume.cpp holds the CPU to the chord's closed form at the same sizes).
+TEST(Gpu, TinyAndHugeVoxelsMatchTheCpu)
+{
+    REQUIRE_CUDA();
+    const auto dir = std::filesystem::temp_directory_path() / "vdbmarch-gpu-voxels";
+    std::filesystem::create_directories(dir);
+    for (double voxel : {2e-5, 1e-3, 1.0, 1e3, 1e6}) {
+        const float v = float(voxel);
+        DensitySpec box;
+        FieldLeaf leaf;
+        leaf.box = ConstantBox{Bounds{Vec3(-20.0f * v), Vec3(19.0f * v)}, 1.0f};
+        box.leaves.push_back(leaf);
+        const std::string file = (dir / "box.vdb").string();
+        bakeToVdb(box, voxel, file);
+        const auto grid = loadGrid(file);
+        DensitySpec spec;
+        spec.hasGrid = true;
+        spec.grid = makeGridField(*grid, 1.0f, true);
+        spec.gridOwner = grid;
+        RenderJob job = parityJob();
+        job.camera.projection = Projection::Orthographic;
+        job.camera.position = Vec3(3.0f * v, 5.0f * v, 60.0f * v);
+        job.camera.lookAt = Vec3(0.0f);
+        job.camera.frameWidth = 70.0f * v;
+        job.medium.sigmaA = Vec3(0.01f / v);
+        job.medium.sigmaS = Vec3(0.04f / v, 0.05f / v, 0.06f / v);
+        for (Light& l : job.lights)
+            if (l.type == LightType::Point) l.position = l.position * v, l.intensity *= v * v;
+        Image cpu, gpu;
+        renderCpu(spec, job, cpu);
+        renderCuda(spec, job, gpu);
+        expectParity(cpu, gpu, 1e-4, "voxel " + std::to_string(voxel));
+    }
+    std::filesystem::remove_all(dir);
+}
+
 TEST(Gpu, GridRenderMatchesCpu)
 {
     REQUIRE_CUDA();

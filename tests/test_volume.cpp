@@ -371,6 +371,30 @@ TEST_F(Volume, LeafTableReadsWhatTheTreeHolds)
     }
 }
 
+/// Tiny and huge voxels (issue 6's extremes): a constant grid of 40 voxels a side at voxel sizes
+/// 2e-5 to 1e6 world units, crossed through two faces: T = exp(-sigma_t * 40 voxels), the same
+/// optical depth (2) at every size, to 1e-4, for every variant. (OpenVDB itself refuses uniform
+/// voxels under about 1.44e-5: its scale map needs a determinant of at least 3e-15.)
+TEST_F(Volume, TinyAndHugeVoxelsKeepTheChord)
+{
+    for (double voxel : {2e-5, 1e-3, 1.0, 1e3, 1e6}) {
+        write(path("box.vdb"), {boxGrid(0, 39, 1.0f, voxel)});
+        const auto grid = loadGrid(path("box.vdb"));
+        const GridField field = makeGridField(*grid, 1.0f, true);
+        const GridSampler sampler(field);
+        const float v = float(voxel);
+        // Index x, y inside the constant core; z from outside through both faces, where the
+        // trilinear ramps (one voxel each) add half a voxel to each side of [0, 39].
+        const Ray ray{Vec3(19.3f * v, 17.7f * v, -20.0f * v), Vec3(0.0f, 0.0f, 1.0f)};
+        const SceneView s = test::transmittanceView(4096, Vec3(float(2.0 / (40.0 * voxel))));
+        for (Attenuation a : test::kAllVariants) {
+            const Vec3 t = test::transmittance(sampler, s, ray, a);
+            EXPECT_NEAR(std::log(double(t.x)) / -2.0, 1.0, 1e-4)
+                << "voxel " << voxel << " variant " << int(a);
+        }
+    }
+}
+
 TEST_F(Volume, NanoVdbRoundTripRendersTheSame)
 {
     const std::string vdb = std::string(VDBMARCH_DATA) + "/grids/cloud.vdb";
