@@ -349,9 +349,7 @@ int main(int argc, char** argv)
             // smaller than the device runs in about the time of its slowest thread (480x360
             // at 10000 steps was predicted at 7 s by pixels and took 0.21 s). A kernel's first
             // launch also pays its loading, so a probe that predicts a skip is taken again.
-            const int lanes = strategy == ShadowStrategy::PerLight && lights > 1
-                                  ? (lights <= 2 ? 2 : lights <= 4 ? 4 : lights <= 8 ? 8 : 32)
-                                  : 1;
+            const int lanes = strategy == ShadowStrategy::PerLight ? perLightLanes(lights) : 1;
             const auto predict = [&](const RenderStats& probe) {
                 const double resident =
                     std::max(1.0, probe.occupancy * 2048.0 * std::max(1, dev.multiprocessors));

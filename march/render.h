@@ -60,6 +60,17 @@ SceneView makeSceneView(const RenderJob& job, const Light* lights);
 /// the H100 numbers in docs/results/gpu.md, run 4).
 enum class ShadowStrategy : uint8_t { Inline, PerLight, Auto };
 
+/// Lanes per pixel for the per-light strategy: the smallest of 2, 4, 8, 32 that holds every
+/// light (1 for one light or none).
+inline int perLightLanes(int lights)
+{
+    if (lights <= 1) return 1;
+    if (lights <= 2) return 2;
+    if (lights <= 4) return 4;
+    if (lights <= 8) return 8;
+    return 32;
+}
+
 /// Whether a CUDA device can be used, its name, or why not. Never throws.
 struct CudaDevice {
     bool available = false;

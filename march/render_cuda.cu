@@ -133,16 +133,6 @@ __global__ void VDBM_LAUNCH_BOUNDS(G) renderKernel(const Field field, const Scen
     }
 }
 
-/// Lanes per pixel for the per-light strategy: the smallest of 2, 4, 8, 32 that holds every light.
-int lanesFor(int lights)
-{
-    if (lights <= 1) return 1;
-    if (lights <= 2) return 2;
-    if (lights <= 4) return 4;
-    if (lights <= 8) return 8;
-    return 32;
-}
-
 template <class F>
 decltype(auto) dispatchLanes(int lanes, F&& f)
 {
@@ -330,7 +320,7 @@ RenderStats renderCuda(const DensitySpec& density, const RenderJob& job, Image& 
         (strategy == ShadowStrategy::Auto && view.lightCount >= 4 &&
          pixels <= size_t(2048) * size_t(std::max(1, dev.multiprocessors)));
     const bool perLight = wantPerLight && job.march.estimator == Estimator::March;
-    const int lanes = perLight ? lanesFor(view.lightCount) : 1;
+    const int lanes = perLight ? perLightLanes(view.lightCount) : 1;
     const auto start = std::chrono::steady_clock::now();
     const bool specialize = job.specializeKernels;
     dispatchDeviceField(

@@ -68,8 +68,9 @@ TEST(Extremes, VolumeFarFromTheOrigin)
 {
     const Vec3 c(1.0e6f, -2.0e5f, 5.0e5f);
     const ConstantSphere sphere{c, 100.0f, 1.0f};
-    for (int k = 0; k < 8; ++k) {
-        const Ray ray{c + Vec3(3.0f * k, 20.0f, 300.0f), normalize(Vec3(-0.01f * k, -0.05f, -1.0f))};
+    const std::vector<Ray> rays = test::raysToward(c);
+    for (size_t k = 0; k < rays.size(); ++k) {
+        const Ray& ray = rays[k];
         const long double chord = chordOf(ray, sphere.center, sphere.radius);
         ASSERT_GT(chord, 50.0L);
         const SceneView s = test::transmittanceView(1000, Vec3(float(2.0 / double(chord))));
@@ -87,14 +88,7 @@ TEST(Extremes, GrazingRaysAndZeroLengthSegments)
 {
     const ConstantBox box{Bounds{Vec3(-1.0f), Vec3(1.0f)}, 3.0f};
     const ConstantSphere sphere{Vec3(0.0f), 1.0f, 3.0f};
-    const Ray rays[] = {
-        {Vec3(-5.0f, 1.0f, 0.0f), Vec3(1.0f, 0.0f, 0.0f)},            // along the top face
-        {Vec3(-5.0f, 1.0f, 1.0f), Vec3(1.0f, 0.0f, 0.0f)},            // along an edge
-        {Vec3(-5.0f, -5.0f, -5.0f), normalize(Vec3(1.0f))},           // through two corners
-        {Vec3(-5.0f, 1.0f, 1.0f), normalize(Vec3(1.0f, 0.0f, -1e-7f))},  // tangent, almost
-        {Vec3(1.0f, 1.0f, 1.0f), Vec3(1.0f, 0.0f, 0.0f)},             // leaving from a corner
-        {Vec3(0.0f, 1.0f, -5.0f), Vec3(0.0f, 0.0f, 1.0f)},            // tangent to the sphere
-    };
+    const std::vector<Ray> rays = test::grazingRays();
     for (const Ray& ray : rays)
         for (Attenuation a : kAllVariants) {
             const SceneView s = test::transmittanceView(64);

@@ -139,20 +139,9 @@ TEST(Gpu, ExtremesAgreeWithTheCpu)
     cases.push_back({"sigma dt 1e4", sphere(Vec3(0.0f), 1.0f, 1.0f),
                      test::transmittanceView(4, Vec3(2e4f)), {axis}});
     const Vec3 far(1.0e6f, -2.0e5f, 5.0e5f);
-    std::vector<Ray> farRays;
-    for (int k = 0; k < 8; ++k)
-        farRays.push_back(
-            {far + Vec3(3.0f * k, 20.0f, 300.0f), normalize(Vec3(-0.01f * k, -0.05f, -1.0f))});
     cases.push_back({"1e6 from the origin", sphere(far, 100.0f, 1.0f),
-                     test::transmittanceView(1000, Vec3(0.01f)), farRays});
-    const std::vector<Ray> grazing = {
-        {Vec3(-5.0f, 1.0f, 0.0f), Vec3(1.0f, 0.0f, 0.0f)},               // along the top face
-        {Vec3(-5.0f, 1.0f, 1.0f), Vec3(1.0f, 0.0f, 0.0f)},               // along an edge
-        {Vec3(-5.0f, -5.0f, -5.0f), normalize(Vec3(1.0f))},              // through two corners
-        {Vec3(-5.0f, 1.0f, 1.0f), normalize(Vec3(1.0f, 0.0f, -1e-7f))},  // tangent, almost
-        {Vec3(1.0f, 1.0f, 1.0f), Vec3(1.0f, 0.0f, 0.0f)},                // zero-length segment
-        {Vec3(0.0f, 1.0f, -5.0f), Vec3(0.0f, 0.0f, 1.0f)},               // tangent to the sphere
-    };
+                     test::transmittanceView(1000, Vec3(0.01f)), test::raysToward(far)});
+    const std::vector<Ray> grazing = test::grazingRays();
     cases.push_back({"grazing a box", box, test::transmittanceView(64), grazing});
     cases.push_back(
         {"grazing a sphere", sphere(Vec3(0.0f), 1.0f, 3.0f), test::transmittanceView(64), grazing});

@@ -5,6 +5,7 @@
 #include "march/render.h"
 
 #include <random>
+#include <vector>
 
 namespace vdbm::test {
 
@@ -45,6 +46,30 @@ inline RenderJob slabJob(float sigmaT, float albedo, float E, int width, int hei
     job.medium.sigmaA = Vec3((1.0f - albedo) * sigmaT);
     job.lights.push_back(Light{LightType::Directional, Vec3(0, 0, 1), Vec3(), Vec3(1.0f), E});
     return job;
+}
+
+/// Rays grazing the box [-1, 1]^3 and the unit sphere at the origin (tests of the extremes, on
+/// the CPU and on the device); the fifth leaves from a corner: a zero-length segment.
+inline std::vector<Ray> grazingRays()
+{
+    return {
+        {Vec3(-5.0f, 1.0f, 0.0f), Vec3(1.0f, 0.0f, 0.0f)},               // along the top face
+        {Vec3(-5.0f, 1.0f, 1.0f), Vec3(1.0f, 0.0f, 0.0f)},               // along an edge
+        {Vec3(-5.0f, -5.0f, -5.0f), normalize(Vec3(1.0f))},              // through two corners
+        {Vec3(-5.0f, 1.0f, 1.0f), normalize(Vec3(1.0f, 0.0f, -1e-7f))},  // tangent, almost
+        {Vec3(1.0f, 1.0f, 1.0f), Vec3(1.0f, 0.0f, 0.0f)},                // leaving from a corner
+        {Vec3(0.0f, 1.0f, -5.0f), Vec3(0.0f, 0.0f, 1.0f)},               // tangent to the sphere
+    };
+}
+
+/// Eight rays from about 300 units beyond `center` toward it (a sphere of radius 100 there).
+inline std::vector<Ray> raysToward(Vec3 center)
+{
+    std::vector<Ray> rays;
+    for (int k = 0; k < 8; ++k)
+        rays.push_back({center + Vec3(3.0f * k, 20.0f, 300.0f),
+                        normalize(Vec3(-0.01f * k, -0.05f, -1.0f))});
+    return rays;
 }
 
 inline Vec3 randomUnit(std::mt19937& rng)
