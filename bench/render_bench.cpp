@@ -2,12 +2,16 @@
 // lights, on the data/ cloud grid and the procedural cloud. Prints a table and writes
 // render-bench.md and render-bench.csv into the folder given as the first argument.
 //
-//   vdbmarch_bench OUTDIR [--quick] [--no-cpu] [--grid FILE] [--max-seconds S] [--estimators]
+//   vdbmarch_bench OUTDIR [--quick] [--no-cpu] [--grid FILE] [--max-seconds S]
+//                         [--gpu-row-seconds S] [--estimators] [--skip-table]
 //
 // --estimators runs the estimator table instead (estimators.md/.csv): every estimator at
 // several costs on the grid and the procedural cloud (grey medium, one light), with its time
 // and its RMSE against a converged march on the same backend (GPU when there is one): the
 // speed-vs-accuracy sweep's device column.
+//
+// --skip-table runs the skipping table instead (skipping.md/.csv): grid frames with and
+// without empty-space skipping (same images), on the GPU when there is one.
 #include "march/render.h"
 #include "volume/volume.h"
 
@@ -99,6 +103,112 @@ double rmse(const Image& a, const Image& b)
     return a.rgba.empty() ? 0.0 : std::sqrt(sum / double(a.rgba.size()));
 }
 
+/// The benchmark's camera and medium (the data/ cloud seen from the front, sigma_t 14.4).
+RenderJob benchJob(int width, int height, int lights)
+{
+    RenderJob job;
+    job.width = width;
+    job.height = height;
+    job.camera.position = Vec3(0.0f, 0.3f, 4.2f);
+    job.camera.lookAt = Vec3(0.0f);
+    job.camera.fovDegrees = 42.0f;
+    job.medium.sigmaA = Vec3(0.4f);
+    job.medium.sigmaS = Vec3(14.0f);  // grey: delta tracking renders it
+    job.medium.g = 0.4f;
+    job.lights = makeLights(lights);
+    return job;
+}
+
+/// Largest difference between two images' values (sizes equal).
+double maxDifference(const Image& a, const Image& b)
+{
+    double m = 0.0;
+    for (size_t i = 0; i < a.rgba.size(); ++i)
+        m = std::max(m, std::fabs(double(a.rgba[i]) - double(b.rgba[i])));
+    return m;
+}
+
+/// The skipping table (see the top of the file): frame time with and without empty-space
+/// skipping on the grid, on the GPU (the CPU without one). Each time is the best of three
+/// renders taken in turns with the other setting's.
+int skipTable(const std::string& outDir, const LoadedGrid& grid)
+{
+    const CudaDevice dev = probeCuda();
+    const auto render = [&](const DensitySpec& spec, const RenderJob& job, Image& image) {
+        return dev.available ? renderCuda(spec, job, image) : renderCpu(spec, job, image);
+    };
+    DensitySpec spec[2];  // [0] skipping, [1] every sample taken
+    for (int k = 0; k < 2; ++k) {
+        spec[k].hasGrid = true;
+        spec[k].grid = makeGridField(grid, 1.0f, k == 0);
+    }
+    std::ostringstream md, csv;
+    char date[32];
+    const std::time_t now = std::time(nullptr);
+    std::strftime(date, sizeof date, "%Y-%m-%d %H:%M UTC", std::gmtime(&now));
+    md << "# Empty-space skipping: time with and without\n\n" << date << ", "
+       << (dev.available ? "GPU: " + dev.name : "CPU (no CUDA device: " + dev.reason + ")")
+       << ", the data/ cloud grid. Written by `vdbmarch_bench OUTDIR --skip-table` "
+          "(bench/render_bench.cpp). ms: best of 3 (kernels and the copy back), the settings "
+          "taken in turns after a warm-up; samples: density look-ups, primary + shadow; max "
+          "diff: largest difference of any RGBA value between the two images.\n\n"
+       << "| res | steps | shadow | lights | ms skipping | ms every sample | speed-up | samples "
+          "skipping | samples every | G samples/s skipping | G samples/s every | max diff |\n"
+       << "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |\n";
+    csv << "resolution,steps,shadow_steps,lights,ms_skip,ms_noskip,samples_skip,samples_noskip,"
+           "max_diff\n";
+    struct Config {
+        int w, h, steps, shadow, lights;
+    };
+    std::vector<Config> configs;
+    for (Config r : {Config{480, 270}, Config{1920, 1080}})
+        for (int steps : {100, 1000})
+            for (int shadow : {0, 10, 100}) {
+                if (r.w > 480 && steps * shadow > 1000 * 10) continue;  // seconds a frame
+                configs.push_back({r.w, r.h, steps, shadow, shadow > 0 ? 1 : 0});
+            }
+    configs.push_back({480, 360, 10000, 10, 1});  // the seed paper's worst case
+    for (const Config& c : configs) {
+        RenderJob job = benchJob(c.w, c.h, c.lights);
+        job.march.steps = c.steps;
+        job.march.shadowSteps = c.shadow;
+        Image image[2];
+        RenderStats best[2];
+        for (int k = 0; k < 2; ++k) render(spec[k], job, image[k]);  // warm-up
+        for (int rep = 0; rep < 3; ++rep)
+            for (int k = 0; k < 2; ++k) {
+                const RenderStats st = render(spec[k], job, image[k]);
+                if (rep == 0 || st.seconds < best[k].seconds) best[k] = st;
+            }
+        const double diff = maxDifference(image[0], image[1]);
+        const auto rate = [](const RenderStats& st) {
+            return double(st.densitySamples) / st.seconds / 1e9;
+        };
+        const std::string res = std::to_string(c.w) + "x" + std::to_string(c.h);
+        md << "| " << res << " | " << c.steps << " | " << c.shadow << " | " << c.lights << " | "
+           << fmt("%.2f", best[0].seconds * 1e3) << " | " << fmt("%.2f", best[1].seconds * 1e3)
+           << " | " << fmt("%.2fx", best[1].seconds / best[0].seconds) << " | "
+           << fmt("%.3g", double(best[0].densitySamples)) << " | "
+           << fmt("%.3g", double(best[1].densitySamples)) << " | " << fmt("%.1f", rate(best[0]))
+           << " | " << fmt("%.1f", rate(best[1])) << " | " << fmt("%.2g", diff) << " |\n";
+        csv << res << ',' << c.steps << ',' << c.shadow << ',' << c.lights << ','
+            << best[0].seconds * 1e3 << ',' << best[1].seconds * 1e3 << ','
+            << best[0].densitySamples << ',' << best[1].densitySamples << ',' << diff << '\n';
+        std::fprintf(stderr, "%-9s steps %5d shadow %3d: skipping %9.2f ms, every sample %9.2f ms\n",
+                     res.c_str(), c.steps, c.shadow, best[0].seconds * 1e3,
+                     best[1].seconds * 1e3);
+    }
+    std::ofstream mdFile(outDir + "/skipping.md"), csvFile(outDir + "/skipping.csv");
+    mdFile << md.str();
+    csvFile << csv.str();
+    if (!mdFile || !csvFile) {
+        std::fprintf(stderr, "vdbmarch_bench: cannot write %s/skipping.{md,csv}\n", outDir.c_str());
+        return 1;
+    }
+    std::printf("%s", md.str().c_str());
+    return 0;
+}
+
 /// The estimator table (see the top of the file).
 int estimatorTable(const std::string& outDir, const DensitySpec& grid, const DensitySpec& proc,
                    bool quick)
@@ -107,16 +217,7 @@ int estimatorTable(const std::string& outDir, const DensitySpec& grid, const Den
     const auto render = [&](const DensitySpec& spec, const RenderJob& job, Image& image) {
         return dev.available ? renderCuda(spec, job, image) : renderCpu(spec, job, image);
     };
-    RenderJob base;
-    base.width = quick ? 120 : 480;
-    base.height = quick ? 68 : 270;
-    base.camera.position = Vec3(0.0f, 0.3f, 4.2f);
-    base.camera.lookAt = Vec3(0.0f);
-    base.camera.fovDegrees = 42.0f;
-    base.medium.sigmaA = Vec3(0.4f);
-    base.medium.sigmaS = Vec3(14.0f);  // grey: delta tracking renders it
-    base.medium.g = 0.4f;
-    base.lights = makeLights(1);
+    const RenderJob base = benchJob(quick ? 120 : 480, quick ? 68 : 270, 1);
     std::ostringstream md, csv;
     char date[32];
     const std::time_t now = std::time(nullptr);
@@ -193,11 +294,11 @@ int main(int argc, char** argv)
     if (argc < 2) {
         std::fprintf(stderr,
                      "usage: vdbmarch_bench OUTDIR [--quick] [--no-cpu] [--grid FILE] "
-                     "[--max-seconds S] [--gpu-row-seconds S] [--estimators]\n");
+                     "[--max-seconds S] [--gpu-row-seconds S] [--estimators] [--skip-table]\n");
         return 2;
     }
     const std::string outDir = argv[1];
-    bool quick = false, cpu = true, estimators = false;
+    bool quick = false, cpu = true, estimators = false, skipping = false;
     double maxSeconds = 420.0, gpuRowSeconds = 0.0;
     std::string gridPath = "data/grids/cloud.vdb";
     for (int i = 2; i < argc; ++i) {
@@ -205,6 +306,8 @@ int main(int argc, char** argv)
             quick = true;
         else if (!std::strcmp(argv[i], "--estimators"))
             estimators = true;
+        else if (!std::strcmp(argv[i], "--skip-table"))
+            skipping = true;
         else if (!std::strcmp(argv[i], "--no-cpu"))
             cpu = false;
         else if (!std::strcmp(argv[i], "--grid") && i + 1 < argc)
@@ -244,6 +347,7 @@ int main(int argc, char** argv)
     gridSpec.gridOwner = grid;
     const DensitySpec proc = proceduralCloud();
     if (estimators) return estimatorTable(outDir, gridSpec, proc, quick);
+    if (skipping) return skipTable(outDir, *grid);
 
     struct Res {
         int w, h;
@@ -309,14 +413,7 @@ int main(int argc, char** argv)
     auto run = [&](const std::string& fieldName, const DensitySpec& spec, Res r, int steps,
                    int shadow, int lights, ShadowStrategy strategy, bool specialize,
                    const std::string& note) {
-        RenderJob job;
-        job.camera.position = Vec3(0.0f, 0.3f, 4.2f);
-        job.camera.lookAt = Vec3(0.0f);
-        job.camera.fovDegrees = 42.0f;
-        job.medium.sigmaA = Vec3(0.4f);
-        job.medium.sigmaS = Vec3(14.0f);
-        job.medium.g = 0.4f;
-        job.lights = makeLights(lights);
+        RenderJob job = benchJob(r.w, r.h, lights);
         job.march.steps = steps;
         job.march.shadowSteps = shadow;
         job.specializeKernels = specialize;
