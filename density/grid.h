@@ -66,16 +66,25 @@ struct GridField {
     bool skipEmpty = true;  ///< skip empty cells along rays (same sample positions either way)
     MajorantGrid majorants;
     LeafTable leaves;
+    /// The grid's world-to-index map (its float inverse matrix and translation), copied here
+    /// so that a kernel reads it from its parameters, not from the grid buffer for every ray.
+    /// Same arithmetic as NanoVDB's worldToIndexF / worldToIndexDirF.
+    float invMat[9] = {1, 0, 0, 0, 1, 0, 0, 0, 1};
+    float offset[3] = {0, 0, 0};
 
     VDBM_HOSTDEV Bounds bounds() const { return worldBox; }
     VDBM_HOSTDEV float maxDensity() const { return maxValue; }
 
+    VDBM_HOSTDEV Vec3 toIndex(Vec3 w) const
+    {
+        const nanovdb::Vec3f i =
+            nanovdb::matMult(invMat, nanovdb::Vec3f(w.x - offset[0], w.y - offset[1], w.z - offset[2]));
+        return Vec3(i[0], i[1], i[2]);
+    }
     VDBM_HOSTDEV Ray indexRay(const Ray& r) const
     {
-        const nanovdb::Vec3f o =
-            grid->worldToIndexF(nanovdb::Vec3f(r.origin.x, r.origin.y, r.origin.z));
-        const nanovdb::Vec3f d = grid->worldToIndexDirF(nanovdb::Vec3f(r.dir.x, r.dir.y, r.dir.z));
-        return {Vec3(o[0], o[1], o[2]), Vec3(d[0], d[1], d[2])};
+        const nanovdb::Vec3f d = nanovdb::matMult(invMat, nanovdb::Vec3f(r.dir.x, r.dir.y, r.dir.z));
+        return {toIndex(r.origin), Vec3(d[0], d[1], d[2])};
     }
     VDBM_HOSTDEV bool clip(const Ray& r, float tmin, float tmax, Interval& out) const
     {
@@ -152,12 +161,7 @@ public:
         return (y0 + u * (y1 - y0)) * mField.scale;
     }
 
-    VDBM_HOSTDEV float operator()(Vec3 world) const
-    {
-        const nanovdb::Vec3f ijk =
-            mField.grid->worldToIndexF(nanovdb::Vec3f(world.x, world.y, world.z));
-        return atIndex(Vec3(ijk[0], ijk[1], ijk[2]));
-    }
+    VDBM_HOSTDEV float operator()(Vec3 world) const { return atIndex(mField.toIndex(world)); }
     VDBM_HOSTDEV bool clip(const Ray& r, float tmin, float tmax, Interval& out) const
     {
         return mField.clip(r, tmin, tmax, out);

@@ -103,21 +103,44 @@ constexpr int kBlock = 128;
 #define VDBM_LAUNCH_BOUNDS(G) __launch_bounds__(kBlock, (G) > 1 ? 4 : 1)
 #endif
 
+/// Pixels are taken in tiles of 8 x 4, one warp's worth (tile order: 8 pixels of a tile's row,
+/// its 4 rows, then the next tile to the right): a warp's rays, and the shadow rays they send,
+/// then start close together and read the same leaves, and lanes of a warp more often all
+/// march or all skip. Tile-order index p is pixel (x, y); false where that lies past the
+/// image's right or bottom edge (the last column and row of tiles are padded).
+constexpr int kTileW = 8, kTileH = 4;
+
+__host__ __device__ inline size_t tiledPixelCount(int width, int height)
+{
+    return size_t((width + kTileW - 1) / kTileW) * kTileW * size_t((height + kTileH - 1) / kTileH) *
+           kTileH;
+}
+
+__device__ inline bool tiledPixel(size_t p, int width, int height, int& x, int& y)
+{
+    constexpr int kTile = kTileW * kTileH;
+    const size_t tilesX = size_t((width + kTileW - 1) / kTileW);
+    const size_t tile = p / kTile;
+    const int within = int(p % kTile);
+    x = int(tile % tilesX) * kTileW + within % kTileW;
+    y = int(tile / tilesX) * kTileH + within / kTileW;
+    return x < width && y < height;
+}
+
 template <Attenuation A, Estimator E, class Field, class Lights, int G>
-__global__ void VDBM_LAUNCH_BOUNDS(G) renderKernel(const Field field, const SceneView view, int first, int count, float4* out,
+__global__ void VDBM_LAUNCH_BOUNDS(G) renderKernel(const Field field, const SceneView view, size_t first, int count, float4* out,
                  unsigned long long* counters)
 {
     const int tid = blockIdx.x * blockDim.x + threadIdx.x;
-    const int pixel = first + tid / G;
     const int lane = tid % G;
     uint64_t primary = 0, shadow = 0;
-    if (tid / G < count) {
+    int x = 0, y = 0;
+    if (tid / G < count && tiledPixel(first + tid / G, view.width, view.height, x, y)) {
         const auto& density = makeSampler(field);
         const PolicyFor<G, Lights> lights = lanePolicy<G, PolicyFor<G, Lights>>(lane);
-        const PixelSample p =
-            shadePixel<A, E>(density, view, pixel % view.width, pixel / view.width, lights);
+        const PixelSample p = shadePixel<A, E>(density, view, x, y, lights);
         if (lane == 0) {
-            out[pixel] = make_float4(p.rgba[0], p.rgba[1], p.rgba[2], p.rgba[3]);
+            out[size_t(y) * view.width + x] = make_float4(p.rgba[0], p.rgba[1], p.rgba[2], p.rgba[3]);
             primary = p.primarySamples;
         }
         shadow = p.shadowSamples;
@@ -337,16 +360,18 @@ RenderStats renderCuda(const DensitySpec& density, const RenderJob& job, Image& 
                         kernelInfo(reinterpret_cast<const void*>(kernel), stats);
                         // Bands of about 2^20 threads: progress between them, and no launch
                         // long enough to trip a display watchdog.
+                        // The bands count pixels in tile order (tiledPixel).
                         const int band = std::max(1, (1 << 20) / G);
-                        for (size_t first = 0; first < pixels; first += size_t(band)) {
-                            const int count = int(std::min(size_t(band), pixels - first));
+                        const size_t total = tiledPixelCount(job.width, job.height);
+                        for (size_t first = 0; first < total; first += size_t(band)) {
+                            const int count = int(std::min(size_t(band), total - first));
                             const int blocks = int((size_t(count) * G + kBlock - 1) / kBlock);
                             kernel<<<blocks, kBlock>>>(
-                                field, view, int(first), count, frame.ptr, counters.ptr);
+                                field, view, first, count, frame.ptr, counters.ptr);
                             VDBM_CUDA_CHECK(cudaGetLastError());
                             if (progress) {
                                 VDBM_CUDA_CHECK(cudaDeviceSynchronize());
-                                progress(double(first + size_t(count)) / double(pixels));
+                                progress(double(first + size_t(count)) / double(total));
                             }
                         }
                         return 0;
@@ -373,10 +398,10 @@ RenderStats renderCuda(const DensitySpec& density, const RenderJob& job, Image& 
 
     stats.backend = "cuda";
     stats.device = dev.name + (lanes > 1 ? ", per-light " + std::to_string(lanes) + " lanes" : "");
-    if (strategy == ShadowStrategy::Auto)
-        stats.device += lanes > 1 ? " (auto)" : ", inline (auto)";
     if (wantPerLight && !perLight)
         stats.device += ", inline (per-light is built for the march estimator only)";
+    else if (strategy == ShadowStrategy::Auto)
+        stats.device += lanes > 1 ? " (auto)" : ", inline (auto)";
     stats.densitySamples = counts[0] + counts[1];
     stats.shadowSamples = counts[1];
     stats.seconds = std::chrono::duration<double>(end - start).count();

@@ -12,6 +12,7 @@
 #include <cstdlib>
 #include <filesystem>
 #include <random>
+#include <utility>
 
 namespace vdbm {
 namespace {
@@ -296,6 +297,29 @@ TEST(Gpu, GridRenderMatchesCpu)
                 expectParity(cpu, gpu, 1e-4, what);
                 EXPECT_EQ(cs.densitySamples, gs.densitySamples) << what;
             }
+}
+
+/// The kernel takes pixels in 8 x 4 tiles: images whose sides are not multiples of the tile
+/// (the last column and row of tiles padded), and smaller than one tile, come out whole.
+TEST(Gpu, ImageSidesOffTheTileMatchCpu)
+{
+    REQUIRE_CUDA();
+    const DensitySpec spec = cloudGridSpec();
+    const std::pair<int, int> sizes[] = {{1, 1}, {7, 3}, {9, 5}, {93, 51}};
+    for (const auto& [w, h] : sizes)
+        for (ShadowStrategy strategy : {ShadowStrategy::Inline, ShadowStrategy::PerLight}) {
+            RenderJob job = parityJob();
+            job.width = w, job.height = h;
+            job.camera.fovDegrees = 20.0f;  // the cloud across the whole of small images
+            Image cpu, gpu;
+            const RenderStats cs = renderCpu(spec, job, cpu);
+            const RenderStats gs = renderCuda(spec, job, gpu, strategy);
+            const std::string what = std::to_string(w) + "x" + std::to_string(h);
+            ASSERT_EQ(gpu.width, w) << what;
+            ASSERT_EQ(gpu.height, h) << what;
+            expectParity(cpu, gpu, 1e-4, what);
+            EXPECT_EQ(cs.densitySamples, gs.densitySamples) << what;
+        }
 }
 
 TEST(Gpu, ProceduralRenderMatchesCpu)

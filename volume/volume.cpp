@@ -19,6 +19,7 @@
 
 #include <filesystem>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <cstring>
@@ -701,6 +702,9 @@ GridField makeGridField(const LoadedGrid& loaded, float scale, bool skipEmpty)
     f.maxValue = float(f.grid->tree().root().maximum()) * scale;
     f.majorants = loaded.majorants;
     f.leaves = loaded.leafTable;
+    const nanovdb::Map& map = f.grid->map();
+    std::copy(map.mInvMatF, map.mInvMatF + 9, f.invMat);
+    std::copy(map.mVecF, map.mVecF + 3, f.offset);
     const auto ib = f.grid->indexBBox();
     f.indexBox =
         Bounds{Vec3(float(ib.min()[0] - 1), float(ib.min()[1] - 1), float(ib.min()[2] - 1)),
