@@ -131,7 +131,7 @@ double maxDifference(const Image& a, const Image& b)
 /// The skipping table (see the top of the file): frame time with and without empty-space
 /// skipping on the grid, on the GPU (the CPU without one). Each time is the best of three
 /// renders taken in turns with the other setting's.
-int skipTable(const std::string& outDir, const LoadedGrid& grid)
+int skipTable(const std::string& outDir, const LoadedGrid& grid, bool quick)
 {
     const CudaDevice dev = probeCuda();
     const auto render = [&](const DensitySpec& spec, const RenderJob& job, Image& image) {
@@ -161,13 +161,16 @@ int skipTable(const std::string& outDir, const LoadedGrid& grid)
         int w, h, steps, shadow, lights;
     };
     std::vector<Config> configs;
-    for (Config r : {Config{480, 270}, Config{1920, 1080}})
+    // --quick (for a CPU): 120x68 only.
+    const std::vector<Config> sizes = quick ? std::vector<Config>{{120, 68}}
+                                            : std::vector<Config>{{480, 270}, {1920, 1080}};
+    for (Config r : sizes)
         for (int steps : {100, 1000})
             for (int shadow : {0, 10, 100}) {
                 if (r.w > 480 && steps * shadow > 1000 * 10) continue;  // seconds a frame
                 configs.push_back({r.w, r.h, steps, shadow, shadow > 0 ? 1 : 0});
             }
-    configs.push_back({480, 360, 10000, 10, 1});  // the seed paper's worst case
+    if (!quick) configs.push_back({480, 360, 10000, 10, 1});  // the seed paper's worst case
     for (const Config& c : configs) {
         RenderJob job = benchJob(c.w, c.h, c.lights);
         job.march.steps = c.steps;
@@ -347,7 +350,7 @@ int main(int argc, char** argv)
     gridSpec.gridOwner = grid;
     const DensitySpec proc = proceduralCloud();
     if (estimators) return estimatorTable(outDir, gridSpec, proc, quick);
-    if (skipping) return skipTable(outDir, *grid);
+    if (skipping) return skipTable(outDir, *grid, quick);
 
     struct Res {
         int w, h;
@@ -381,7 +384,8 @@ int main(int argc, char** argv)
            << (bandwidth > 0 ? ", device-to-device copy " + fmt("%.0f", bandwidth) + " GB/s" : "")
            << ", CPU: " << cores
            << " threads. Written by `vdbmarch_bench` (bench/render_bench.cpp). GPU ms: kernels "
-              "and the copy back, after a warm-up render at 1/16 of the pixels; samples: density "
+              "and the copy back, after a warm-up render at 1/16 of the pixels (best of three under "
+              "0.5 s); samples: density "
               "look-ups, primary + shadow; regs/spill/occ: the kernel's registers per thread, "
               "local memory bytes per thread, theoretical occupancy.\n\n"
            << "| field | res | steps | shadow | lights | strategy | GPU ms | CPU ms | samples | "
@@ -463,7 +467,14 @@ int main(int argc, char** argv)
                 skipped = "GPU not run: about " + fmt("%.0f", predicted) + " s";
             } else {
                 job.width = r.w, job.height = r.h;
-                const RenderStats s = renderCuda(spec, job, image, strategy);
+                // Renders under half a second: the best of three. (Run 4 timed one render per
+                // row: its 1920x1080 1000-step frame without lights took 31.7 ms, the skip
+                // table's best of three of the same frame on another H100 15.2 ms.)
+                RenderStats s = renderCuda(spec, job, image, strategy);
+                for (int rep = 1; rep < 3 && s.seconds < 0.5; ++rep) {
+                    const RenderStats again = renderCuda(spec, job, image, strategy);
+                    if (again.seconds < s.seconds) s = again;
+                }
                 row.gpuMs = s.seconds * 1e3;
                 row.samples = s.densitySamples;
                 row.shadowSamples = s.shadowSamples;
