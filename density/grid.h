@@ -181,9 +181,20 @@ public:
         : mS(s), mRay(s.field().indexRay(world))
     {
         for (int a = 0; a < 3; ++a) mInv[a] = mRay.dir[a] != 0.0f ? 1.0f / mRay.dir[a] : 0.0f;
+        const MajorantGrid& m = s.field().majorants;
+        mCrossings = (fabsf(mRay.dir.x) + fabsf(mRay.dir.y) + fabsf(mRay.dir.z)) /
+                     float(1 << m.shift);
     }
 
     VDBM_HOSTDEV float operator()(float t) const { return mS.atIndex(mRay.at(t)); }
+
+    /// Whether skipping empty space pays at steps of length dt along this ray. The walk below
+    /// visits about dt * crossings majorant cells for each sample it saves (crossings: cell
+    /// faces crossed per unit t), and a cell costs about what an empty sample does, so where a
+    /// step spans a cell or more every sample is taken instead (same samples either way: only
+    /// the empty ones differ). On an H100 10-step shadow rays, about a cell a step, ran
+    /// 0.87-0.99x as fast with skipping and 100-step ones 1.2x (docs/results/skipping.md).
+    VDBM_HOSTDEV bool skipPays(float dt) const { return dt * mCrossings < 1.0f; }
 
     /// The t up to which every sample is certainly at most `minDensity`, starting from the
     /// point at t (t itself where that point's cell may hold more): a walk through the majorant
@@ -291,6 +302,7 @@ private:
     const GridSampler& mS;
     Ray mRay;
     Vec3 mInv;
+    float mCrossings = 0.0f;  ///< majorant cell faces crossed per unit t
     mutable float mOccupiedUntil = -kInf;
 };
 

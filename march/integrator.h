@@ -39,12 +39,14 @@ struct SkipsEmptySpace<D,
 };
 
 /// Sample index to continue from after a sample at index i (position t0 + (i + u) dt) whose
-/// density was at most minDensity: past the region where every density is that low.
+/// density was at most minDensity: past the region where every density is that low, where
+/// finding that region costs less than the samples it saves (skipPays).
 template <class RaySampler>
 VDBM_HOSTDEV VDBM_FORCEINLINE int nextSample(const RaySampler& density, float t0, float dt, float u,
                                              int i, float minDensity)
 {
     if constexpr (SkipsEmptySpace<RaySampler>::value) {
+        if (!density.skipPays(dt)) return i + 1;
         const float t = t0 + (float(i) + u) * dt;
         const float end = density.emptyUntil(t, minDensity);
         if (end > t) {

@@ -54,6 +54,24 @@ protected:
         return g;
     }
 
+    /// Two blobs of 12^3 voxels 290 voxels apart (voxel size 0.01): sparseJob() sees both.
+    std::shared_ptr<LoadedGrid> sparseBlobs() const
+    {
+        auto g = openvdb::FloatGrid::create(0.0f);
+        auto acc = g->getAccessor();
+        std::mt19937 rng(9);
+        std::uniform_real_distribution<float> val(0.2f, 1.0f);
+        for (int x = 0; x < 12; ++x)
+            for (int y = 0; y < 12; ++y)
+                for (int z = 0; z < 12; ++z) {
+                    acc.setValue(openvdb::Coord(x - 150, y, z), val(rng));
+                    acc.setValue(openvdb::Coord(x + 140, y + 30, z - 100), val(rng));
+                }
+        g->setTransform(openvdb::math::Transform::createLinearTransform(0.01));
+        write(path("sparse.vdb"), {g});
+        return loadGrid(path("sparse.vdb"));
+    }
+
     std::string errorOf(const std::string& file, LoadOptions o = {})
     {
         try {
@@ -183,26 +201,20 @@ TEST_F(Volume, HomogeneousGridMatchesChordUnderAffineTransform)
     EXPECT_GE(tested, 30);
 }
 
+RenderJob sparseJob()
+{
+    RenderJob job = smallJob();
+    job.camera.position = Vec3(0.0f, 0.2f, 5.0f);
+    job.camera.lookAt = Vec3(0.0f, 0.15f, -0.5f);
+    return job;
+}
+
 /// A sparse grid (two small blobs far apart): skipping empty nodes gives the same image with
 /// far fewer density samples.
 TEST_F(Volume, SkippingEmptySpaceKeepsTheImageAndTakesFewerSamples)
 {
-    auto g = openvdb::FloatGrid::create(0.0f);
-    auto acc = g->getAccessor();
-    std::mt19937 rng(9);
-    std::uniform_real_distribution<float> val(0.2f, 1.0f);
-    for (int x = 0; x < 12; ++x)
-        for (int y = 0; y < 12; ++y)
-            for (int z = 0; z < 12; ++z) {
-                acc.setValue(openvdb::Coord(x - 150, y, z), val(rng));
-                acc.setValue(openvdb::Coord(x + 140, y + 30, z - 100), val(rng));
-            }
-    g->setTransform(openvdb::math::Transform::createLinearTransform(0.01));
-    write(path("sparse.vdb"), {g});
-    const auto grid = loadGrid(path("sparse.vdb"));
-    RenderJob job = smallJob();
-    job.camera.position = Vec3(0.0f, 0.2f, 5.0f);
-    job.camera.lookAt = Vec3(0.0f, 0.15f, -0.5f);
+    const auto grid = sparseBlobs();
+    RenderJob job = sparseJob();
     job.march.stepSize = 0.005f;
     RenderStats on, off;
     const Image a = renderSpec(gridSpec(grid, true), job, &on);
@@ -216,6 +228,27 @@ TEST_F(Volume, SkippingEmptySpaceKeepsTheImageAndTakesFewerSamples)
     EXPECT_LE(maxDiff, 1e-6);
     EXPECT_LT(on.densitySamples * 5, off.densitySamples)
         << "skipping took " << on.densitySamples << " samples, marching " << off.densitySamples;
+}
+
+/// Steps that span a majorant cell (8 voxels) or more take every sample (finding the empty
+/// span would cost more than the samples it saves): the same samples as without skipping.
+/// Steps of a fifth of a cell skip.
+TEST_F(Volume, SkippingIsLeftToStepsShorterThanACell)
+{
+    const auto grid = sparseBlobs();
+    RenderJob job = sparseJob();
+    job.march.stepSize = 0.24f;  // 24 voxels: 3 cells or more crossed per step on any ray
+    job.march.shadowStepSize = 0.24f;
+    RenderStats on, off;
+    const Image a = renderSpec(gridSpec(grid, true), job, &on);
+    const Image b = renderSpec(gridSpec(grid, false), job, &off);
+    EXPECT_EQ(on.densitySamples, off.densitySamples);
+    for (size_t i = 0; i < a.rgba.size(); ++i) ASSERT_EQ(a.rgba[i], b.rgba[i]) << i;
+    job.march.stepSize = 0.016f;  // at most 0.35 cells per step
+    job.march.shadowStepSize = 0.016f;
+    renderSpec(gridSpec(grid, true), job, &on);
+    renderSpec(gridSpec(grid, false), job, &off);
+    EXPECT_LT(on.densitySamples * 2, off.densitySamples);
 }
 
 /// No sample in a skipped span exceeds the density asked for (0: none has density): the
