@@ -162,8 +162,9 @@ int skipTable(const std::string& outDir, const LoadedGrid& grid, bool quick)
     };
     std::vector<Config> configs;
     // --quick (for a CPU): 120x68 only.
-    const std::vector<Config> sizes = quick ? std::vector<Config>{{120, 68}}
-                                            : std::vector<Config>{{480, 270}, {1920, 1080}};
+    const std::vector<Config> sizes =
+        quick ? std::vector<Config>{{120, 68, 0, 0, 0}}
+              : std::vector<Config>{{480, 270, 0, 0, 0}, {1920, 1080, 0, 0, 0}};
     for (Config r : sizes)
         for (int steps : {100, 1000})
             for (int shadow : {0, 10, 100}) {
