@@ -32,18 +32,23 @@ struct MajorantGrid {
     VDBM_HOSTDEV float at(int x, int y, int z) const { return values[index(x, y, z)]; }
 };
 
-/// Where each 8^3 block of a grid's voxels lives, on a dense array over the grid's index box
-/// (one voxel beyond it on each side, the trilinear support): the index of the NanoVDB leaf
-/// holding the block, or ~k where no leaf does and the block is filled with tiles[k] (a tile's
-/// value, or the background). A voxel is then one array read and one leaf read, instead of the
-/// tree's root-to-leaf descent or an accessor's cached keys (about 60 bytes a thread, registers
-/// on the GPU). Outside the array every voxel is the background. Built on the host (volume/);
-/// valid where `cells` and `tiles` are. Without cells (a grid too large for the array), voxels
-/// are read through the tree.
-struct LeafTable {
+/// The grid's voxels as bricks: a dense array over 8^3 blocks of the grid's index box (one
+/// block more below it and one voxel beyond it above, the trilinear support) whose entry is
+/// either a brick number k, the block's voxels [lo, lo + 9)^3 at bricks[k * 729] (its 8^3 and
+/// the layer of its high neighbours, so every trilinear stencil based in the block is in its
+/// brick), or ~k where all of those voxels equal tiles[k] (a tile's value, or the background).
+/// A sample is then one array read and eight reads from one brick, with no special case at
+/// block faces (a third of all stencils cross one) and no tree descent or accessor
+/// cache (about 60 bytes a thread, registers on the GPU). Outside the array every voxel is the
+/// background. Built on the host (volume/); valid where `cells`, `bricks` and `tiles` are.
+/// Without cells (a grid too large for the array or its bricks), voxels are read through the
+/// tree.
+struct BrickTable {
+    static constexpr int kSide = 9, kVoxels = kSide * kSide * kSide;
     const int32_t* cells = nullptr;  ///< n[0] * n[1] * n[2] blocks, z fastest
-    const float* tiles = nullptr;    ///< the values of blocks without a leaf
-    uint32_t tileCount = 0;
+    const float* bricks = nullptr;   ///< brickCount * kVoxels values, z fastest in a brick
+    const float* tiles = nullptr;    ///< the values of constant blocks
+    uint32_t brickCount = 0, tileCount = 0;
     int n[3] = {0, 0, 0};
     int origin[3] = {0, 0, 0};  ///< index-space low corner of block (0, 0, 0), a multiple of 8
     float background = 0.0f;
@@ -65,7 +70,7 @@ struct GridField {
     Bounds worldBox;        ///< world AABB of indexBox
     bool skipEmpty = true;  ///< skip empty cells along rays (same sample positions either way)
     MajorantGrid majorants;
-    LeafTable leaves;
+    BrickTable bricks;
     /// The grid's world-to-index map (its float inverse matrix and translation), copied here
     /// so that a kernel reads it from its parameters, not from the grid buffer for every ray.
     /// Same arithmetic as NanoVDB's worldToIndexF / worldToIndexDirF.
@@ -92,68 +97,38 @@ struct GridField {
     }
 };
 
-/// A per-thread view of a GridField: trilinear samples through its leaf table.
+/// A per-thread view of a GridField: trilinear samples through its brick table.
 class GridSampler {
 public:
     using Leaf = nanovdb::NanoLeaf<float>;
 
-    VDBM_HOSTDEV explicit GridSampler(const GridField& f)
-        : mField(f), mLeaves(f.grid->tree().getFirstNode<0>())
-    {
-    }
+    VDBM_HOSTDEV explicit GridSampler(const GridField& f) : mField(f) {}
 
-    /// The 512 values of the block holding voxel (x, y, z), or null where the block has no leaf
-    /// and every voxel in it is `fill`.
-    VDBM_HOSTDEV const float* block(int x, int y, int z, float& fill) const
-    {
-        const LeafTable& t = mField.leaves;
-        if (!t.cells) {  // no table: through the tree
-            const nanovdb::Coord ijk(x, y, z);
-            const auto& root = mField.grid->tree().root();
-            if (const Leaf* leaf = root.probeLeaf(ijk)) return leaf->data()->mValues;
-            fill = root.getValue(ijk);
-            return nullptr;
-        }
-        const int bx = (x - t.origin[0]) >> 3, by = (y - t.origin[1]) >> 3,
-                  bz = (z - t.origin[2]) >> 3;
-        if (!(unsigned(bx) < unsigned(t.n[0]) && unsigned(by) < unsigned(t.n[1]) &&
-              unsigned(bz) < unsigned(t.n[2]))) {
-            fill = t.background;
-            return nullptr;
-        }
-        const int32_t e = t.cells[t.index(bx, by, bz)];
-        if (e < 0) {
-            fill = t.tiles[~e];
-            return nullptr;
-        }
-        return mLeaves[e].data()->mValues;
-    }
-
-    /// Trilinear density at index-space position p: voxels floor(p) and floor(p) + 1. When the
-    /// 2x2x2 stencil lies in one block (7 of 8 positions per axis) its values come from that
-    /// block's leaf, or are its fill value; otherwise each corner past a block face looks up
-    /// its own block.
+    /// Trilinear density at index-space position p: voxels floor(p) and floor(p) + 1, from the
+    /// brick of the block holding floor(p), or that block's constant value.
     VDBM_HOSTDEV float atIndex(Vec3 p) const
     {
         const float fx = floorf(p.x), fy = floorf(p.y), fz = floorf(p.z);
         const int x = int(fx), y = int(fy), z = int(fz);
         const float u = p.x - fx, v = p.y - fy, w = p.z - fz;
-        float fill = 0.0f;
-        const float* vals = block(x, y, z, fill);
-        const int cross = ((x & 7) == 7 ? 4 : 0) | ((y & 7) == 7 ? 2 : 0) | ((z & 7) == 7 ? 1 : 0);
+        const BrickTable& t = mField.bricks;
         float c[8];  // c[k] with k = 4x + 2y + z
-        if (!cross) {
-            if (!vals) return fill * mField.scale;
-            const uint32_t n = Leaf::CoordToOffset(nanovdb::Coord(x, y, z));
-            c[0] = vals[n], c[1] = vals[n + 1], c[2] = vals[n + 8], c[3] = vals[n + 9];
-            c[4] = vals[n + 64], c[5] = vals[n + 65], c[6] = vals[n + 72], c[7] = vals[n + 73];
+        if (t.cells) {
+            const int lx = x - t.origin[0], ly = y - t.origin[1], lz = z - t.origin[2];
+            const int bx = lx >> 3, by = ly >> 3, bz = lz >> 3;
+            if (!(unsigned(bx) < unsigned(t.n[0]) && unsigned(by) < unsigned(t.n[1]) &&
+                  unsigned(bz) < unsigned(t.n[2])))
+                return t.background * mField.scale;
+            const int32_t e = t.cells[t.index(bx, by, bz)];
+            if (e < 0) return t.tiles[~e] * mField.scale;
+            constexpr int S = BrickTable::kSide;
+            const float* b = t.bricks + size_t(e) * BrickTable::kVoxels;
+            const int n = ((lx & 7) * S + (ly & 7)) * S + (lz & 7);
+            c[0] = b[n], c[1] = b[n + 1], c[2] = b[n + S], c[3] = b[n + S + 1];
+            c[4] = b[n + S * S], c[5] = b[n + S * S + 1], c[6] = b[n + S * S + S],
+            c[7] = b[n + S * S + S + 1];
         } else {
-            for (int k = 0; k < 8; ++k) {
-                const int qx = x + ((k >> 2) & 1), qy = y + ((k >> 1) & 1), qz = z + (k & 1);
-                float f = fill;
-                const float* b = (k & cross) ? block(qx, qy, qz, f) : vals;
-                c[k] = b ? b[Leaf::CoordToOffset(nanovdb::Coord(qx, qy, qz))] : f;
-            }
+            treeStencil(x, y, z, c);
         }
         const float x00 = c[0] + w * (c[1] - c[0]), x01 = c[2] + w * (c[3] - c[2]);
         const float x10 = c[4] + w * (c[5] - c[4]), x11 = c[6] + w * (c[7] - c[6]);
@@ -169,8 +144,21 @@ public:
     VDBM_HOSTDEV const GridField& field() const { return mField; }
 
 private:
+    /// Without a table: the stencil's eight voxels through the tree, one leaf (or tile) probe
+    /// per block the stencil touches.
+    VDBM_HOSTDEV void treeStencil(int x, int y, int z, float c[8]) const
+    {
+        const auto& root = mField.grid->tree().root();
+        const int cross = ((x & 7) == 7 ? 4 : 0) | ((y & 7) == 7 ? 2 : 0) | ((z & 7) == 7 ? 1 : 0);
+        const Leaf* base = root.probeLeaf(nanovdb::Coord(x, y, z));
+        for (int k = 0; k < 8; ++k) {
+            const nanovdb::Coord q(x + ((k >> 2) & 1), y + ((k >> 1) & 1), z + (k & 1));
+            const Leaf* leaf = (k & cross) ? root.probeLeaf(q) : base;
+            c[k] = leaf ? leaf->data()->mValues[Leaf::CoordToOffset(q)] : root.getValue(q);
+        }
+    }
+
     const GridField& mField;
-    const Leaf* mLeaves;  ///< the grid's leaves, in the order the table's indices count
 };
 
 /// A grid sampled along one ray, in index space: the world-to-index map is applied once per

@@ -270,7 +270,7 @@ RenderStats renderCuda(const DensitySpec& density, const RenderJob& job, Image& 
     VDBM_CUDA_CHECK(cudaSetDevice(0));
     const auto setupStart = std::chrono::steady_clock::now();
 
-    // Scene data on the device: lights, the grid buffer and its majorant cells, the
+    // Scene data on the device: lights, the grid buffer, its majorant cells and bricks, the
     // framebuffer, two counters.
     DeviceArray<Light> lights(job.lights.size(), "the lights");
     if (!job.lights.empty())
@@ -289,25 +289,28 @@ RenderStats renderCuda(const DensitySpec& density, const RenderJob& job, Image& 
     if (majorantCount)
         VDBM_CUDA_CHECK(cudaMemcpy(majorants.ptr, hostMajorants.values,
                                    majorantCount * sizeof(float), cudaMemcpyHostToDevice));
-    const LeafTable& hostLeaves = density.grid.leaves;
-    const size_t blockCount =
-        density.hasGrid && hostLeaves.cells
-            ? size_t(hostLeaves.n[0]) * hostLeaves.n[1] * hostLeaves.n[2]
-            : 0;
-    DeviceArray<int32_t> leafCells(blockCount, "the grid's leaf table");
-    if (blockCount)
-        VDBM_CUDA_CHECK(cudaMemcpy(leafCells.ptr, hostLeaves.cells, blockCount * sizeof(int32_t),
-                                   cudaMemcpyHostToDevice));
-    const size_t tileCount = blockCount ? hostLeaves.tileCount : 0;
-    DeviceArray<float> tiles(tileCount, "the grid's tile values");
-    if (tileCount)
-        VDBM_CUDA_CHECK(cudaMemcpy(tiles.ptr, hostLeaves.tiles, tileCount * sizeof(float),
-                                   cudaMemcpyHostToDevice));
+    const BrickTable& hostBricks = density.grid.bricks;
+    const bool table = density.hasGrid && hostBricks.cells;
+    DeviceArray<int32_t> brickCells(
+        table ? size_t(hostBricks.n[0]) * hostBricks.n[1] * hostBricks.n[2] : 0,
+        "the grid's brick table");
+    DeviceArray<float> bricks(table ? size_t(hostBricks.brickCount) * BrickTable::kVoxels : 0,
+                              "the grid's bricks");
+    DeviceArray<float> tiles(table ? hostBricks.tileCount : 0, "the grid's tile values");
+    const auto upload = [](auto& device, const auto* host) {
+        if (device.count)
+            VDBM_CUDA_CHECK(cudaMemcpy(device.ptr, host, device.count * sizeof(*host),
+                                       cudaMemcpyHostToDevice));
+    };
+    upload(brickCells, hostBricks.cells);
+    upload(bricks, hostBricks.bricks);
+    upload(tiles, hostBricks.tiles);
     GridField deviceGrid = density.grid;
     deviceGrid.grid = reinterpret_cast<const nanovdb::FloatGrid*>(grid.ptr);
     deviceGrid.majorants.values = majorantCount ? majorants.ptr : nullptr;
-    deviceGrid.leaves.cells = blockCount ? leafCells.ptr : nullptr;
-    deviceGrid.leaves.tiles = tileCount ? tiles.ptr : nullptr;
+    deviceGrid.bricks.cells = table ? brickCells.ptr : nullptr;
+    deviceGrid.bricks.bricks = bricks.ptr;
+    deviceGrid.bricks.tiles = tiles.ptr;
     // A bounding mesh's BVH: nodes, triangles in leaf order, their ids.
     const MeshBoundsView& hostBounds = density.bounds;
     const bool mesh = density.hasBounds;

@@ -362,10 +362,10 @@ TEST_F(Volume, MajorantsCoverTheTrilinearStencil)
     EXPECT_EQ(raised, 3);  // (3,4,5)'s cell; (16,20,21)'s cell and the one below in x
 }
 
-/// The leaf table reads every voxel as the tree does (leaves, tiles of two values, background,
+/// The brick table reads every voxel as the tree does (leaves, tiles of two values, background,
 /// negative coordinates, the layer beyond the index box), and trilinear samples through it
-/// equal those taken through the tree bit for bit.
-TEST_F(Volume, LeafTableReadsWhatTheTreeHolds)
+/// equal those taken through the tree bit for bit, across block faces too.
+TEST_F(Volume, BrickTableReadsWhatTheTreeHolds)
 {
     auto g = openvdb::FloatGrid::create(0.0f);
     g->setGridClass(openvdb::GRID_FOG_VOLUME);
@@ -380,10 +380,12 @@ TEST_F(Volume, LeafTableReadsWhatTheTreeHolds)
     write(path("tiles.vdb"), {g});
     const auto grid = loadGrid(path("tiles.vdb"));
     const GridField field = makeGridField(*grid, 1.0f, true);
-    ASSERT_NE(field.leaves.cells, nullptr);
-    EXPECT_GE(field.leaves.tileCount, 3u) << "0.5, 0.25 and the background";
+    ASSERT_NE(field.bricks.cells, nullptr);
+    EXPECT_GE(field.bricks.tileCount, 3u) << "0.5, 0.25 and the background";
+    EXPECT_GT(field.bricks.brickCount, grid->grid()->tree().nodeCount(0))
+        << "leaves, and the blocks below their faces";
     GridField tree = field;
-    tree.leaves.cells = nullptr;
+    tree.bricks.cells = nullptr;
     const GridSampler viaTable(field), viaTree(tree);
     const auto& nano = grid->grid()->tree();
     const Bounds b = field.indexBox;
@@ -400,6 +402,14 @@ TEST_F(Volume, LeafTableReadsWhatTheTreeHolds)
     std::uniform_real_distribution<float> u(0.0f, 1.0f);
     for (int k = 0; k < 200000; ++k) {
         const Vec3 p = b.lo - Vec3(2.0f) + (b.hi - b.lo + Vec3(4.0f)) * Vec3(u(rng), u(rng), u(rng));
+        ASSERT_EQ(viaTable.atIndex(p), viaTree.atIndex(p)) << p.x << " " << p.y << " " << p.z;
+    }
+    // Stencils based in a block's last voxel layer read its neighbours' first (7 of 8 axes
+    // combinations cross a face there).
+    for (int k = 0; k < 100000; ++k) {
+        Vec3 p = b.lo - Vec3(2.0f) + (b.hi - b.lo + Vec3(4.0f)) * Vec3(u(rng), u(rng), u(rng));
+        for (int a = 0; a < 3; ++a)
+            if (k & (1 << a)) p[a] = std::floor(p[a] / 8.0f) * 8.0f + 7.0f + u(rng);
         ASSERT_EQ(viaTable.atIndex(p), viaTree.atIndex(p)) << p.x << " " << p.y << " " << p.z;
     }
 }

@@ -495,51 +495,107 @@ void buildMajorants(LoadedGrid& loaded)
     m.values = values.data();
 }
 
-/// The leaf table of a loaded grid (density/grid.h) over [min - 1, max + 1] of its index box;
-/// none (samples descend the tree) where it would need more than 2^26 blocks (256 MiB).
-void buildLeafTable(LoadedGrid& loaded)
+/// The brick table of a loaded grid (density/grid.h) over its index box; none (samples descend
+/// the tree) where it would need more than 2^26 blocks (256 MiB) or its bricks more than 4 GiB
+/// (about 1.5 M bricks: a grid of some 1.5 GiB of leaves). Bricks hold 729 of a block's 512
+/// voxels' worth, and blocks beside leaves get bricks too: the cloud grid's 1557 leaves (3.2 MB)
+/// take N bricks.
+void buildBrickTable(LoadedGrid& loaded)
 {
     const nanovdb::FloatGrid& grid = *loaded.grid();
     const auto ib = grid.indexBBox();
-    LeafTable& t = loaded.leafTable;
+    BrickTable& t = loaded.brickTable;
     size_t count = 1;
     for (int a = 0; a < 3; ++a) {
-        t.origin[a] = ((ib.min()[a] - 1) >> 3) * 8;
+        // One block below the trilinear support (so a stencil based outside the array reads
+        // only the background) to one voxel above it.
+        t.origin[a] = (((ib.min()[a] - 1) >> 3) - 1) * 8;
         t.n[a] = ((ib.max()[a] + 1 - t.origin[a]) >> 3) + 1;
         count *= size_t(t.n[a]);
     }
     t.background = grid.tree().background();
     if (count > (size_t(1) << 26)) return;
-    std::vector<int32_t>& cells = loaded.leafCells;
-    cells.assign(count, -1);
-    const auto* leaf = grid.tree().getFirstNode<0>();
-    for (uint32_t l = 0; l < grid.tree().nodeCount(0); ++l, ++leaf) {
-        const nanovdb::Coord o = leaf->origin();
+    // Each block's leaf, or ~k for the value tiles[k] that fills a block without one.
+    std::vector<int32_t> leafOf(count, -1);
+    const auto* leaves = grid.tree().getFirstNode<0>();
+    for (uint32_t l = 0; l < grid.tree().nodeCount(0); ++l) {
+        const nanovdb::Coord o = leaves[l].origin();
         const int bx = (o[0] - t.origin[0]) >> 3, by = (o[1] - t.origin[1]) >> 3,
                   bz = (o[2] - t.origin[2]) >> 3;
         if (bx >= 0 && bx < t.n[0] && by >= 0 && by < t.n[1] && bz >= 0 && bz < t.n[2])
-            cells[t.index(bx, by, bz)] = int32_t(l);
+            leafOf[t.index(bx, by, bz)] = int32_t(l);
     }
-    // Blocks without a leaf: the tile (or background) value that fills each, numbered once.
     std::vector<float>& tiles = loaded.tileValues;
     std::map<uint32_t, int32_t> number;  // by the value's bits
-    auto acc = grid.getAccessor();
+    const auto numberOf = [&](float v) {
+        uint32_t bits;
+        std::memcpy(&bits, &v, sizeof bits);
+        const auto found = number.emplace(bits, int32_t(tiles.size()));
+        if (found.second) tiles.push_back(v);
+        return found.first->second;
+    };
+    const int32_t backgroundTile = ~numberOf(t.background);
+    {
+        auto acc = grid.getAccessor();
+        for (int x = 0; x < t.n[0]; ++x)
+            for (int y = 0; y < t.n[1]; ++y)
+                for (int z = 0; z < t.n[2]; ++z) {
+                    int32_t& cell = leafOf[t.index(x, y, z)];
+                    if (cell < 0)
+                        cell = ~numberOf(acc.getValue(nanovdb::Coord(
+                            t.origin[0] + 8 * x, t.origin[1] + 8 * y, t.origin[2] + 8 * z)));
+                }
+    }
+    // A block needs a brick unless it and its seven high neighbours (whose first voxel layers
+    // its stencils read) are filled with one value; past the array that value is the background.
+    const auto entry = [&](int x, int y, int z) {
+        return x < t.n[0] && y < t.n[1] && z < t.n[2] ? leafOf[t.index(x, y, z)] : backgroundTile;
+    };
+    std::vector<int32_t>& cells = loaded.brickCells;
+    cells.assign(count, 0);
+    std::vector<size_t> brickBlocks;  // the blocks with bricks, in brick order
     for (int x = 0; x < t.n[0]; ++x)
         for (int y = 0; y < t.n[1]; ++y)
             for (int z = 0; z < t.n[2]; ++z) {
-                int32_t& cell = cells[t.index(x, y, z)];
-                if (cell >= 0) continue;
-                const float v = acc.getValue(nanovdb::Coord(t.origin[0] + 8 * x,
-                                                            t.origin[1] + 8 * y,
-                                                            t.origin[2] + 8 * z));
-                uint32_t bits;
-                std::memcpy(&bits, &v, sizeof bits);
-                const auto found = number.emplace(bits, int32_t(tiles.size()));
-                if (found.second) tiles.push_back(v);
-                cell = ~found.first->second;
+                const int32_t own = entry(x, y, z);
+                bool constant = own < 0;
+                for (int k = 1; k < 8 && constant; ++k)
+                    constant = entry(x + (k >> 2), y + ((k >> 1) & 1), z + (k & 1)) == own;
+                const size_t i = t.index(x, y, z);
+                if (constant) {
+                    cells[i] = own;
+                } else {
+                    cells[i] = int32_t(brickBlocks.size());
+                    brickBlocks.push_back(i);
+                }
             }
+    constexpr int S = BrickTable::kSide;
+    if (brickBlocks.size() * BrickTable::kVoxels > (size_t(1) << 30)) {  // over 4 GiB: the tree
+        cells.clear();
+        tiles.clear();
+        return;
+    }
+    std::vector<float>& bricks = loaded.brickValues;
+    bricks.resize(brickBlocks.size() * BrickTable::kVoxels);
+    const auto voxel = [&](int x, int y, int z) {  // block-array voxel coordinates
+        const int32_t e = entry(x >> 3, y >> 3, z >> 3);
+        return e >= 0 ? leaves[e].data()->mValues[((x & 7) << 6) | ((y & 7) << 3) | (z & 7)]
+                      : tiles[~e];
+    };
+    tbb::parallel_for(size_t(0), brickBlocks.size(), [&](size_t k) {
+        const size_t i = brickBlocks[k];
+        const int bz = int(i % size_t(t.n[2])), by = int(i / size_t(t.n[2]) % size_t(t.n[1])),
+                  bx = int(i / (size_t(t.n[2]) * size_t(t.n[1])));
+        float* out = &bricks[k * BrickTable::kVoxels];
+        for (int x = 0; x < S; ++x)
+            for (int y = 0; y < S; ++y)
+                for (int z = 0; z < S; ++z)
+                    *out++ = voxel(8 * bx + x, 8 * by + y, 8 * bz + z);
+    });
     t.cells = cells.data();
+    t.bricks = bricks.data();
     t.tiles = tiles.data();
+    t.brickCount = uint32_t(brickBlocks.size());
     t.tileCount = uint32_t(tiles.size());
 }
 
@@ -549,7 +605,7 @@ std::shared_ptr<LoadedGrid> loadGrid(const std::string& path, const LoadOptions&
         auto loaded = sniff(path) == FileKind::OpenVdb ? loadOpenVdb(path, options)
                                                        : loadNanoVdb(path, options);
         buildMajorants(*loaded);
-        buildLeafTable(*loaded);
+        buildBrickTable(*loaded);
         return loaded;
     } catch (const VolumeError&) {
         throw;
@@ -701,7 +757,7 @@ GridField makeGridField(const LoadedGrid& loaded, float scale, bool skipEmpty)
     f.skipEmpty = skipEmpty;
     f.maxValue = float(f.grid->tree().root().maximum()) * scale;
     f.majorants = loaded.majorants;
-    f.leaves = loaded.leafTable;
+    f.bricks = loaded.brickTable;
     const nanovdb::Map& map = f.grid->map();
     std::copy(map.mInvMatF, map.mInvMatF + 9, f.invMat);
     std::copy(map.mVecF, map.mVecF + 3, f.offset);

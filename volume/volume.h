@@ -46,8 +46,9 @@ struct LoadedGrid {
     nanovdb::GridHandle<nanovdb::HostBuffer> handle;
     MajorantGrid majorants;            ///< points into majorantValues
     std::vector<float> majorantValues;
-    LeafTable leafTable;               ///< points into leafCells and tileValues
-    std::vector<int32_t> leafCells;
+    BrickTable brickTable;             ///< points into brickCells, brickValues, tileValues
+    std::vector<int32_t> brickCells;
+    std::vector<float> brickValues;
     std::vector<float> tileValues;
     GridInfo info;
     std::vector<std::string> warnings;  ///< what was changed on load (level set, NaN, negatives)
