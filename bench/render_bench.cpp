@@ -147,8 +147,11 @@ int skipTable(const std::string& outDir, const LoadedGrid& grid, bool quick)
     const std::time_t now = std::time(nullptr);
     std::strftime(date, sizeof date, "%Y-%m-%d %H:%M UTC", std::gmtime(&now));
     md << "# Empty-space skipping: time with and without\n\n" << date << ", "
-       << (dev.available ? "GPU: " + dev.name : "CPU (no CUDA device: " + dev.reason + ")")
-       << ", the data/ cloud grid. Written by `vdbmarch_bench OUTDIR --skip-table` "
+       << (dev.available ? "GPU: " + dev.name : "CPU (" + dev.reason + ")")
+       << ", the data/ cloud grid (" << grid.grid()->tree().nodeCount(0) << " leaves, "
+       << grid.brickTable.brickCount << " bricks, "
+       << fmt("%.1f", double(grid.brickValues.size()) * sizeof(float) / (1 << 20))
+       << " MiB). Written by `vdbmarch_bench OUTDIR --skip-table` "
           "(bench/render_bench.cpp). ms: best of 3 (kernels and the copy back), the settings "
           "taken in turns after a warm-up; samples: density look-ups, primary + shadow; max "
           "diff: largest difference of any RGBA value between the two images.\n\n"
@@ -227,7 +230,7 @@ int estimatorTable(const std::string& outDir, const DensitySpec& grid, const Den
     const std::time_t now = std::time(nullptr);
     std::strftime(date, sizeof date, "%Y-%m-%d %H:%M UTC", std::gmtime(&now));
     md << "# Estimators: time and error\n\n" << date << ", "
-       << (dev.available ? "GPU: " + dev.name : "CPU (no CUDA device: " + dev.reason + ")")
+       << (dev.available ? "GPU: " + dev.name : "CPU (" + dev.reason + ")")
        << ", " << base.width << "x" << base.height
        << ", one light. Written by `vdbmarch_bench OUTDIR --estimators` (bench/render_bench.cpp). "
           "RMSE over RGBA against a march of "

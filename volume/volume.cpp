@@ -498,8 +498,8 @@ void buildMajorants(LoadedGrid& loaded)
 /// The brick table of a loaded grid (density/grid.h) over its index box; none (samples descend
 /// the tree) where it would need more than 2^26 blocks (256 MiB) or its bricks more than 4 GiB
 /// (about 1.5 M bricks: a grid of some 1.5 GiB of leaves). Bricks hold 729 of a block's 512
-/// voxels' worth, and blocks beside leaves get bricks too: the cloud grid's 1557 leaves (3.2 MB)
-/// take N bricks.
+/// voxels' worth, and blocks below leaves' faces get bricks too: the cloud grid's 1557 leaves
+/// (3.0 MiB of values) take 2375 bricks (6.6 MiB).
 void buildBrickTable(LoadedGrid& loaded)
 {
     const nanovdb::FloatGrid& grid = *loaded.grid();
