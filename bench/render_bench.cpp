@@ -103,6 +103,43 @@ double rmse(const Image& a, const Image& b)
     return a.rgba.empty() ? 0.0 : std::sqrt(sum / double(a.rgba.size()));
 }
 
+/// The date and time now, as results record it.
+std::string utcNow()
+{
+    char b[32];
+    const std::time_t now = std::time(nullptr);
+    std::strftime(b, sizeof b, "%Y-%m-%d %H:%M UTC", std::gmtime(&now));
+    return b;
+}
+
+/// Where a table's renders run: the GPU when there is one, else the CPU.
+std::string backendName(const CudaDevice& dev)
+{
+    return dev.available ? "GPU: " + dev.name : "CPU (" + dev.reason + ")";
+}
+
+RenderStats renderOn(const CudaDevice& dev, const DensitySpec& spec, const RenderJob& job,
+                     Image& image)
+{
+    return dev.available ? renderCuda(spec, job, image) : renderCpu(spec, job, image);
+}
+
+/// Writes OUTDIR/NAME.md and NAME.csv and prints the table; 0, or 1 when a file cannot be written.
+int writeTable(const std::string& outDir, const std::string& name, const std::string& md,
+               const std::string& csv)
+{
+    std::ofstream mdFile(outDir + "/" + name + ".md"), csvFile(outDir + "/" + name + ".csv");
+    mdFile << md;
+    csvFile << csv;
+    if (!mdFile || !csvFile) {
+        std::fprintf(stderr, "vdbmarch_bench: cannot write %s/%s.{md,csv}\n", outDir.c_str(),
+                     name.c_str());
+        return 1;
+    }
+    std::printf("%s", md.c_str());
+    return 0;
+}
+
 /// The benchmark's camera and medium (the data/ cloud seen from the front, sigma_t 14.4).
 RenderJob benchJob(int width, int height, int lights)
 {
@@ -135,7 +172,7 @@ int skipTable(const std::string& outDir, const LoadedGrid& grid, bool quick)
 {
     const CudaDevice dev = probeCuda();
     const auto render = [&](const DensitySpec& spec, const RenderJob& job, Image& image) {
-        return dev.available ? renderCuda(spec, job, image) : renderCpu(spec, job, image);
+        return renderOn(dev, spec, job, image);
     };
     DensitySpec spec[2];  // [0] skipping, [1] every sample taken
     for (int k = 0; k < 2; ++k) {
@@ -143,11 +180,9 @@ int skipTable(const std::string& outDir, const LoadedGrid& grid, bool quick)
         spec[k].grid = makeGridField(grid, 1.0f, k == 0);
     }
     std::ostringstream md, csv;
-    char date[32];
-    const std::time_t now = std::time(nullptr);
-    std::strftime(date, sizeof date, "%Y-%m-%d %H:%M UTC", std::gmtime(&now));
+    const std::string date = utcNow();
     md << "# Empty-space skipping: time with and without\n\n" << date << ", "
-       << (dev.available ? "GPU: " + dev.name : "CPU (" + dev.reason + ")")
+       << backendName(dev)
        << ", the data/ cloud grid (" << grid.grid()->tree().nodeCount(0) << " leaves, "
        << grid.brickTable.brickCount << " bricks, "
        << fmt("%.1f", double(grid.brickValues.size()) * sizeof(float) / (1 << 20))
@@ -205,15 +240,7 @@ int skipTable(const std::string& outDir, const LoadedGrid& grid, bool quick)
                      res.c_str(), c.steps, c.shadow, best[0].seconds * 1e3,
                      best[1].seconds * 1e3);
     }
-    std::ofstream mdFile(outDir + "/skipping.md"), csvFile(outDir + "/skipping.csv");
-    mdFile << md.str();
-    csvFile << csv.str();
-    if (!mdFile || !csvFile) {
-        std::fprintf(stderr, "vdbmarch_bench: cannot write %s/skipping.{md,csv}\n", outDir.c_str());
-        return 1;
-    }
-    std::printf("%s", md.str().c_str());
-    return 0;
+    return writeTable(outDir, "skipping", md.str(), csv.str());
 }
 
 /// The estimator table (see the top of the file).
@@ -222,15 +249,13 @@ int estimatorTable(const std::string& outDir, const DensitySpec& grid, const Den
 {
     const CudaDevice dev = probeCuda();
     const auto render = [&](const DensitySpec& spec, const RenderJob& job, Image& image) {
-        return dev.available ? renderCuda(spec, job, image) : renderCpu(spec, job, image);
+        return renderOn(dev, spec, job, image);
     };
     const RenderJob base = benchJob(quick ? 120 : 480, quick ? 68 : 270, 1);
     std::ostringstream md, csv;
-    char date[32];
-    const std::time_t now = std::time(nullptr);
-    std::strftime(date, sizeof date, "%Y-%m-%d %H:%M UTC", std::gmtime(&now));
+    const std::string date = utcNow();
     md << "# Estimators: time and error\n\n" << date << ", "
-       << (dev.available ? "GPU: " + dev.name : "CPU (" + dev.reason + ")")
+       << backendName(dev)
        << ", " << base.width << "x" << base.height
        << ", one light. Written by `vdbmarch_bench OUTDIR --estimators` (bench/render_bench.cpp). "
           "RMSE over RGBA against a march of "
@@ -283,15 +308,7 @@ int estimatorTable(const std::string& outDir, const DensitySpec& grid, const Den
                          double(st.densitySamples), err);
         }
     }
-    std::ofstream mdFile(outDir + "/estimators.md"), csvFile(outDir + "/estimators.csv");
-    mdFile << md.str();
-    csvFile << csv.str();
-    if (!mdFile || !csvFile) {
-        std::fprintf(stderr, "vdbmarch_bench: cannot write %s/estimators.{md,csv}\n", outDir.c_str());
-        return 1;
-    }
-    std::printf("%s", md.str().c_str());
-    return 0;
+    return writeTable(outDir, "estimators", md.str(), csv.str());
 }
 
 }  // namespace
@@ -369,13 +386,7 @@ int main(int argc, char** argv)
 
     std::vector<Row> rows;
     std::map<std::string, double> cpuRate;  // slowest CPU samples/s seen, per field
-    std::string date;
-    {
-        char b[32];
-        const std::time_t now = std::time(nullptr);
-        std::strftime(b, sizeof b, "%Y-%m-%d %H:%M UTC", std::gmtime(&now));
-        date = b;
-    }
+    const std::string date = utcNow();
     // Rewritten after every row, so a run cut short still leaves its results.
     const auto writeResults = [&]() {
         std::ofstream csv(outDir + "/render-bench.csv");
