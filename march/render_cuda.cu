@@ -105,7 +105,7 @@ constexpr int kBlock = 128;
 
 /// Pixels are taken in tiles of 8 x 4, one warp's worth (tile order: 8 pixels of a tile's row,
 /// its 4 rows, then the next tile to the right): a warp's rays, and the shadow rays they send,
-/// then start close together and read the same leaves, and lanes of a warp more often all
+/// then start close together and read the same bricks, and lanes of a warp more often all
 /// march or all skip. Tile-order index p is pixel (x, y); false where that lies past the
 /// image's right or bottom edge (the last column and row of tiles are padded).
 constexpr int kTileW = 8, kTileH = 4;
