@@ -181,7 +181,7 @@ public:
     /// faces crossed per unit t), and a cell costs about what an empty sample does, so where a
     /// step spans a cell or more every sample is taken instead (same samples either way: only
     /// the empty ones differ). On an H100 10-step shadow rays, about a cell a step, ran
-    /// 0.87-0.99x as fast with skipping and 100-step ones 1.2x (docs/results/skipping.md).
+    /// 0.87-0.99x as fast with skipping and 100-step ones 1.2x (docs/results/skipping-gpu-2026-12-15-run5.md).
     VDBM_HOSTDEV bool skipPays(float dt) const { return dt * mCrossings < 1.0f; }
 
     /// The t up to which every sample is certainly at most `minDensity`, starting from the

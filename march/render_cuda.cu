@@ -47,6 +47,12 @@ struct DeviceArray {
         VDBM_CUDA_CHECK(err);
     }
     ~DeviceArray() { cudaFree(ptr); }
+    /// Copies `count` values from the host (nothing when the array is empty).
+    void upload(const T* host)
+    {
+        if (count)
+            VDBM_CUDA_CHECK(cudaMemcpy(ptr, host, count * sizeof(T), cudaMemcpyHostToDevice));
+    }
     DeviceArray(const DeviceArray&) = delete;
     DeviceArray& operator=(const DeviceArray&) = delete;
 };
@@ -273,22 +279,17 @@ RenderStats renderCuda(const DensitySpec& density, const RenderJob& job, Image& 
     // Scene data on the device: lights, the grid buffer, its majorant cells and bricks, the
     // framebuffer, two counters.
     DeviceArray<Light> lights(job.lights.size(), "the lights");
-    if (!job.lights.empty())
-        VDBM_CUDA_CHECK(cudaMemcpy(lights.ptr, job.lights.data(), job.lights.size() * sizeof(Light),
-                                   cudaMemcpyHostToDevice));
+    lights.upload(job.lights.data());
     const size_t gridBytes = density.hasGrid ? size_t(density.grid.grid->gridSize()) : 0;
     DeviceArray<char> grid(gridBytes, "the grid");
-    if (gridBytes)
-        VDBM_CUDA_CHECK(cudaMemcpy(grid.ptr, density.grid.grid, gridBytes, cudaMemcpyHostToDevice));
+    grid.upload(reinterpret_cast<const char*>(density.grid.grid));
     const MajorantGrid& hostMajorants = density.grid.majorants;
     const size_t majorantCount = density.hasGrid && hostMajorants.values
                                      ? size_t(hostMajorants.n[0]) * hostMajorants.n[1] *
                                            hostMajorants.n[2]
                                      : 0;
     DeviceArray<float> majorants(majorantCount, "the grid's majorant cells");
-    if (majorantCount)
-        VDBM_CUDA_CHECK(cudaMemcpy(majorants.ptr, hostMajorants.values,
-                                   majorantCount * sizeof(float), cudaMemcpyHostToDevice));
+    majorants.upload(hostMajorants.values);
     const BrickTable& hostBricks = density.grid.bricks;
     const bool table = density.hasGrid && hostBricks.cells;
     DeviceArray<int32_t> brickCells(
@@ -297,14 +298,9 @@ RenderStats renderCuda(const DensitySpec& density, const RenderJob& job, Image& 
     DeviceArray<float> bricks(table ? size_t(hostBricks.brickCount) * BrickTable::kVoxels : 0,
                               "the grid's bricks");
     DeviceArray<float> tiles(table ? hostBricks.tileCount : 0, "the grid's tile values");
-    const auto upload = [](auto& device, const auto* host) {
-        if (device.count)
-            VDBM_CUDA_CHECK(cudaMemcpy(device.ptr, host, device.count * sizeof(*host),
-                                       cudaMemcpyHostToDevice));
-    };
-    upload(brickCells, hostBricks.cells);
-    upload(bricks, hostBricks.bricks);
-    upload(tiles, hostBricks.tiles);
+    brickCells.upload(hostBricks.cells);
+    bricks.upload(hostBricks.bricks);
+    tiles.upload(hostBricks.tiles);
     GridField deviceGrid = density.grid;
     deviceGrid.grid = reinterpret_cast<const nanovdb::FloatGrid*>(grid.ptr);
     deviceGrid.majorants.values = majorantCount ? majorants.ptr : nullptr;
@@ -319,12 +315,9 @@ RenderStats renderCuda(const DensitySpec& density, const RenderJob& job, Image& 
     DeviceArray<uint32_t> meshIds(mesh ? hostBounds.triCount : 0, "the mesh triangle ids");
     MeshBoundsView deviceBounds = hostBounds;
     if (mesh) {
-        VDBM_CUDA_CHECK(cudaMemcpy(meshNodes.ptr, hostBounds.nodes,
-                                   meshNodes.count * sizeof(BvhNode), cudaMemcpyHostToDevice));
-        VDBM_CUDA_CHECK(cudaMemcpy(meshVerts.ptr, hostBounds.verts,
-                                   meshVerts.count * sizeof(float), cudaMemcpyHostToDevice));
-        VDBM_CUDA_CHECK(cudaMemcpy(meshIds.ptr, hostBounds.triIds,
-                                   meshIds.count * sizeof(uint32_t), cudaMemcpyHostToDevice));
+        meshNodes.upload(hostBounds.nodes);
+        meshVerts.upload(hostBounds.verts);
+        meshIds.upload(hostBounds.triIds);
         deviceBounds.nodes = meshNodes.ptr;
         deviceBounds.verts = meshVerts.ptr;
         deviceBounds.triIds = meshIds.ptr;
