@@ -201,6 +201,22 @@ struct NoLights {
     }
 };
 
+/// Whether a lane with a lit sample waiting (`pending`) marches its shadow rays now. On the CPU
+/// at once. On the GPU once every lane of the warp still marching has one waiting, so that the
+/// shadow rays (most of the work) run side by side: where only some lanes' samples are lit
+/// (12% of primary samples on the cloud grid), a shadow ray marched at once kept the warp's
+/// other lanes idle. Lanes without one take primary steps meanwhile.
+VDBM_HOSTDEV VDBM_FORCEINLINE bool shadowRaysNow(bool pending)
+{
+#if defined(__CUDA_ARCH__)
+    const unsigned marching = __activemask();
+    const unsigned waiting = __ballot_sync(marching, pending);  // every marching lane votes
+    return pending && waiting == marching;
+#else
+    return pending;
+#endif
+}
+
 /// Marches one primary ray with fixed steps per segment (march) or majorant-sized steps
 /// (adaptive). `key` seeds the jitter hash of this ray.
 template <Attenuation A, Estimator E = Estimator::March, class Density, class Lights = AllLights>
@@ -219,12 +235,26 @@ VDBM_HOSTDEV inline RaySample marchRay(const Density& density, const SceneView& 
     const auto along = alongRay(density, ray);
     uint64_t taken = 0;
     uint32_t stepBase = 0;  // steps of earlier segments: shadow-ray keys stay distinct
+    // A lit sample's shadow rays wait in `pending` (its position, weight and key) until
+    // shadowRaysNow says so: at once on the CPU, together with the other lanes' on the GPU.
+    // The sums are the same either way.
+    bool pending = false;
+    Vec3 pendingX{0.0f}, pendingWeight{0.0f};
+    uint32_t pendingKey = 0;
     // n steps over [t0, t0 + length]: a segment (march) or a majorant span (adaptive).
     const auto marchSteps = [&](float t0, float length, int n) {
         if (n <= 0) return true;
         const float dt = length / float(n);
         tr.begin(sigmaT, dt);
-        for (int i = 0; i < n;) {
+        for (int i = 0; i < n || pending;) {
+            if (Lights::kAny && shadowRaysNow(pending)) {
+                const Vec3 inscatter = lights.template operator()<A, E>(
+                    density, s, pendingX, ray.dir, pendingKey, out.shadowSamples);
+                radiance += pendingWeight * inscatter;
+                pending = false;
+                continue;
+            }
+            if (pending) continue;  // waits for the other lanes (GPU)
             const float ti = t0 + (float(i) + u) * dt;
             const float rho = along(ti);
             ++taken;
@@ -234,16 +264,14 @@ VDBM_HOSTDEV inline RaySample marchRay(const Density& density, const SceneView& 
             }
             if (cutoff && transmittanceBelow(tr, s.march.cutoff, logInverseCutoff)) return false;
             if (Lights::kAny && s.lightCount > 0) {
-                const Vec3 x = ray.at(ti);
-                const Vec3 t = tr.value();
                 const Vec3 stepAlpha =
                     grey ? Vec3(-expm1f(-sigmaT.x * rho * dt))
                          : Vec3(-expm1f(-sigmaT.x * rho * dt), -expm1f(-sigmaT.y * rho * dt),
                                 -expm1f(-sigmaT.z * rho * dt));
-                const Vec3 inscatter = lights.template operator()<A, E>(
-                    density, s, x, ray.dir, hashCombine(key, stepBase + uint32_t(i) + 1u),
-                    out.shadowSamples);
-                radiance += t * stepAlpha * albedo * inscatter;
+                pendingX = ray.at(ti);
+                pendingWeight = tr.value() * stepAlpha * albedo;
+                pendingKey = hashCombine(key, stepBase + uint32_t(i) + 1u);
+                pending = true;
             }
             tr.add(rho);
             ++i;
