@@ -176,6 +176,29 @@ public:
 
     VDBM_HOSTDEV float operator()(float t) const { return mS.atIndex(mRay.at(t)); }
 
+    /// The part of this ray with t in [tmin, tmax] inside the grid's index box: a slab test in
+    /// float with the ray's own index-space form and inverse direction, for shadow rays, which
+    /// start at a sample inside the box. (GridField::clip, for primary rays, works in double:
+    /// there t may be large against the box's size, and its length would lose digits.)
+    VDBM_HOSTDEV bool clip(float tmin, float tmax, Interval& out) const
+    {
+        const Bounds& box = mS.field().indexBox;
+        float lo = tmin, hi = tmax;
+        for (int a = 0; a < 3; ++a) {
+            const float o = mRay.origin[a];
+            if (mRay.dir[a] == 0.0f) {
+                if (o < box.lo[a] || o > box.hi[a]) return false;
+                continue;
+            }
+            const float t0 = (box.lo[a] - o) * mInv[a], t1 = (box.hi[a] - o) * mInv[a];
+            lo = maxf(lo, minf(t0, t1));
+            hi = minf(hi, maxf(t0, t1));
+        }
+        if (!(lo < hi)) return false;
+        out = {lo, hi, hi - lo};
+        return true;
+    }
+
     /// Whether skipping empty space pays at steps of length dt along this ray. The walk below
     /// visits about dt * crossings majorant cells for each sample it saves (crossings: cell
     /// faces crossed per unit t), and a cell costs about what an empty sample does, so where a

@@ -74,6 +74,30 @@ VDBM_HOSTDEV VDBM_FORCEINLINE void forEachSegment(const Density& density, const 
     }
 }
 
+/// Ray samplers that clip their own ray to the field's box, in float (grids: GridRaySampler).
+template <class A, class = void>
+struct ClipsItself : std::false_type {
+};
+template <class A>
+struct ClipsItself<A, std::void_t<decltype(std::declval<const A&>().clip(0.0f, 0.0f,
+                                                                         std::declval<Interval&>()))>>
+    : std::true_type {
+};
+
+/// forEachSegment for a shadow ray, whose origin is a sample inside the field: a ray sampler
+/// that clips the ray itself does so in float (primary rays need the double-precision clip).
+template <class Density, class Along, class F>
+VDBM_HOSTDEV VDBM_FORCEINLINE void forEachShadowSegment(const Density& density, const Along& along,
+                                                        const Ray& shadow, float tmax, F&& f)
+{
+    if constexpr (ClipsItself<Along>::value && !IsMeshBounded<Density>::value) {
+        Interval seg;
+        if (along.clip(0.0f, tmax, seg)) f(seg);
+    } else {
+        forEachSegment(density, shadow, 0.0f, tmax, f);
+    }
+}
+
 struct RaySample {
     Vec3 radiance{0.0f};
     Vec3 transmittance{1.0f};
@@ -90,7 +114,7 @@ VDBM_HOSTDEV inline Vec3 trackShadow(const Density& density, const Along& along,
     HashStream rng{key};
     Vec3 T{1.0f};
     const float sigmaMax = maxComponent(sigmaT);
-    forEachSegment(density, shadow, 0.0f, tmax, [&](const Interval& seg) {
+    forEachShadowSegment(density, along, shadow, tmax, [&](const Interval& seg) {
         return forEachCollision(along, seg, sigmaMax, rng, samples,
                                 [&](float, float rho, float sigmaBar) {
                                     if constexpr (E == Estimator::Delta) {
@@ -156,7 +180,7 @@ VDBM_HOSTDEV inline Vec3 lightArriving(const Density& density, const SceneView& 
         }
         return true;
     };
-    forEachSegment(density, shadow, 0.0f, tmax, [&](const Interval& seg) {
+    forEachShadowSegment(density, along, shadow, tmax, [&](const Interval& seg) {
         if constexpr (E == Estimator::Adaptive)
             return forEachAdaptiveSpan(
                 along, seg, maxComponent(s.medium.sigmaT()), s.march.stepDepth, minDensity,
