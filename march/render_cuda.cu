@@ -280,7 +280,12 @@ RenderStats renderCuda(const DensitySpec& density, const RenderJob& job, Image& 
     // framebuffer, two counters.
     DeviceArray<Light> lights(job.lights.size(), "the lights");
     lights.upload(job.lights.data());
-    const size_t gridBytes = density.hasGrid ? size_t(density.grid.grid->gridSize()) : 0;
+    // The grid buffer only where there is no brick table: samples read the bricks, and only
+    // the tree path (BrickTable's fallback) reads the tree.
+    const BrickTable& hostBricks = density.grid.bricks;
+    const bool table = density.hasGrid && hostBricks.cells;
+    const size_t gridBytes =
+        density.hasGrid && !table ? size_t(density.grid.grid->gridSize()) : 0;
     DeviceArray<char> grid(gridBytes, "the grid");
     grid.upload(reinterpret_cast<const char*>(density.grid.grid));
     const MajorantGrid& hostMajorants = density.grid.majorants;
@@ -290,8 +295,6 @@ RenderStats renderCuda(const DensitySpec& density, const RenderJob& job, Image& 
                                      : 0;
     DeviceArray<float> majorants(majorantCount, "the grid's majorant cells");
     majorants.upload(hostMajorants.values);
-    const BrickTable& hostBricks = density.grid.bricks;
-    const bool table = density.hasGrid && hostBricks.cells;
     DeviceArray<int32_t> brickCells(
         table ? size_t(hostBricks.n[0]) * hostBricks.n[1] * hostBricks.n[2] : 0,
         "the grid's brick table");
@@ -302,7 +305,7 @@ RenderStats renderCuda(const DensitySpec& density, const RenderJob& job, Image& 
     bricks.upload(hostBricks.bricks);
     tiles.upload(hostBricks.tiles);
     GridField deviceGrid = density.grid;
-    deviceGrid.grid = reinterpret_cast<const nanovdb::FloatGrid*>(grid.ptr);
+    deviceGrid.grid = table ? nullptr : reinterpret_cast<const nanovdb::FloatGrid*>(grid.ptr);
     deviceGrid.majorants.values = majorantCount ? majorants.ptr : nullptr;
     deviceGrid.bricks.cells = table ? brickCells.ptr : nullptr;
     deviceGrid.bricks.bricks = bricks.ptr;
