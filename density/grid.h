@@ -186,7 +186,10 @@ public:
         float lo = tmin, hi = tmax;
         for (int a = 0; a < 3; ++a) {
             const float o = mRay.origin[a];
-            if (mRay.dir[a] == 0.0f) {
+            // Parallel to the slab: a zero direction (inverse 0), or one too small for its
+            // inverse (inf; 0 * inf would be NaN on the slab's face). Such a ray moves less
+            // than 1e-38 per unit t across it.
+            if (mInv[a] == 0.0f || !(fabsf(mInv[a]) < kInf)) {
                 if (o < box.lo[a] || o > box.hi[a]) return false;
                 continue;
             }

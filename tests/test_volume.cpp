@@ -281,6 +281,34 @@ TEST_F(Volume, EmptySpansAreConservative)
     }
 }
 
+/// A shadow ray's float clip (GridRaySampler::clip) finds the segment the double-precision
+/// clip of primary rays finds, for rays from inside the box: random directions, directions
+/// along axes, and directions with a component too small for its float inverse.
+TEST_F(Volume, ShadowClipAgreesWithTheDoubleClip)
+{
+    const auto grid = loadGrid(std::string(VDBMARCH_DATA) + "/grids/cloud.vdb");
+    const GridField field = makeGridField(*grid, 1.0f, true);
+    const GridSampler sampler(field);
+    std::mt19937 rng(5);
+    const Bounds b = field.worldBox;
+    std::uniform_real_distribution<float> u(0.0f, 1.0f);
+    for (int k = 0; k < 3000; ++k) {
+        const Vec3 p = b.lo + (b.hi - b.lo) * Vec3(u(rng), u(rng), u(rng));
+        Vec3 d = test::randomUnit(rng);
+        if (k % 3 == 1) d[k % 2] = 0.0f;      // parallel to a slab
+        if (k % 3 == 2) d[k % 2] = 1e-41f;    // parallel but for a denormal
+        const Ray ray{p, d};
+        const float tmax = k % 5 == 0 ? 0.1f : kInf;  // a point light's distance, or none
+        Interval exact, fast;
+        const bool hit = field.clip(ray, 0.0f, tmax, exact);
+        ASSERT_EQ(alongRay(sampler, ray).clip(0.0f, tmax, fast), hit) << "ray " << k;
+        if (!hit) continue;
+        EXPECT_EQ(fast.t0, 0.0f) << "ray " << k;
+        EXPECT_NEAR(fast.t1, exact.t1, 1e-5f * exact.t1) << "ray " << k;
+        EXPECT_NEAR(fast.length, exact.length, 1e-5f * exact.length) << "ray " << k;
+    }
+}
+
 /// No trilinear sample exceeds the majorant of the cell it lies in (random points over the
 /// whole array of cells, and points on cell faces and in each cell's last voxel layer).
 TEST_F(Volume, NoSampleExceedsItsCellMajorant)
