@@ -228,8 +228,8 @@ struct NoLights {
 /// Whether a lane with a lit sample waiting (`pending`) marches its shadow rays now. On the CPU
 /// at once. On the GPU once every lane of the warp still marching has one waiting, so that the
 /// shadow rays (most of the work) run side by side: where only some lanes' samples are lit
-/// (12% of primary samples on the cloud grid), a shadow ray marched at once kept the warp's
-/// other lanes idle. Lanes without one take primary steps meanwhile.
+/// (12% of primary samples on the cloud grid, skipping off), a shadow ray marched at once
+/// keeps the warp's other lanes idle. Lanes without one take primary steps meanwhile.
 VDBM_HOSTDEV VDBM_FORCEINLINE bool shadowRaysNow(bool pending)
 {
 #if defined(__CUDA_ARCH__)
