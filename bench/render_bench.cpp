@@ -315,10 +315,15 @@ int estimatorTable(const std::string& outDir, const DensitySpec& grid, const Den
 
 int main(int argc, char** argv)
 {
-    if (argc < 2) {
-        std::fprintf(stderr,
-                     "usage: vdbmarch_bench OUTDIR [--quick] [--no-cpu] [--grid FILE] "
-                     "[--max-seconds S] [--gpu-row-seconds S] [--estimators] [--skip-table]\n");
+    const char* usage = "usage: vdbmarch_bench OUTDIR [--quick] [--no-cpu] [--grid FILE] "
+                        "[--max-seconds S] [--gpu-row-seconds S] [--estimators] [--skip-table]\n";
+    if (argc >= 2 && (!std::strcmp(argv[1], "--help") || !std::strcmp(argv[1], "-h"))) {
+        std::fputs(usage, stdout);
+        return 0;
+    }
+    if (argc < 2 || argv[1][0] == '-') {
+        // An option where OUTDIR belongs would otherwise become a results folder of that name.
+        std::fputs(usage, stderr);
         return 2;
     }
     const std::string outDir = argv[1];
@@ -336,11 +341,18 @@ int main(int argc, char** argv)
             cpu = false;
         else if (!std::strcmp(argv[i], "--grid") && i + 1 < argc)
             gridPath = argv[++i];
-        else if (!std::strcmp(argv[i], "--max-seconds") && i + 1 < argc)
-            maxSeconds = std::atof(argv[++i]);
-        else if (!std::strcmp(argv[i], "--gpu-row-seconds") && i + 1 < argc)
-            gpuRowSeconds = std::atof(argv[++i]);
-        else {
+        else if ((!std::strcmp(argv[i], "--max-seconds") || !std::strcmp(argv[i], "--gpu-row-seconds")) &&
+                 i + 1 < argc) {
+            char* end = nullptr;
+            const double seconds = std::strtod(argv[i + 1], &end);
+            if (end == argv[i + 1] || *end || !(seconds >= 0.0) || !std::isfinite(seconds)) {
+                std::fprintf(stderr, "vdbmarch_bench: %s wants a number of seconds >= 0, not '%s'\n", argv[i],
+                             argv[i + 1]);
+                return 2;
+            }
+            (!std::strcmp(argv[i], "--max-seconds") ? maxSeconds : gpuRowSeconds) = seconds;
+            ++i;
+        } else {
             std::fprintf(stderr, "vdbmarch_bench: unknown argument '%s'\n", argv[i]);
             return 2;
         }
