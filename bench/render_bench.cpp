@@ -87,6 +87,16 @@ std::string fmt(const char* f, double v)
     return b;
 }
 
+/// A CSV field: quoted (RFC 4180) where it holds a comma, a quote or a line break. Notes such
+/// as "no lights, specialized" were written bare before 2026-12-16 and split into two columns.
+std::string csvField(const std::string& v)
+{
+    if (v.find_first_of(",\"\n") == std::string::npos) return v;
+    std::string q = "\"";
+    for (char c : v) q += c == '"' ? std::string("\"\"") : std::string(1, c);
+    return q + '"';
+}
+
 double since(std::chrono::steady_clock::time_point t)
 {
     return std::chrono::duration<double>(std::chrono::steady_clock::now() - t).count();
@@ -424,7 +434,7 @@ int main(int argc, char** argv)
             csv << r.field << ',' << r.res << ',' << r.steps << ',' << r.shadow << ',' << r.lights
                 << ',' << r.strategy << ',' << r.gpuMs << ',' << r.cpuMs << ',' << r.samples << ','
                 << r.shadowSamples << ',' << gs << ',' << ratio << ',' << r.registers << ','
-                << r.localBytes << ',' << r.occupancy << ',' << r.note << '\n';
+                << r.localBytes << ',' << r.occupancy << ',' << csvField(r.note) << '\n';
             md << "| " << r.field << " | " << r.res << " | " << r.steps << " | " << r.shadow
                << " | " << r.lights << " | " << r.strategy << " | "
                << (r.gpuMs > 0 ? fmt("%.2f", r.gpuMs) : "-") << " | "

@@ -57,6 +57,32 @@ VDBM_HOSTDEV VDBM_FORCEINLINE int nextSample(const RaySampler& density, float t0
     return i + 1;
 }
 
+/// Where a primary march goes after sample i, whose density was at most minDensity (`empty`)
+/// or not. `skipTo` is this lane's own next sample: after an empty sample nextSample's (found
+/// once per empty run), else i + 1; samples before it are known to be empty and are not taken.
+/// The CPU, and the GPU unless `together`, goes there at once. `together` (GPU, primary rays
+/// whose lit samples send shadow rays): the lanes of a warp that sample together advance
+/// together, by the shortest of their own advances, so their lit samples, and the shadow rays
+/// from them, come in the same iterations rather than one lane at a time while the rest wait
+/// (run 6: the cloud grid at 480x270 with one light rendered 1.26-1.6x faster taking every
+/// sample, in step, than skipping lane by lane). Each lane still takes exactly the samples it
+/// takes on its own, and the sums are the same. (Run 7 advanced together without `skipTo`:
+/// every lane walked its majorant cells again at each step of the warp.)
+template <class RaySampler>
+VDBM_HOSTDEV VDBM_FORCEINLINE int advance(const RaySampler& along, float t0, float dt, float u,
+                                          int i, bool empty, float minDensity, bool together,
+                                          int& skipTo)
+{
+    if constexpr (!SkipsEmptySpace<RaySampler>::value) return i + 1;  // nothing to wait for
+    if (i >= skipTo) skipTo = empty ? nextSample(along, t0, dt, u, i, minDensity) : i + 1;
+#if defined(__CUDA_ARCH__)
+    if (together) return i + int(__reduce_min_sync(__activemask(), unsigned(skipTo - i)));
+#else
+    (void)together;
+#endif
+    return skipTo;
+}
+
 /// Calls f(Interval) for each part of the ray with t in [tmin, tmax] that is marched, in order,
 /// until f returns false: the field's one clipped segment, or (meshbounded fields, field.h) the
 /// inside intervals of its mesh within that segment.
@@ -225,22 +251,6 @@ struct NoLights {
     }
 };
 
-/// Whether a lane with a lit sample waiting (`pending`) marches its shadow rays now. On the CPU
-/// at once. On the GPU once every lane of the warp still marching has one waiting, so that the
-/// shadow rays (most of the work) run side by side: where only some lanes' samples are lit
-/// (12% of primary samples on the cloud grid, skipping off), a shadow ray marched at once
-/// keeps the warp's other lanes idle. Lanes without one take primary steps meanwhile.
-VDBM_HOSTDEV VDBM_FORCEINLINE bool shadowRaysNow(bool pending)
-{
-#if defined(__CUDA_ARCH__)
-    const unsigned marching = __activemask();
-    const unsigned waiting = __ballot_sync(marching, pending);  // every marching lane votes
-    return pending && waiting == marching;
-#else
-    return pending;
-#endif
-}
-
 /// Marches one primary ray with fixed steps per segment (march) or majorant-sized steps
 /// (adaptive). `key` seeds the jitter hash of this ray.
 template <Attenuation A, Estimator E = Estimator::March, class Density, class Lights = AllLights>
@@ -259,31 +269,24 @@ VDBM_HOSTDEV inline RaySample marchRay(const Density& density, const SceneView& 
     const auto along = alongRay(density, ray);
     uint64_t taken = 0;
     uint32_t stepBase = 0;  // steps of earlier segments: shadow-ray keys stay distinct
-    // A lit sample's shadow rays wait in `pending` (its position, weight and key) until
-    // shadowRaysNow says so: at once on the CPU, together with the other lanes' on the GPU.
-    // The sums are the same either way.
-    bool pending = false;
-    Vec3 pendingX{0.0f}, pendingWeight{0.0f};
-    uint32_t pendingKey = 0;
+    // Lanes advance together where lit samples march shadow rays (advance).
+    const bool together =
+        Lights::kAny && s.lightCount > 0 && (s.march.shadowSteps > 0 || s.march.shadowStepSize > 0.0f);
     // n steps over [t0, t0 + length]: a segment (march) or a majorant span (adaptive).
     const auto marchSteps = [&](float t0, float length, int n) {
         if (n <= 0) return true;
         const float dt = length / float(n);
         tr.begin(sigmaT, dt);
-        for (int i = 0; i < n || pending;) {
-            if (Lights::kAny && shadowRaysNow(pending)) {
-                const Vec3 inscatter = lights.template operator()<A, E>(
-                    density, s, pendingX, ray.dir, pendingKey, out.shadowSamples);
-                radiance += pendingWeight * inscatter;
-                pending = false;
-                continue;
-            }
-            if (pending) continue;  // waits for the other lanes (GPU)
+        int skipTo = 0;  // advance: samples before it are known to be empty
+        for (int i = 0; i < n;) {
             const float ti = t0 + (float(i) + u) * dt;
-            const float rho = along(ti);
-            ++taken;
-            if (!(rho > s.march.minDensity)) {
-                i = nextSample(along, t0, dt, u, i, s.march.minDensity);
+            const bool known = i < skipTo;  // known empty: only when lanes advance together
+            const float rho = known ? 0.0f : along(ti);
+            taken += known ? 0 : 1;
+            const bool empty = known || !(rho > s.march.minDensity);
+            const int next = advance(along, t0, dt, u, i, empty, s.march.minDensity, together, skipTo);
+            if (empty) {
+                i = next;
                 continue;
             }
             if (cutoff && transmittanceBelow(tr, s.march.cutoff, logInverseCutoff)) return false;
@@ -292,13 +295,13 @@ VDBM_HOSTDEV inline RaySample marchRay(const Density& density, const SceneView& 
                     grey ? Vec3(-expm1f(-sigmaT.x * rho * dt))
                          : Vec3(-expm1f(-sigmaT.x * rho * dt), -expm1f(-sigmaT.y * rho * dt),
                                 -expm1f(-sigmaT.z * rho * dt));
-                pendingX = ray.at(ti);
-                pendingWeight = tr.value() * stepAlpha * albedo;
-                pendingKey = hashCombine(key, stepBase + uint32_t(i) + 1u);
-                pending = true;
+                const Vec3 inscatter = lights.template operator()<A, E>(
+                    density, s, ray.at(ti), ray.dir, hashCombine(key, stepBase + uint32_t(i) + 1u),
+                    out.shadowSamples);
+                radiance += tr.value() * stepAlpha * albedo * inscatter;
             }
             tr.add(rho);
-            ++i;
+            i = next;
         }
         stepBase += uint32_t(n);
         return true;
