@@ -73,14 +73,17 @@ VDBM_HOSTDEV VDBM_FORCEINLINE int advance(const RaySampler& along, float t0, flo
                                           int i, bool empty, float minDensity, bool together,
                                           int& skipTo)
 {
-    if constexpr (!SkipsEmptySpace<RaySampler>::value) return i + 1;  // nothing to wait for
-    if (i >= skipTo) skipTo = empty ? nextSample(along, t0, dt, u, i, minDensity) : i + 1;
+    if constexpr (!SkipsEmptySpace<RaySampler>::value) {
+        return i + 1;  // nothing skipped, nothing to wait for
+    } else {
+        if (i >= skipTo) skipTo = empty ? nextSample(along, t0, dt, u, i, minDensity) : i + 1;
 #if defined(__CUDA_ARCH__)
-    if (together) return i + int(__reduce_min_sync(__activemask(), unsigned(skipTo - i)));
+        if (together) return i + int(__reduce_min_sync(__activemask(), unsigned(skipTo - i)));
 #else
-    (void)together;
+        (void)together;
 #endif
-    return skipTo;
+        return skipTo;
+    }
 }
 
 /// Calls f(Interval) for each part of the ray with t in [tmin, tmax] that is marched, in order,
@@ -176,8 +179,7 @@ VDBM_HOSTDEV inline Vec3 lightArriving(const Density& density, const SceneView& 
     } else {
         toLight = light.direction;
     }
-    const int m = s.march.shadowSteps;
-    if (m <= 0 && s.march.shadowStepSize <= 0.0f) return e;
+    if (!s.march.marchesShadowRays()) return e;
     const Ray shadow{x, toLight};
     const auto along = alongRay(density, shadow);
     if constexpr (isTracking(E))
@@ -212,7 +214,8 @@ VDBM_HOSTDEV inline Vec3 lightArriving(const Density& density, const SceneView& 
                 along, seg, maxComponent(s.medium.sigmaT()), s.march.stepDepth, minDensity,
                 [&] { return maxComponent(tr.value()); }, marchSteps);
         else
-            return marchSteps(seg.t0, seg.length, stepsFor(seg.length, m, s.march.shadowStepSize));
+            return marchSteps(seg.t0, seg.length,
+                              stepsFor(seg.length, s.march.shadowSteps, s.march.shadowStepSize));
     });
     samples += taken;
     return e * tr.value();
@@ -269,9 +272,8 @@ VDBM_HOSTDEV inline RaySample marchRay(const Density& density, const SceneView& 
     const auto along = alongRay(density, ray);
     uint64_t taken = 0;
     uint32_t stepBase = 0;  // steps of earlier segments: shadow-ray keys stay distinct
-    // Lanes advance together where lit samples march shadow rays (advance).
-    const bool together =
-        Lights::kAny && s.lightCount > 0 && (s.march.shadowSteps > 0 || s.march.shadowStepSize > 0.0f);
+    const bool lit = Lights::kAny && s.lightCount > 0;
+    const bool together = lit && s.march.marchesShadowRays();  // advance: lanes in step
     // n steps over [t0, t0 + length]: a segment (march) or a majorant span (adaptive).
     const auto marchSteps = [&](float t0, float length, int n) {
         if (n <= 0) return true;
@@ -290,7 +292,7 @@ VDBM_HOSTDEV inline RaySample marchRay(const Density& density, const SceneView& 
                 continue;
             }
             if (cutoff && transmittanceBelow(tr, s.march.cutoff, logInverseCutoff)) return false;
-            if (Lights::kAny && s.lightCount > 0) {
+            if (lit) {
                 const Vec3 stepAlpha =
                     grey ? Vec3(-expm1f(-sigmaT.x * rho * dt))
                          : Vec3(-expm1f(-sigmaT.x * rho * dt), -expm1f(-sigmaT.y * rho * dt),

@@ -136,6 +136,9 @@ struct MarchSettings {
                               ///< density cutoff; 0: only zero is empty)
     int spp = 1;          ///< samples per pixel
     uint32_t seed = 0;
+
+    /// Whether lit samples march shadow rays (else lights arrive unshadowed).
+    VDBM_HOSTDEV bool marchesShadowRays() const { return shadowSteps > 0 || shadowStepSize > 0.0f; }
 };
 
 /// Steps of a segment of length `len`: a count, or a step length when one is given.
