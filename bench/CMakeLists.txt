@@ -1,5 +1,9 @@
 # Benchmark drivers: no OpenImageIO, so they can be carried to the GPU machine.
-add_executable(vdbmarch_bench render_bench.cpp)
+if(VDBMARCH_CUDA)
+  add_executable(vdbmarch_bench render_bench.cpp copy_gpu.cu)
+else()
+  add_executable(vdbmarch_bench render_bench.cpp copy_gpu_stub.cpp)
+endif()
 target_link_libraries(vdbmarch_bench PRIVATE vdbmarch_march vdbmarch_volume)
 
 if(VDBMARCH_CUDA)

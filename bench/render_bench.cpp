@@ -3,7 +3,8 @@
 // render-bench.md and render-bench.csv into the folder given as the first argument.
 //
 //   vdbmarch_bench OUTDIR [--quick] [--no-cpu] [--grid FILE] [--max-seconds S]
-//                         [--gpu-row-seconds S] [--estimators] [--skip-table]
+//                         [--gpu-row-seconds S] [--cpu-row-seconds S] [--estimators]
+//                         [--skip-table]
 //
 // --estimators runs the estimator table instead (estimators.md/.csv): every estimator at
 // several costs on the grid and the procedural cloud (grey medium, one light), with its time
@@ -12,6 +13,7 @@
 //
 // --skip-table runs the skipping table instead (skipping.md/.csv): grid frames with and
 // without empty-space skipping (same images), on the GPU when there is one.
+#include "bench/copy_gpu.h"
 #include "march/render.h"
 #include "volume/volume.h"
 
@@ -74,7 +76,7 @@ DensitySpec proceduralCloud()
 struct Row {
     std::string field, res, strategy, note;
     int steps, shadow, lights;
-    double gpuMs = -1, cpuMs = -1;
+    double gpuMs = -1, kernelMs = -1, cpuMs = -1;
     uint64_t samples = 0, shadowSamples = 0;
     int registers = 0, localBytes = 0;
     double occupancy = 0;
@@ -326,7 +328,8 @@ int estimatorTable(const std::string& outDir, const DensitySpec& grid, const Den
 int main(int argc, char** argv)
 {
     const char* usage = "usage: vdbmarch_bench OUTDIR [--quick] [--no-cpu] [--grid FILE] "
-                        "[--max-seconds S] [--gpu-row-seconds S] [--estimators] [--skip-table]\n";
+                        "[--max-seconds S] [--gpu-row-seconds S] [--cpu-row-seconds S] "
+                        "[--estimators] [--skip-table]\n";
     if (argc >= 2 && (!std::strcmp(argv[1], "--help") || !std::strcmp(argv[1], "-h"))) {
         std::fputs(usage, stdout);
         return 0;
@@ -338,7 +341,7 @@ int main(int argc, char** argv)
     }
     const std::string outDir = argv[1];
     bool quick = false, cpu = true, estimators = false, skipping = false;
-    double maxSeconds = 420.0, gpuRowSeconds = 0.0;
+    double maxSeconds = 420.0, gpuRowSeconds = 0.0, cpuRowSeconds = 0.0;
     std::string gridPath = "data/grids/cloud.vdb";
     for (int i = 2; i < argc; ++i) {
         if (!std::strcmp(argv[i], "--quick"))
@@ -351,7 +354,9 @@ int main(int argc, char** argv)
             cpu = false;
         else if (!std::strcmp(argv[i], "--grid") && i + 1 < argc)
             gridPath = argv[++i];
-        else if ((!std::strcmp(argv[i], "--max-seconds") || !std::strcmp(argv[i], "--gpu-row-seconds")) &&
+        else if ((!std::strcmp(argv[i], "--max-seconds") ||
+                  !std::strcmp(argv[i], "--gpu-row-seconds") ||
+                  !std::strcmp(argv[i], "--cpu-row-seconds")) &&
                  i + 1 < argc) {
             char* end = nullptr;
             const double seconds = std::strtod(argv[i + 1], &end);
@@ -360,7 +365,9 @@ int main(int argc, char** argv)
                              argv[i + 1]);
                 return 2;
             }
-            (!std::strcmp(argv[i], "--max-seconds") ? maxSeconds : gpuRowSeconds) = seconds;
+            (!std::strcmp(argv[i], "--max-seconds")       ? maxSeconds
+             : !std::strcmp(argv[i], "--gpu-row-seconds") ? gpuRowSeconds
+                                                          : cpuRowSeconds) = seconds;
             ++i;
         } else {
             std::fprintf(stderr, "vdbmarch_bench: unknown argument '%s'\n", argv[i]);
@@ -378,6 +385,9 @@ int main(int argc, char** argv)
     if (!dev.available)
         std::fprintf(stderr, "vdbmarch_bench: %s: GPU columns stay empty\n", dev.reason.c_str());
     const double bandwidth = dev.available ? measureCudaBandwidth() : 0.0;
+    // What a 1920x1080 frame's copy back (16 bytes a pixel) can take, into each kind of memory.
+    const CopyBackRate copyBack =
+        dev.available ? measureCopyBack(size_t(1920) * 1080 * 16) : CopyBackRate{};
     const int cores = int(std::thread::hardware_concurrency());
 
     std::shared_ptr<LoadedGrid> grid;
@@ -402,9 +412,10 @@ int main(int argc, char** argv)
     // the warm-up, and its time predicts the full render's. A full render predicted to take
     // longer than these is not run (its row says so), nor is anything once the whole
     // benchmark passes --max-seconds: every row is a measurement, never an extrapolation.
-    // --gpu-row-seconds raises the GPU's (to measure the seed-paper worst case on the grid).
+    // --gpu-row-seconds raises the GPU's (to measure the seed-paper worst case on the grid),
+    // --cpu-row-seconds the CPU's (for GPU/CPU ratios of heavier rows).
     const double gpuMaxRun = gpuRowSeconds > 0.0 ? gpuRowSeconds : (quick ? 1.0 : 6.0);
-    const double cpuMaxRun = quick ? 1.0 : 4.0;
+    const double cpuMaxRun = cpuRowSeconds > 0.0 ? cpuRowSeconds : (quick ? 1.0 : 4.0);
 
     std::vector<Row> rows;
     std::map<std::string, double> cpuRate;  // slowest CPU samples/s seen, per field
@@ -412,32 +423,40 @@ int main(int argc, char** argv)
     // Rewritten after every row, so a run cut short still leaves its results.
     const auto writeResults = [&]() {
         std::ofstream csv(outDir + "/render-bench.csv");
-        csv << "field,resolution,steps,shadow_steps,lights,strategy,gpu_ms,cpu_ms,density_samples,"
-               "shadow_samples,gpu_gsamples_per_s,gpu_cpu_ratio,registers,local_bytes,occupancy,"
-               "note\n";
+        csv << "field,resolution,steps,shadow_steps,lights,strategy,gpu_ms,gpu_kernel_ms,cpu_ms,"
+               "density_samples,shadow_samples,gpu_gsamples_per_s,gpu_cpu_ratio,registers,"
+               "local_bytes,occupancy,note\n";
         std::ostringstream md;
         md << "# Render benchmark\n\n"
            << date << ", GPU: " << (dev.available ? dev.name : "none (" + dev.reason + ")")
            << (bandwidth > 0 ? ", device-to-device copy " + fmt("%.0f", bandwidth) + " GB/s" : "")
+           << (copyBack.pageableGBs > 0
+                   ? ", a 1920x1080 frame's copy to the host " +
+                         fmt("%.1f", copyBack.pageableGBs) + " GB/s (pageable memory, as renders "
+                         "copy), " + fmt("%.1f", copyBack.pinnedGBs) + " GB/s (pinned)"
+                   : "")
            << ", CPU: " << cores
            << " threads. Written by `vdbmarch_bench` (bench/render_bench.cpp). GPU ms: kernels "
               "and the copy back, after a warm-up render at 1/16 of the pixels (best of three under "
-              "0.5 s); samples: density "
+              "0.5 s); kernel ms: the kernels alone (CUDA events), of the same render; samples: density "
               "look-ups, primary + shadow; regs/spill/occ: the kernel's registers per thread, "
               "local memory bytes per thread, theoretical occupancy.\n\n"
-           << "| field | res | steps | shadow | lights | strategy | GPU ms | CPU ms | samples | "
-              "GPU G samples/s | GPU/CPU | regs/spill/occ | note |\n"
-           << "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |\n";
+           << "| field | res | steps | shadow | lights | strategy | GPU ms | kernel ms | CPU ms | "
+              "samples | GPU G samples/s | GPU/CPU | regs/spill/occ | note |\n"
+           << "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- "
+              "|\n";
         for (const Row& r : rows) {
             const double gs = r.gpuMs > 0 ? double(r.samples) / (r.gpuMs * 1e-3) / 1e9 : 0.0;
             const double ratio = r.gpuMs > 0 && r.cpuMs > 0 ? r.cpuMs / r.gpuMs : 0.0;
             csv << r.field << ',' << r.res << ',' << r.steps << ',' << r.shadow << ',' << r.lights
-                << ',' << r.strategy << ',' << r.gpuMs << ',' << r.cpuMs << ',' << r.samples << ','
+                << ',' << r.strategy << ',' << r.gpuMs << ',' << r.kernelMs << ',' << r.cpuMs
+                << ',' << r.samples << ','
                 << r.shadowSamples << ',' << gs << ',' << ratio << ',' << r.registers << ','
                 << r.localBytes << ',' << r.occupancy << ',' << csvField(r.note) << '\n';
             md << "| " << r.field << " | " << r.res << " | " << r.steps << " | " << r.shadow
                << " | " << r.lights << " | " << r.strategy << " | "
                << (r.gpuMs > 0 ? fmt("%.2f", r.gpuMs) : "-") << " | "
+               << (r.kernelMs > 0 ? fmt("%.2f", r.kernelMs) : "-") << " | "
                << (r.cpuMs > 0 ? fmt("%.1f", r.cpuMs) : "-") << " | "
                << (r.samples ? fmt("%.3g", double(r.samples)) : "-") << " | "
                << (gs > 0 ? fmt("%.1f", gs) : "-") << " | "
@@ -476,6 +495,7 @@ int main(int argc, char** argv)
             return double(r.w) * r.h / (double(j.width) * j.height);
         };
         std::string skipped;
+        double probeSamples = 0.0;  // a skipped GPU row's samples, from its probe
         if (since(benchStart) > maxSeconds) {
             row.note += (row.note.empty() ? "" : "; ") + std::string("not run: --max-seconds");
             rows.push_back(row);
@@ -486,7 +506,8 @@ int main(int argc, char** argv)
             // The probe's time scales by waves of resident threads, not by pixels: a probe
             // smaller than the device runs in about the time of its slowest thread (480x360
             // at 10000 steps was predicted at 7 s by pixels and took 0.21 s). A kernel's first
-            // launch also pays its loading, so a probe that predicts a skip is taken again.
+            // launch also pays its loading, so a probe that predicts a skip is taken again,
+            // unless it predicts ten times the limit (such probes took 10 s apiece).
             const int lanes = strategy == ShadowStrategy::PerLight ? perLightLanes(lights) : 1;
             const auto predict = [&](const RenderStats& probe) {
                 const double resident =
@@ -498,10 +519,16 @@ int main(int argc, char** argv)
                 return probe.seconds * waves(double(r.w) * r.h) /
                        waves(double(small.width) * small.height);
             };
-            double predicted = predict(renderCuda(spec, sized(4), image, strategy));
-            if (predicted > gpuMaxRun) predicted = predict(renderCuda(spec, sized(4), image, strategy));
+            RenderStats probe = renderCuda(spec, sized(4), image, strategy);
+            double predicted = predict(probe);
+            if (predicted > gpuMaxRun && predicted < 10 * gpuMaxRun) {
+                probe = renderCuda(spec, sized(4), image, strategy);
+                predicted = predict(probe);
+            }
             if (predicted > gpuMaxRun) {
                 skipped = "GPU not run: about " + fmt("%.0f", predicted) + " s";
+                // The CPU's prediction below reads the samples the full frame would take.
+                probeSamples = double(probe.densitySamples) * scaleUp(4);
             } else {
                 job.width = r.w, job.height = r.h;
                 // Renders under half a second: the best of three. (Run 4 timed one render per
@@ -513,6 +540,7 @@ int main(int argc, char** argv)
                     if (again.seconds < s.seconds) s = again;
                 }
                 row.gpuMs = s.seconds * 1e3;
+                row.kernelMs = s.kernelSeconds * 1e3;
                 row.samples = s.densitySamples;
                 row.shadowSamples = s.shadowSamples;
                 row.registers = s.registers;
@@ -524,7 +552,9 @@ int main(int argc, char** argv)
             // The GPU's sample count over the CPU's slowest rate yet bounds a long CPU render
             // without a probe; otherwise a probe at 1/256 of the pixels predicts it.
             double& rate = cpuRate[fieldName];
-            double predicted = row.samples && rate > 0 ? double(row.samples) / rate : 0.0;
+            // (A CPU probe of a row the GPU skipped took 65 s on an H200 host on 2026-12-16.)
+            const double samples = row.samples ? double(row.samples) : probeSamples;
+            double predicted = samples > 0 && rate > 0 ? samples / rate : 0.0;
             if (predicted < 3 * cpuMaxRun) {
                 const RenderStats probe = renderCpu(spec, sized(16), image);
                 predicted = probe.seconds * scaleUp(16);

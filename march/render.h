@@ -37,6 +37,7 @@ struct RenderStats {
     uint64_t shadowSamples = 0;
     double seconds = 0.0;       ///< rendering (CUDA: kernels and the copy back)
     double setupSeconds = 0.0;  ///< CUDA: device allocation and upload
+    double kernelSeconds = 0.0; ///< CUDA: the kernels alone (events around them)
     // CUDA: what the compiler and the occupancy calculator say of the kernel that ran.
     int registers = 0;        ///< registers per thread
     int localBytes = 0;       ///< local memory (spills) per thread
@@ -83,6 +84,10 @@ CudaDevice probeCuda();
 /// Device-to-device copy bandwidth of the first CUDA device in GB/s (bytes read + written over
 /// time), measured with a 1 GiB buffer; 0 when no device is available.
 double measureCudaBandwidth();
+
+/// Copies `count` floats from `src` to `dst` with every core (TBB): the CUDA backend's step from
+/// its page-locked stage into an Image.
+void copyWithAllCores(float* dst, const float* src, size_t count);
 
 /// Renders on the first CUDA device; throws std::runtime_error naming the CUDA call and the
 /// error when anything fails (no device, out of memory, a failed launch).

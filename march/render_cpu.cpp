@@ -1,5 +1,6 @@
 #include "march/render.h"
 
+#include <tbb/blocked_range.h>
 #include <tbb/blocked_range2d.h>
 #include <tbb/enumerable_thread_specific.h>
 #include <tbb/global_control.h>
@@ -7,6 +8,7 @@
 
 #include <atomic>
 #include <chrono>
+#include <cstring>
 #include <memory>
 #include <mutex>
 #include <stdexcept>
@@ -146,6 +148,16 @@ RenderStats renderCpu(const DensitySpec& density, const RenderJob& job, Image& i
     stats.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     if (progress) progress(1.0);
     return stats;
+}
+
+void copyWithAllCores(float* dst, const float* src, size_t count)
+{
+    constexpr size_t kPiece = size_t(1) << 16;  // floats a task: 256 KiB
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, count, kPiece),
+                      [&](const tbb::blocked_range<size_t>& r) {
+                          std::memcpy(dst + r.begin(), src + r.begin(),
+                                      (r.end() - r.begin()) * sizeof(float));
+                      });
 }
 
 }  // namespace vdbm

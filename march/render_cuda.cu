@@ -6,8 +6,10 @@
 
 #include <cuda_runtime.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cstdio>
+#include <mutex>
 #include <stdexcept>
 #include <string>
 
@@ -199,20 +201,137 @@ decltype(auto) dispatchDeviceField(const DensitySpec& spec, const GridField& dev
     return f(sumOfLeaves(spec.leaves));
 }
 
-/// Registers, spills and occupancy of the kernel about to run, into the render's stats.
-void kernelInfo(const void* kernel, RenderStats& stats)
+/// What the compiler and the occupancy calculator say of a kernel (device 0).
+struct KernelInfo {
+    int registers = 0, localBytes = 0;
+    int blocksPerSM = 0;     ///< resident blocks of kBlock threads per multiprocessor
+    double occupancy = 0.0;  ///< resident threads per SM / the SM's maximum
+};
+
+KernelInfo queryKernel(const void* kernel)
 {
     cudaFuncAttributes attr{};
     VDBM_CUDA_CHECK(cudaFuncGetAttributes(&attr, kernel));
-    int blocks = 0, device = 0, maxThreads = 0;
-    VDBM_CUDA_CHECK(cudaOccupancyMaxActiveBlocksPerMultiprocessor(&blocks, kernel, kBlock, 0));
+    KernelInfo k;
+    int device = 0, maxThreads = 0;
+    VDBM_CUDA_CHECK(
+        cudaOccupancyMaxActiveBlocksPerMultiprocessor(&k.blocksPerSM, kernel, kBlock, 0));
     VDBM_CUDA_CHECK(cudaGetDevice(&device));
     VDBM_CUDA_CHECK(
         cudaDeviceGetAttribute(&maxThreads, cudaDevAttrMaxThreadsPerMultiProcessor, device));
-    stats.registers = attr.numRegs;
-    stats.localBytes = int(attr.localSizeBytes);
-    stats.occupancy = maxThreads > 0 ? double(blocks * kBlock) / maxThreads : 0.0;
+    k.registers = attr.numRegs;
+    k.localBytes = int(attr.localSizeBytes);
+    k.occupancy = maxThreads > 0 ? double(k.blocksPerSM * kBlock) / maxThreads : 0.0;
+    return k;
 }
+
+/// Asked once per kernel and process: the queries cost more than a small frame's kernels.
+template <Attenuation A, Estimator E, class Field, class Lights, int G>
+const KernelInfo& kernelInfo()
+{
+    static const KernelInfo info =
+        queryKernel(reinterpret_cast<const void*>(renderKernel<A, E, Field, Lights, G>));
+    return info;
+}
+
+/// A pair of events around the render's kernels.
+struct KernelTimer {
+    cudaEvent_t start = nullptr, stop = nullptr;
+    KernelTimer()
+    {
+        VDBM_CUDA_CHECK(cudaEventCreate(&start));
+        VDBM_CUDA_CHECK(cudaEventCreate(&stop));
+    }
+    ~KernelTimer()
+    {
+        cudaEventDestroy(start);
+        cudaEventDestroy(stop);
+    }
+    double seconds() const
+    {
+        float ms = 0.0f;
+        VDBM_CUDA_CHECK(cudaEventElapsedTime(&ms, start, stop));
+        return 1e-3 * double(ms);
+    }
+    KernelTimer(const KernelTimer&) = delete;
+    KernelTimer& operator=(const KernelTimer&) = delete;
+};
+
+/// The frame's way back to the host. A copy into pageable memory (an Image's vector) ran at a
+/// quarter of the link's rate on an H100 host (a 1920x1080 frame: 14.1 GB/s, 54.9 GB/s into
+/// page-locked memory; docs/results/gpu.md, run 12), 2.5 of that frame's 6.6 ms without lights.
+/// So the frame comes back through a ring of page-locked slots kept for the process (32 MiB,
+/// whatever the frame's size): while the link fills one slot, every core copies the one before
+/// it into the Image. Where page-locked memory cannot be had, the plain copy.
+class FrameStage {
+public:
+    static FrameStage& get()
+    {
+        static FrameStage* stage = new FrameStage;  // kept to the process's end, never freed
+        return *stage;
+    }
+
+    void copy(float* host, const float4* device, size_t bytes)
+    {
+        std::lock_guard<std::mutex> lock(mMutex);
+        if (!ready()) {
+            VDBM_CUDA_CHECK(cudaMemcpy(host, device, bytes, cudaMemcpyDeviceToHost));
+            return;
+        }
+        // At least kSlots pieces, so that small frames overlap too; whole float4s each.
+        const size_t share = (bytes + kSlots - 1) / kSlots;
+        const size_t piece = std::min(kSlotBytes, (share + 15) / 16 * 16);
+        const size_t pieces = (bytes + piece - 1) / piece;
+        const auto issue = [&](size_t k) {
+            const size_t offset = k * piece, length = std::min(piece, bytes - offset);
+            const int slot = int(k % kSlots);
+            VDBM_CUDA_CHECK(cudaMemcpyAsync(mSlots[slot],
+                                            reinterpret_cast<const char*>(device) + offset,
+                                            length, cudaMemcpyDeviceToHost, 0));
+            VDBM_CUDA_CHECK(cudaEventRecord(mDone[slot], 0));
+        };
+        for (size_t k = 0; k < std::min(pieces, size_t(kSlots)); ++k) issue(k);
+        for (size_t k = 0; k < pieces; ++k) {
+            const size_t offset = k * piece, length = std::min(piece, bytes - offset);
+            const int slot = int(k % kSlots);
+            VDBM_CUDA_CHECK(cudaEventSynchronize(mDone[slot]));
+            copyWithAllCores(host + offset / sizeof(float), mSlots[slot], length / sizeof(float));
+            if (k + kSlots < pieces) issue(k + kSlots);
+        }
+    }
+
+private:
+    static constexpr int kSlots = 4;
+    static constexpr size_t kSlotBytes = size_t(8) << 20;
+
+    /// The slots and their events, made on first use; false (and the plain copy) if they
+    /// cannot be.
+    bool ready()
+    {
+        if (mTried) return mSlots[0] != nullptr;
+        mTried = true;
+        float* slots = nullptr;
+        if (cudaMallocHost(&slots, kSlots * kSlotBytes) != cudaSuccess) {
+            cudaGetLastError();
+            return false;
+        }
+        for (int i = 0; i < kSlots; ++i) {
+            if (cudaEventCreateWithFlags(&mDone[i], cudaEventDisableTiming) != cudaSuccess) {
+                cudaGetLastError();
+                for (int j = 0; j < i; ++j) cudaEventDestroy(mDone[j]);
+                cudaFreeHost(slots);
+                return false;
+            }
+            mSlots[i] = slots + i * (kSlotBytes / sizeof(float));
+        }
+        return true;
+    }
+
+    std::mutex mMutex;
+    bool mTried = false;
+    float* mSlots[kSlots] = {};
+    cudaEvent_t mDone[kSlots] = {};
+};
 
 }  // namespace
 
@@ -329,6 +448,7 @@ RenderStats renderCuda(const DensitySpec& density, const RenderJob& job, Image& 
     DeviceArray<float4> frame(pixels, "the framebuffer");
     DeviceArray<unsigned long long> counters(2, "the sample counters");
     VDBM_CUDA_CHECK(cudaMemset(counters.ptr, 0, 2 * sizeof(unsigned long long)));
+    KernelTimer timer;
     VDBM_CUDA_CHECK(cudaDeviceSynchronize());
 
     RenderStats stats;
@@ -344,6 +464,7 @@ RenderStats renderCuda(const DensitySpec& density, const RenderJob& job, Image& 
     const bool perLight = wantPerLight && job.march.estimator == Estimator::March;
     const int lanes = perLight ? perLightLanes(view.lightCount) : 1;
     const auto start = std::chrono::steady_clock::now();
+    VDBM_CUDA_CHECK(cudaEventRecord(timer.start));
     const bool specialize = job.specializeKernels;
     dispatchDeviceField(
         density, deviceGrid, deviceBounds, specialize,
@@ -356,7 +477,10 @@ RenderStats renderCuda(const DensitySpec& density, const RenderJob& job, Image& 
                     const auto launch = [&](auto g) {
                         constexpr int G = decltype(g)::value;
                         const auto kernel = renderKernel<decltype(a)::value, E, Field, Lights, G>;
-                        kernelInfo(reinterpret_cast<const void*>(kernel), stats);
+                        const KernelInfo& info = kernelInfo<decltype(a)::value, E, Field, Lights, G>();
+                        stats.registers = info.registers;
+                        stats.localBytes = info.localBytes;
+                        stats.occupancy = info.occupancy;
                         // Bands of about 2^20 threads: progress between them, and no launch
                         // long enough to trip a display watchdog.
                         // The bands count pixels in tile order (tiledPixel).
@@ -385,12 +509,13 @@ RenderStats renderCuda(const DensitySpec& density, const RenderJob& job, Image& 
             });
             return 0;
         });
-    VDBM_CUDA_CHECK(cudaDeviceSynchronize());
+    VDBM_CUDA_CHECK(cudaEventRecord(timer.stop));
+    // While the kernels run: a new Image's memory is zeroed here, not after them.
     image.width = job.width;
     image.height = job.height;
     image.rgba.resize(pixels * 4);
-    VDBM_CUDA_CHECK(
-        cudaMemcpy(image.rgba.data(), frame.ptr, pixels * sizeof(float4), cudaMemcpyDeviceToHost));
+    VDBM_CUDA_CHECK(cudaEventSynchronize(timer.stop));
+    FrameStage::get().copy(image.rgba.data(), frame.ptr, pixels * sizeof(float4));
     unsigned long long counts[2] = {0, 0};
     VDBM_CUDA_CHECK(cudaMemcpy(counts, counters.ptr, sizeof counts, cudaMemcpyDeviceToHost));
     const auto end = std::chrono::steady_clock::now();
@@ -404,6 +529,7 @@ RenderStats renderCuda(const DensitySpec& density, const RenderJob& job, Image& 
     stats.densitySamples = counts[0] + counts[1];
     stats.shadowSamples = counts[1];
     stats.seconds = std::chrono::duration<double>(end - start).count();
+    stats.kernelSeconds = timer.seconds();
     stats.setupSeconds = std::chrono::duration<double>(start - setupStart).count();
     return stats;
 }

@@ -8,6 +8,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdlib>
 #include <filesystem>
@@ -320,6 +321,34 @@ TEST(Gpu, ImageSidesOffTheTileMatchCpu)
             expectParity(cpu, gpu, 1e-4, what);
             EXPECT_EQ(cs.densitySamples, gs.densitySamples) << what;
         }
+}
+
+/// The frame comes back through a ring of four 8 MiB page-locked slots (render_cuda.cu,
+/// FrameStage): a 2600 x 1000 frame (41.6 MB) takes six pieces, two rounds of the ring, and
+/// must arrive whole and in order; a smaller frame into the same Image afterwards too.
+TEST(Gpu, FramesLargerThanTheCopyStageComeBackWhole)
+{
+    REQUIRE_CUDA();
+    const DensitySpec spec = cloudGridSpec();
+    RenderJob job = parityJob();
+    job.width = 2600, job.height = 1000;
+    job.march.steps = 12;
+    job.march.shadowSteps = 3;
+    Image cpu, gpu;
+    // NaN where the copy might leave a piece out (the Image's memory is reused as it is).
+    gpu.rgba.assign(size_t(2600) * 1000 * 4, std::nanf(""));
+    const RenderStats cs = renderCpu(spec, job, cpu);
+    const RenderStats gs = renderCuda(spec, job, gpu);
+    ASSERT_EQ(gpu.rgba.size(), size_t(2600) * 1000 * 4);
+    expectParity(cpu, gpu, 1e-4, "2600x1000");
+    EXPECT_EQ(cs.densitySamples, gs.densitySamples);
+    job.width = 93, job.height = 51;
+    Image small;
+    renderCpu(spec, job, small);
+    std::fill(gpu.rgba.begin(), gpu.rgba.end(), std::nanf(""));
+    renderCuda(spec, job, gpu);
+    ASSERT_EQ(gpu.rgba.size(), size_t(93) * 51 * 4);
+    expectParity(small, gpu, 1e-4, "93x51 into the same Image");
 }
 
 TEST(Gpu, ProceduralRenderMatchesCpu)

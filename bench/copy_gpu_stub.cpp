@@ -1,0 +1,8 @@
+// The frame's copy-back measure in a build without CUDA: nothing to measure.
+#include "bench/copy_gpu.h"
+
+namespace vdbm {
+
+CopyBackRate measureCopyBack(size_t) { return {}; }
+
+}  // namespace vdbm
