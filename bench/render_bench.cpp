@@ -76,7 +76,7 @@ DensitySpec proceduralCloud()
 struct Row {
     std::string field, res, strategy, note;
     int steps, shadow, lights;
-    double gpuMs = -1, kernelMs = -1, cpuMs = -1;
+    double gpuMs = -1, kernelMs = -1, launchMs = -1, copyMs = -1, cpuMs = -1;
     uint64_t samples = 0, shadowSamples = 0;
     int registers = 0, localBytes = 0;
     double occupancy = 0;
@@ -423,9 +423,9 @@ int main(int argc, char** argv)
     // Rewritten after every row, so a run cut short still leaves its results.
     const auto writeResults = [&]() {
         std::ofstream csv(outDir + "/render-bench.csv");
-        csv << "field,resolution,steps,shadow_steps,lights,strategy,gpu_ms,gpu_kernel_ms,cpu_ms,"
-               "density_samples,shadow_samples,gpu_gsamples_per_s,gpu_cpu_ratio,registers,"
-               "local_bytes,occupancy,note\n";
+        csv << "field,resolution,steps,shadow_steps,lights,strategy,gpu_ms,gpu_kernel_ms,"
+               "gpu_launch_ms,gpu_copy_ms,cpu_ms,density_samples,shadow_samples,"
+               "gpu_gsamples_per_s,gpu_cpu_ratio,registers,local_bytes,occupancy,note\n";
         std::ostringstream md;
         md << "# Render benchmark\n\n"
            << date << ", GPU: " << (dev.available ? dev.name : "none (" + dev.reason + ")")
@@ -438,18 +438,20 @@ int main(int argc, char** argv)
            << ", CPU: " << cores
            << " threads. Written by `vdbmarch_bench` (bench/render_bench.cpp). GPU ms: kernels "
               "and the copy back, after a warm-up render at 1/16 of the pixels (best of three under "
-              "0.5 s); kernel ms: the kernels alone (CUDA events), of the same render; samples: density "
+              "0.5 s); kernel ms: the kernels alone (CUDA events), of the same render; copy ms: the frame's copy "
+              "back after them (the CSV also has the host's time issuing the launches); samples: density "
               "look-ups, primary + shadow; regs/spill/occ: the kernel's registers per thread, "
               "local memory bytes per thread, theoretical occupancy.\n\n"
-           << "| field | res | steps | shadow | lights | strategy | GPU ms | kernel ms | CPU ms | "
-              "samples | GPU G samples/s | GPU/CPU | regs/spill/occ | note |\n"
+           << "| field | res | steps | shadow | lights | strategy | GPU ms | kernel ms | copy ms | "
+              "CPU ms | samples | GPU G samples/s | GPU/CPU | regs/spill/occ | note |\n"
            << "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- "
-              "|\n";
+              "| --- |\n";
         for (const Row& r : rows) {
             const double gs = r.gpuMs > 0 ? double(r.samples) / (r.gpuMs * 1e-3) / 1e9 : 0.0;
             const double ratio = r.gpuMs > 0 && r.cpuMs > 0 ? r.cpuMs / r.gpuMs : 0.0;
             csv << r.field << ',' << r.res << ',' << r.steps << ',' << r.shadow << ',' << r.lights
-                << ',' << r.strategy << ',' << r.gpuMs << ',' << r.kernelMs << ',' << r.cpuMs
+                << ',' << r.strategy << ',' << r.gpuMs << ',' << r.kernelMs << ',' << r.launchMs << ','
+                << r.copyMs << ',' << r.cpuMs
                 << ',' << r.samples << ','
                 << r.shadowSamples << ',' << gs << ',' << ratio << ',' << r.registers << ','
                 << r.localBytes << ',' << r.occupancy << ',' << csvField(r.note) << '\n';
@@ -457,6 +459,7 @@ int main(int argc, char** argv)
                << " | " << r.lights << " | " << r.strategy << " | "
                << (r.gpuMs > 0 ? fmt("%.2f", r.gpuMs) : "-") << " | "
                << (r.kernelMs > 0 ? fmt("%.2f", r.kernelMs) : "-") << " | "
+               << (r.copyMs > 0 ? fmt("%.2f", r.copyMs) : "-") << " | "
                << (r.cpuMs > 0 ? fmt("%.1f", r.cpuMs) : "-") << " | "
                << (r.samples ? fmt("%.3g", double(r.samples)) : "-") << " | "
                << (gs > 0 ? fmt("%.1f", gs) : "-") << " | "
@@ -541,6 +544,8 @@ int main(int argc, char** argv)
                 }
                 row.gpuMs = s.seconds * 1e3;
                 row.kernelMs = s.kernelSeconds * 1e3;
+                row.launchMs = s.launchSeconds * 1e3;
+                row.copyMs = s.copySeconds * 1e3;
                 row.samples = s.densitySamples;
                 row.shadowSamples = s.shadowSamples;
                 row.registers = s.registers;

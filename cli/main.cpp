@@ -129,7 +129,10 @@ std::string statsJson(const RenderStats& stats, const Scene& scene)
     j["shadow_samples"] = stats.shadowSamples;
     j["seconds"] = stats.seconds;
     j["setup_seconds"] = stats.setupSeconds;
-    if (stats.backend == "cuda") j["kernel_seconds"] = stats.kernelSeconds;
+    if (stats.backend == "cuda") {
+        j["kernel_seconds"] = stats.kernelSeconds;
+        j["copy_seconds"] = stats.copySeconds;
+    }
     j["samples_per_second"] =
         stats.seconds > 0 ? double(stats.densitySamples) / stats.seconds : 0.0;
     return j.dump(2) + "\n";

@@ -38,6 +38,8 @@ struct RenderStats {
     double seconds = 0.0;       ///< rendering (CUDA: kernels and the copy back)
     double setupSeconds = 0.0;  ///< CUDA: device allocation and upload
     double kernelSeconds = 0.0; ///< CUDA: the kernels alone (events around them)
+    double launchSeconds = 0.0; ///< CUDA: the host's time issuing the launches
+    double copySeconds = 0.0;   ///< CUDA: the frame's copy back, after the kernels ended
     // CUDA: what the compiler and the occupancy calculator say of the kernel that ran.
     int registers = 0;        ///< registers per thread
     int localBytes = 0;       ///< local memory (spills) per thread

@@ -509,13 +509,16 @@ RenderStats renderCuda(const DensitySpec& density, const RenderJob& job, Image& 
             });
             return 0;
         });
+    const auto launched = std::chrono::steady_clock::now();
     VDBM_CUDA_CHECK(cudaEventRecord(timer.stop));
     // While the kernels run: a new Image's memory is zeroed here, not after them.
     image.width = job.width;
     image.height = job.height;
     image.rgba.resize(pixels * 4);
     VDBM_CUDA_CHECK(cudaEventSynchronize(timer.stop));
+    const auto finished = std::chrono::steady_clock::now();
     FrameStage::get().copy(image.rgba.data(), frame.ptr, pixels * sizeof(float4));
+    const auto copied = std::chrono::steady_clock::now();
     unsigned long long counts[2] = {0, 0};
     VDBM_CUDA_CHECK(cudaMemcpy(counts, counters.ptr, sizeof counts, cudaMemcpyDeviceToHost));
     const auto end = std::chrono::steady_clock::now();
@@ -528,9 +531,14 @@ RenderStats renderCuda(const DensitySpec& density, const RenderJob& job, Image& 
         stats.device += lanes > 1 ? " (auto)" : ", inline (auto)";
     stats.densitySamples = counts[0] + counts[1];
     stats.shadowSamples = counts[1];
-    stats.seconds = std::chrono::duration<double>(end - start).count();
+    const auto seconds = [](auto from, auto to) {
+        return std::chrono::duration<double>(to - from).count();
+    };
+    stats.seconds = seconds(start, end);
     stats.kernelSeconds = timer.seconds();
-    stats.setupSeconds = std::chrono::duration<double>(start - setupStart).count();
+    stats.launchSeconds = seconds(start, launched);
+    stats.copySeconds = seconds(finished, copied);
+    stats.setupSeconds = seconds(setupStart, start);
     return stats;
 }
 
