@@ -35,7 +35,11 @@ CopyBackRate measureCopyBack(size_t bytes)
         cudaGetLastError();
         return r;
     }
-    cudaMemset(device, 0, bytes);
+    if (cudaMemset(device, 0, bytes) != cudaSuccess) {
+        cudaGetLastError();
+        cudaFree(device);
+        return r;
+    }
     std::vector<char> pageable(bytes, 1);  // touched, as a reused Image's pages are
     r.pageableGBs = bestRate(pageable.data(), device, bytes);
     void* pinned = nullptr;

@@ -432,16 +432,17 @@ int main(int argc, char** argv)
            << (bandwidth > 0 ? ", device-to-device copy " + fmt("%.0f", bandwidth) + " GB/s" : "")
            << (copyBack.pageableGBs > 0
                    ? ", a 1920x1080 frame's copy to the host " +
-                         fmt("%.1f", copyBack.pageableGBs) + " GB/s (pageable memory, as renders "
-                         "copy), " + fmt("%.1f", copyBack.pinnedGBs) + " GB/s (pinned)"
+                         fmt("%.1f", copyBack.pageableGBs) + " GB/s into pageable memory, " +
+                         fmt("%.1f", copyBack.pinnedGBs) + " GB/s into pinned memory"
                    : "")
            << ", CPU: " << cores
            << " threads. Written by `vdbmarch_bench` (bench/render_bench.cpp). GPU ms: kernels "
               "and the copy back, after a warm-up render at 1/16 of the pixels (best of three under "
-              "0.5 s); kernel ms: the kernels alone (CUDA events), of the same render; copy ms: the frame's copy "
-              "back after them (the CSV also has the host's time issuing the launches); samples: density "
-              "look-ups, primary + shadow; regs/spill/occ: the kernel's registers per thread, "
-              "local memory bytes per thread, theoretical occupancy.\n\n"
+              "0.5 s); kernel ms: the kernels alone (CUDA events), of the same render; copy ms: "
+              "the frame's copy back after them (the CSV also has the host's time issuing the "
+              "launches); samples: density look-ups, primary + shadow; regs/spill/occ: the "
+              "kernel's registers per thread, local memory bytes per thread, theoretical "
+              "occupancy.\n\n"
            << "| field | res | steps | shadow | lights | strategy | GPU ms | kernel ms | copy ms | "
               "CPU ms | samples | GPU G samples/s | GPU/CPU | regs/spill/occ | note |\n"
            << "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- "

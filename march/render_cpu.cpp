@@ -153,11 +153,10 @@ RenderStats renderCpu(const DensitySpec& density, const RenderJob& job, Image& i
 void copyWithAllCores(float* dst, const float* src, size_t count)
 {
     constexpr size_t kPiece = size_t(1) << 16;  // floats a task: 256 KiB
-    tbb::parallel_for(tbb::blocked_range<size_t>(0, count, kPiece),
-                      [&](const tbb::blocked_range<size_t>& r) {
-                          std::memcpy(dst + r.begin(), src + r.begin(),
-                                      (r.end() - r.begin()) * sizeof(float));
-                      });
+    tbb::parallel_for(
+        tbb::blocked_range<size_t>(0, count, kPiece), [&](const tbb::blocked_range<size_t>& r) {
+            std::memcpy(dst + r.begin(), src + r.begin(), (r.end() - r.begin()) * sizeof(float));
+        });
 }
 
 }  // namespace vdbm

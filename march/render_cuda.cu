@@ -286,8 +286,8 @@ public:
             const size_t offset = k * piece, length = std::min(piece, bytes - offset);
             const int slot = int(k % kSlots);
             VDBM_CUDA_CHECK(cudaMemcpyAsync(mSlots[slot],
-                                            reinterpret_cast<const char*>(device) + offset,
-                                            length, cudaMemcpyDeviceToHost, 0));
+                                            reinterpret_cast<const char*>(device) + offset, length,
+                                            cudaMemcpyDeviceToHost, 0));
             VDBM_CUDA_CHECK(cudaEventRecord(mDone[slot], 0));
         };
         for (size_t k = 0; k < std::min(pieces, size_t(kSlots)); ++k) issue(k);
@@ -476,8 +476,9 @@ RenderStats renderCuda(const DensitySpec& density, const RenderJob& job, Image& 
                     using Lights = decltype(l);
                     const auto launch = [&](auto g) {
                         constexpr int G = decltype(g)::value;
-                        const auto kernel = renderKernel<decltype(a)::value, E, Field, Lights, G>;
-                        const KernelInfo& info = kernelInfo<decltype(a)::value, E, Field, Lights, G>();
+                        constexpr Attenuation A = decltype(a)::value;
+                        const auto kernel = renderKernel<A, E, Field, Lights, G>;
+                        const KernelInfo& info = kernelInfo<A, E, Field, Lights, G>();
                         stats.registers = info.registers;
                         stats.localBytes = info.localBytes;
                         stats.occupancy = info.occupancy;
