@@ -6,6 +6,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <vector>
 
 namespace vdbm {
 namespace {
@@ -131,6 +132,21 @@ TEST(Render, RejectsAbsurdJobs)
     job = RenderJob{};
     job.camera.up = job.camera.lookAt - job.camera.position;
     EXPECT_THROW(renderCpu(spec, job, image), std::invalid_argument);
+}
+
+/// The CUDA backend's step from its pinned stage into an Image: every value lands where it
+/// belongs, for counts below, at and across the 2^16-float pieces the copy is split into.
+TEST(Render, CopyWithAllCoresCopiesEveryValue)
+{
+    for (size_t count :
+         {size_t(0), size_t(1), size_t(65535), size_t(65536), size_t(65536 * 3 + 7)}) {
+        std::vector<float> src(count), dst(count + 1, -1.0f);
+        for (size_t i = 0; i < count; ++i) src[i] = float(i) * 0.5f + 1.0f;
+        copyWithAllCores(dst.data(), src.data(), count);
+        for (size_t i = 0; i < count; ++i)
+            ASSERT_EQ(dst[i], src[i]) << "value " << i << " of " << count;
+        EXPECT_EQ(dst[count], -1.0f) << "written past the end, count " << count;
+    }
 }
 
 }  // namespace
