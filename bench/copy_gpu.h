@@ -1,5 +1,6 @@
 // The render benchmark's measure of the frame's copy back: device to host, into pageable
-// memory (what the CUDA backend copies into: the Image's vector) and into pinned memory.
+// memory (an Image's vector) and into pinned memory (what the CUDA backend's FrameStage copies
+// through).
 #pragma once
 
 #include <cstddef>

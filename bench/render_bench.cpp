@@ -451,9 +451,8 @@ int main(int argc, char** argv)
             const double gs = r.gpuMs > 0 ? double(r.samples) / (r.gpuMs * 1e-3) / 1e9 : 0.0;
             const double ratio = r.gpuMs > 0 && r.cpuMs > 0 ? r.cpuMs / r.gpuMs : 0.0;
             csv << r.field << ',' << r.res << ',' << r.steps << ',' << r.shadow << ',' << r.lights
-                << ',' << r.strategy << ',' << r.gpuMs << ',' << r.kernelMs << ',' << r.launchMs << ','
-                << r.copyMs << ',' << r.cpuMs
-                << ',' << r.samples << ','
+                << ',' << r.strategy << ',' << r.gpuMs << ',' << r.kernelMs << ',' << r.launchMs
+                << ',' << r.copyMs << ',' << r.cpuMs << ',' << r.samples << ','
                 << r.shadowSamples << ',' << gs << ',' << ratio << ',' << r.registers << ','
                 << r.localBytes << ',' << r.occupancy << ',' << csvField(r.note) << '\n';
             md << "| " << r.field << " | " << r.res << " | " << r.steps << " | " << r.shadow

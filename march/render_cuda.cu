@@ -204,7 +204,6 @@ decltype(auto) dispatchDeviceField(const DensitySpec& spec, const GridField& dev
 /// What the compiler and the occupancy calculator say of a kernel (device 0).
 struct KernelInfo {
     int registers = 0, localBytes = 0;
-    int blocksPerSM = 0;     ///< resident blocks of kBlock threads per multiprocessor
     double occupancy = 0.0;  ///< resident threads per SM / the SM's maximum
 };
 
@@ -212,16 +211,15 @@ KernelInfo queryKernel(const void* kernel)
 {
     cudaFuncAttributes attr{};
     VDBM_CUDA_CHECK(cudaFuncGetAttributes(&attr, kernel));
-    KernelInfo k;
-    int device = 0, maxThreads = 0;
-    VDBM_CUDA_CHECK(
-        cudaOccupancyMaxActiveBlocksPerMultiprocessor(&k.blocksPerSM, kernel, kBlock, 0));
+    int blocks = 0, device = 0, maxThreads = 0;
+    VDBM_CUDA_CHECK(cudaOccupancyMaxActiveBlocksPerMultiprocessor(&blocks, kernel, kBlock, 0));
     VDBM_CUDA_CHECK(cudaGetDevice(&device));
     VDBM_CUDA_CHECK(
         cudaDeviceGetAttribute(&maxThreads, cudaDevAttrMaxThreadsPerMultiProcessor, device));
+    KernelInfo k;
     k.registers = attr.numRegs;
     k.localBytes = int(attr.localSizeBytes);
-    k.occupancy = maxThreads > 0 ? double(k.blocksPerSM * kBlock) / maxThreads : 0.0;
+    k.occupancy = maxThreads > 0 ? double(blocks * kBlock) / maxThreads : 0.0;
     return k;
 }
 
@@ -282,20 +280,20 @@ public:
         const size_t share = (bytes + kSlots - 1) / kSlots;
         const size_t piece = std::min(kSlotBytes, (share + 15) / 16 * 16);
         const size_t pieces = (bytes + piece - 1) / piece;
+        const auto length = [&](size_t k) { return std::min(piece, bytes - k * piece); };
         const auto issue = [&](size_t k) {
-            const size_t offset = k * piece, length = std::min(piece, bytes - offset);
             const int slot = int(k % kSlots);
             VDBM_CUDA_CHECK(cudaMemcpyAsync(mSlots[slot],
-                                            reinterpret_cast<const char*>(device) + offset, length,
-                                            cudaMemcpyDeviceToHost, 0));
+                                            reinterpret_cast<const char*>(device) + k * piece,
+                                            length(k), cudaMemcpyDeviceToHost, 0));
             VDBM_CUDA_CHECK(cudaEventRecord(mDone[slot], 0));
         };
         for (size_t k = 0; k < std::min(pieces, size_t(kSlots)); ++k) issue(k);
         for (size_t k = 0; k < pieces; ++k) {
-            const size_t offset = k * piece, length = std::min(piece, bytes - offset);
             const int slot = int(k % kSlots);
             VDBM_CUDA_CHECK(cudaEventSynchronize(mDone[slot]));
-            copyWithAllCores(host + offset / sizeof(float), mSlots[slot], length / sizeof(float));
+            copyWithAllCores(host + k * piece / sizeof(float), mSlots[slot],
+                             length(k) / sizeof(float));
             if (k + kSlots < pieces) issue(k + kSlots);
         }
     }
