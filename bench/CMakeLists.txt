@@ -23,3 +23,7 @@ if(benchmark_FOUND)
   add_executable(vdbmarch_gbench attenuation_gbench.cpp)
   target_link_libraries(vdbmarch_gbench PRIVATE vdbmarch_march benchmark::benchmark_main)
 endif()
+
+# The warp model (bench/NOTES.md): SIMT, block and drain losses estimated from the CPU's rays.
+add_executable(vdbmarch_warp_model warp_model.cpp)
+target_link_libraries(vdbmarch_warp_model PRIVATE vdbmarch_march vdbmarch_volume)

@@ -4,7 +4,7 @@
 //
 //   vdbmarch_bench OUTDIR [--quick] [--no-cpu] [--grid FILE] [--max-seconds S]
 //                         [--gpu-row-seconds S] [--cpu-row-seconds S] [--estimators]
-//                         [--skip-table]
+//                         [--skip-table] [--lanes-sweep]
 //
 // --estimators runs the estimator table instead (estimators.md/.csv): every estimator at
 // several costs on the grid and the procedural cloud (grey medium, one light), with its time
@@ -13,6 +13,10 @@
 //
 // --skip-table runs the skipping table instead (skipping.md/.csv): grid frames with and
 // without empty-space skipping (same images), on the GPU when there is one.
+//
+// --lanes-sweep runs only the lanes sweep (into render-bench.md/.csv): grid rows with one to
+// four lights, inline against per-light with 2, 4 and 8 lanes a pixel (RenderJob::shadowLanes).
+#include "bench/bench_scene.h"
 #include "bench/copy_gpu.h"
 #include "march/render.h"
 #include "volume/volume.h"
@@ -32,46 +36,13 @@
 #include <sstream>
 #include <string>
 #include <thread>
+#include <tuple>
 #include <vector>
 
 using namespace vdbm;
+using namespace vdbm::bench;
 
 namespace {
-
-std::vector<Light> makeLights(int n)
-{
-    std::vector<Light> lights;
-    for (int i = 0; i < n; ++i) {
-        const float a = 6.2831853f * float(i) / float(n);
-        Light l;
-        if (i % 2 == 0) {
-            l.type = LightType::Directional;
-            l.direction = normalize(Vec3(std::cos(a), 0.8f, std::sin(a)));
-            l.intensity = 5.0f / float(n);
-        } else {
-            l.type = LightType::Point;
-            l.position = Vec3(2.0f * std::cos(a), -0.5f, 2.0f * std::sin(a));
-            l.intensity = 3.0f / float(n);
-        }
-        lights.push_back(l);
-    }
-    return lights;
-}
-
-DensitySpec proceduralCloud()
-{
-    FieldLeaf n;
-    n.kind = FieldKind::Noise;
-    n.noise.radii = Vec3(1.4f, 0.75f, 1.0f);
-    n.noise.frequency = 1.3f;
-    n.noise.amplitude = 0.6f;
-    n.noise.threshold = 0.35f;
-    n.noise.warp = 0.35f;
-    n.noise.seed = 7;
-    DensitySpec spec;
-    spec.leaves.push_back(n);
-    return spec;
-}
 
 struct Row {
     std::string field, res, strategy, note;
@@ -150,22 +121,6 @@ int writeTable(const std::string& outDir, const std::string& name, const std::st
     }
     std::printf("%s", md.c_str());
     return 0;
-}
-
-/// The benchmark's camera and medium (the data/ cloud seen from the front, sigma_t 14.4).
-RenderJob benchJob(int width, int height, int lights)
-{
-    RenderJob job;
-    job.width = width;
-    job.height = height;
-    job.camera.position = Vec3(0.0f, 0.3f, 4.2f);
-    job.camera.lookAt = Vec3(0.0f);
-    job.camera.fovDegrees = 42.0f;
-    job.medium.sigmaA = Vec3(0.4f);
-    job.medium.sigmaS = Vec3(14.0f);  // grey: delta tracking renders it
-    job.medium.g = 0.4f;
-    job.lights = makeLights(lights);
-    return job;
 }
 
 /// Largest difference between two images' values (sizes equal).
@@ -329,7 +284,7 @@ int main(int argc, char** argv)
 {
     const char* usage = "usage: vdbmarch_bench OUTDIR [--quick] [--no-cpu] [--grid FILE] "
                         "[--max-seconds S] [--gpu-row-seconds S] [--cpu-row-seconds S] "
-                        "[--estimators] [--skip-table]\n";
+                        "[--estimators] [--skip-table] [--lanes-sweep]\n";
     if (argc >= 2 && (!std::strcmp(argv[1], "--help") || !std::strcmp(argv[1], "-h"))) {
         std::fputs(usage, stdout);
         return 0;
@@ -340,7 +295,7 @@ int main(int argc, char** argv)
         return 2;
     }
     const std::string outDir = argv[1];
-    bool quick = false, cpu = true, estimators = false, skipping = false;
+    bool quick = false, cpu = true, estimators = false, skipping = false, lanesSweep = false;
     double maxSeconds = 420.0, gpuRowSeconds = 0.0, cpuRowSeconds = 0.0;
     std::string gridPath = "data/grids/cloud.vdb";
     for (int i = 2; i < argc; ++i) {
@@ -350,6 +305,8 @@ int main(int argc, char** argv)
             estimators = true;
         else if (!std::strcmp(argv[i], "--skip-table"))
             skipping = true;
+        else if (!std::strcmp(argv[i], "--lanes-sweep"))
+            lanesSweep = true;
         else if (!std::strcmp(argv[i], "--no-cpu"))
             cpu = false;
         else if (!std::strcmp(argv[i], "--grid") && i + 1 < argc)
@@ -475,14 +432,17 @@ int main(int argc, char** argv)
 
     auto run = [&](const std::string& fieldName, const DensitySpec& spec, Res r, int steps,
                    int shadow, int lights, ShadowStrategy strategy, bool specialize,
-                   const std::string& note) {
+                   const std::string& note, int shadowLanes = 0) {
         RenderJob job = benchJob(r.w, r.h, lights);
         job.march.steps = steps;
         job.march.shadowSteps = shadow;
         job.specializeKernels = specialize;
+        job.shadowLanes = shadowLanes;
         Row row{fieldName,
                 std::to_string(r.w) + "x" + std::to_string(r.h),
-                strategy == ShadowStrategy::PerLight ? "per-light" : "inline",
+                strategy == ShadowStrategy::PerLight
+                    ? "per-light" + (shadowLanes ? " " + std::to_string(shadowLanes) + " lanes" : "")
+                    : "inline",
                 note,
                 steps,
                 shadow,
@@ -511,7 +471,9 @@ int main(int argc, char** argv)
             // at 10000 steps was predicted at 7 s by pixels and took 0.21 s). A kernel's first
             // launch also pays its loading, so a probe that predicts a skip is taken again,
             // unless it predicts ten times the limit (such probes took 10 s apiece).
-            const int lanes = strategy == ShadowStrategy::PerLight ? perLightLanes(lights) : 1;
+            const int lanes = strategy != ShadowStrategy::PerLight ? 1
+                              : shadowLanes > 0                     ? shadowLanes
+                                                                    : perLightLanes(lights);
             const auto predict = [&](const RenderStats& probe) {
                 const double resident =
                     std::max(1.0, probe.occupancy * 2048.0 * std::max(1, dev.multiprocessors));
@@ -589,6 +551,24 @@ int main(int argc, char** argv)
                      row.registers, row.note.c_str());
     };
 
+    if (lanesSweep) {
+        // Lanes a pixel for the per-light strategy (job.shadowLanes): with more lanes than
+        // lights, each light's shadow rays are shared by several lanes (bench/NOTES.md).
+        for (Res r : {Res{480, 270}, Res{1920, 1080}})
+            for (auto [steps, shadow, lights] : {std::tuple{100, 10, 1}, std::tuple{1000, 10, 1},
+                                                 std::tuple{100, 100, 1}, std::tuple{1000, 100, 1},
+                                                 std::tuple{100, 10, 2}, std::tuple{1000, 10, 4}}) {
+                if (r.w > 480 && steps * shadow > 1000 * 10) continue;  // seconds a frame
+                run("grid", gridSpec, r, steps, shadow, lights, ShadowStrategy::Inline, true,
+                    "lanes sweep");
+                for (int lanes : {2, 4, 8})
+                    if (lanes > lights)
+                        run("grid", gridSpec, r, steps, shadow, lights, ShadowStrategy::PerLight,
+                            true, "lanes sweep", lanes);
+            }
+        std::printf("%s", writeResults().c_str());
+        return 0;
+    }
     // The rows the targets are about come first, in case the time limit cuts the sweep.
     for (int field = 0; field < 2; ++field) {
         const std::string name = field == 0 ? "grid" : "procedural";

@@ -1,0 +1,203 @@
+// Warp model: where the CUDA kernels' lanes and SM slots would wait, estimated on the CPU from
+// the rays of the render benchmark's scene (bench/bench_scene.h), to tell a small frame's two
+// suspected losses apart before any device time is spent on them (bench/NOTES.md).
+//
+//   vdbmarch_warp_model [--grid FILE] [--steps N] [--shadow N] [--lights N] [--sms N]
+//                       [--warps-per-sm N] [--lanes G] [WxH ...]
+//
+// Each pixel's cost is the density samples its ray takes on the CPU (primary + shadow, the
+// integrator the kernels run), plus one. Pixels are grouped as the inline kernel launch groups
+// them (render_cuda.cu): 8 x 4 tiles a warp, tiles in row-major order, four warps a block of
+// 128 threads, bands of 2^20 threads launched one after another. Model, stated so that it can be
+// wrong: a warp runs until its busiest lane ends (cost: the largest of its lanes'); a block
+// holds its SM slot until its last warp ends; blocks go to the first free slot in launch order;
+// a warp's speed does not depend on how many others share its SM. It prints three efficiencies
+// (1 = nothing lost) whose product is the share of the device's lane-time that does work:
+//   lanes:  lane costs / (32 x warp costs)       (SIMT divergence within a warp)
+//   blocks: warp costs / (4 x block costs)       (a block's warps waiting for its slowest)
+//   drain:  (block costs / slots) / makespan     (slots idle while the last blocks run)
+// and the drain with one-warp blocks, and with the costliest blocks launched first.
+#include "bench/bench_scene.h"
+#include "density/field.h"
+#include "march/integrator.h"
+#include "volume/volume.h"
+
+#include <tbb/parallel_for.h>
+
+#include <algorithm>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <functional>
+#include <numeric>
+#include <queue>
+#include <string>
+#include <vector>
+
+using namespace vdbm;
+using namespace vdbm::bench;
+
+namespace {
+
+constexpr int kTileW = 8, kTileH = 4, kWarp = 32;
+
+/// Each lane's samples + 1 in the kernels' order (padding pixels cost 0), with `lanes` lanes a
+/// pixel that all walk its primary ray and share its shadow samples evenly (the split modelled
+/// by --lanes; 1: the inline kernel, a lane a pixel).
+std::vector<double> laneCosts(const DensitySpec& spec, const RenderJob& job, int lanes)
+{
+    const int tilesX = (job.width + kTileW - 1) / kTileW, tilesY = (job.height + kTileH - 1) / kTileH;
+    std::vector<double> cost(size_t(tilesX) * tilesY * kWarp * lanes, 0.0);
+    dispatchField(spec, [&](const auto& field) {
+        const SceneView view = makeSceneView(job, job.lights.data());
+        dispatchEstimator(job.march, [&](auto a, auto e) {
+            dispatchLights(view.lightCount, [&](auto lights) {
+                tbb::parallel_for(0, tilesX * tilesY, [&](int tile) {
+                    const auto& density = makeSampler(field);
+                    for (int within = 0; within < kWarp; ++within) {
+                        const int x = (tile % tilesX) * kTileW + within % kTileW;
+                        const int y = (tile / tilesX) * kTileH + within / kTileW;
+                        if (x >= job.width || y >= job.height) continue;
+                        const PixelSample p = shadePixel<decltype(a)::value, decltype(e)::value>(
+                            density, view, x, y, lights);
+                        const double lane =
+                            double(p.primarySamples) + double(p.shadowSamples) / lanes + 1.0;
+                        for (int g = 0; g < lanes; ++g)
+                            cost[(size_t(tile) * kWarp + within) * lanes + g] = lane;
+                    }
+                });
+            });
+        });
+    });
+    return cost;
+}
+
+/// Greedy list scheduling of `jobs` (in order) onto `slots` equal slots: the makespan.
+double makespan(const std::vector<double>& jobs, int slots)
+{
+    std::priority_queue<double, std::vector<double>, std::greater<double>> free;
+    for (int i = 0; i < slots; ++i) free.push(0.0);
+    double end = 0.0;
+    for (double j : jobs) {
+        const double start = free.top();
+        free.pop();
+        free.push(start + j);
+        end = std::max(end, start + j);
+    }
+    return end;
+}
+
+/// Drain efficiency of blocks of `warpsPerBlock` warps launched in bands of 2^20 threads, each
+/// band after the last ends; `longestFirst` sorts each band's blocks by cost, largest first.
+double drain(const std::vector<double>& warpCost, int warpsPerBlock, int slots, bool longestFirst,
+             double& blockSum)
+{
+    const size_t bandWarps = (size_t(1) << 20) / kWarp;
+    double span = 0.0;
+    blockSum = 0.0;
+    for (size_t first = 0; first < warpCost.size(); first += bandWarps) {
+        const size_t last = std::min(warpCost.size(), first + bandWarps);
+        std::vector<double> blocks;
+        for (size_t w = first; w < last; w += warpsPerBlock) {
+            double m = 0.0;
+            for (size_t k = w; k < std::min(last, w + warpsPerBlock); ++k) m = std::max(m, warpCost[k]);
+            blocks.push_back(m);
+            blockSum += m * warpsPerBlock;
+        }
+        if (longestFirst) std::sort(blocks.begin(), blocks.end(), std::greater<double>());
+        span += makespan(blocks, slots);
+    }
+    // Lane-time of the warp slots (slots x warps a block) over the span, against the work.
+    return blockSum / warpsPerBlock / slots / span;
+}
+
+bool parseInt(const char* s, int& v)
+{
+    char* end = nullptr;
+    const long n = std::strtol(s, &end, 10);
+    if (end == s || *end || n < 0 || n > 100000000) return false;
+    v = int(n);
+    return true;
+}
+
+}  // namespace
+
+int main(int argc, char** argv)
+{
+    std::string gridPath = "data/grids/cloud.vdb";
+    int steps = 100, shadow = 10, lights = 1, sms = 132, warpsPerSm = 12, lanes = 1;
+    std::vector<std::pair<int, int>> sizes;
+    for (int i = 1; i < argc; ++i) {
+        int* target = !std::strcmp(argv[i], "--steps")          ? &steps
+                      : !std::strcmp(argv[i], "--shadow")       ? &shadow
+                      : !std::strcmp(argv[i], "--lights")       ? &lights
+                      : !std::strcmp(argv[i], "--sms")          ? &sms
+                      : !std::strcmp(argv[i], "--warps-per-sm") ? &warpsPerSm
+                      : !std::strcmp(argv[i], "--lanes")        ? &lanes
+                                                                : nullptr;
+        int w = 0, h = 0;
+        if (target && i + 1 < argc) {
+            if (!parseInt(argv[++i], *target)) {
+                std::fprintf(stderr, "vdbmarch_warp_model: %s wants a whole number >= 0, not '%s'\n",
+                             argv[i - 1], argv[i]);
+                return 2;
+            }
+        } else if (!std::strcmp(argv[i], "--grid") && i + 1 < argc) {
+            gridPath = argv[++i];
+        } else if (std::sscanf(argv[i], "%dx%d", &w, &h) == 2 && w > 0 && h > 0) {
+            sizes.emplace_back(w, h);
+        } else {
+            std::fprintf(stderr,
+                         "usage: vdbmarch_warp_model [--grid FILE] [--steps N] [--shadow N] "
+                         "[--lights N] [--sms N] [--warps-per-sm N] [--lanes G] [WxH ...]\n");
+            return 2;
+        }
+    }
+    if (sizes.empty()) sizes = {{480, 270}, {1920, 1080}};
+    if (sms < 1 || warpsPerSm < 4 || warpsPerSm % 4 || lanes < 1 || lanes > 32 || 32 % lanes) {
+        std::fprintf(stderr, "vdbmarch_warp_model: --sms >= 1, --warps-per-sm a multiple of 4, "
+                             "--lanes a power of two up to 32\n");
+        return 2;
+    }
+    DensitySpec spec;
+    try {
+        auto grid = loadGrid(gridPath);
+        spec.hasGrid = true;
+        spec.grid = makeGridField(*grid, 1.0f, true);
+        spec.gridOwner = grid;
+    } catch (const std::exception& e) {
+        std::fprintf(stderr, "vdbmarch_warp_model: %s\n", e.what());
+        return 1;
+    }
+    std::printf("grid %s, %d steps, %d shadow steps, %d lights; %d SMs x %d warps; %d lane%s a "
+                "pixel\n",
+                gridPath.c_str(), steps, shadow, lights, sms, warpsPerSm, lanes, lanes > 1 ? "s" : "");
+    std::printf("%-10s %7s %7s %7s %7s %7s %8s %9s %9s %12s\n", "res", "waves", "lanes", "blocks",
+                "drain", "product", "drain 1w", "drain LPT", "critical", "span (M)");
+    for (auto [w, h] : sizes) {
+        RenderJob job = benchJob(w, h, lights);
+        job.march.steps = steps;
+        job.march.shadowSteps = shadow;
+        const std::vector<double> lane = laneCosts(spec, job, lanes);
+        std::vector<double> warp(lane.size() / kWarp, 0.0);
+        for (size_t i = 0; i < warp.size(); ++i)
+            warp[i] = *std::max_element(lane.begin() + i * kWarp, lane.begin() + (i + 1) * kWarp);
+        const double laneSum = std::accumulate(lane.begin(), lane.end(), 0.0);
+        const double warpSum = std::accumulate(warp.begin(), warp.end(), 0.0);
+        double blockSum = 0.0, blockSum1 = 0.0, blockSumLpt = 0.0;
+        const double d4 = drain(warp, 4, sms * warpsPerSm / 4, false, blockSum);
+        const double d1 = drain(warp, 1, sms * warpsPerSm, false, blockSum1);
+        const double dl = drain(warp, 4, sms * warpsPerSm / 4, true, blockSumLpt);
+        const double eLanes = laneSum / (kWarp * warpSum), eBlocks = warpSum / blockSum;
+        // The costliest warp against the span if the device's warp slots shared all the work.
+        const double ideal = warpSum / (sms * warpsPerSm);
+        const double critical = *std::max_element(warp.begin(), warp.end()) / ideal;
+        // The modelled span in lane-cost units (millions), comparable across --lanes.
+        const double span = blockSum / 4.0 / (sms * warpsPerSm / 4) / d4 / 1e6;
+        std::printf("%-10s %7.2f %7.3f %7.3f %7.3f %7.3f %8.3f %9.3f %9.3f %12.4f\n",
+                    (std::to_string(w) + "x" + std::to_string(h)).c_str(),
+                    double(warp.size()) / (sms * warpsPerSm), eLanes, eBlocks, d4,
+                    eLanes * eBlocks * d4, d1, dl, critical, span);
+    }
+    return 0;
+}
