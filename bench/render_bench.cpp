@@ -4,7 +4,7 @@
 //
 //   vdbmarch_bench OUTDIR [--quick] [--no-cpu] [--grid FILE] [--max-seconds S]
 //                         [--gpu-row-seconds S] [--cpu-row-seconds S] [--estimators]
-//                         [--skip-table] [--lanes-sweep]
+//                         [--skip-table]
 //
 // --estimators runs the estimator table instead (estimators.md/.csv): every estimator at
 // several costs on the grid and the procedural cloud (grey medium, one light), with its time
@@ -13,9 +13,6 @@
 //
 // --skip-table runs the skipping table instead (skipping.md/.csv): grid frames with and
 // without empty-space skipping (same images), on the GPU when there is one.
-//
-// --lanes-sweep runs only the lanes sweep (into render-bench.md/.csv): grid rows with one to
-// four lights, inline against per-light with 2, 4 and 8 lanes a pixel (RenderJob::shadowLanes).
 #include "bench/bench_scene.h"
 #include "bench/copy_gpu.h"
 #include "march/render.h"
@@ -36,7 +33,6 @@
 #include <sstream>
 #include <string>
 #include <thread>
-#include <tuple>
 #include <vector>
 
 using namespace vdbm;
@@ -284,7 +280,7 @@ int main(int argc, char** argv)
 {
     const char* usage = "usage: vdbmarch_bench OUTDIR [--quick] [--no-cpu] [--grid FILE] "
                         "[--max-seconds S] [--gpu-row-seconds S] [--cpu-row-seconds S] "
-                        "[--estimators] [--skip-table] [--lanes-sweep]\n";
+                        "[--estimators] [--skip-table]\n";
     if (argc >= 2 && (!std::strcmp(argv[1], "--help") || !std::strcmp(argv[1], "-h"))) {
         std::fputs(usage, stdout);
         return 0;
@@ -295,7 +291,7 @@ int main(int argc, char** argv)
         return 2;
     }
     const std::string outDir = argv[1];
-    bool quick = false, cpu = true, estimators = false, skipping = false, lanesSweep = false;
+    bool quick = false, cpu = true, estimators = false, skipping = false;
     double maxSeconds = 420.0, gpuRowSeconds = 0.0, cpuRowSeconds = 0.0;
     std::string gridPath = "data/grids/cloud.vdb";
     for (int i = 2; i < argc; ++i) {
@@ -305,8 +301,6 @@ int main(int argc, char** argv)
             estimators = true;
         else if (!std::strcmp(argv[i], "--skip-table"))
             skipping = true;
-        else if (!std::strcmp(argv[i], "--lanes-sweep"))
-            lanesSweep = true;
         else if (!std::strcmp(argv[i], "--no-cpu"))
             cpu = false;
         else if (!std::strcmp(argv[i], "--grid") && i + 1 < argc)
@@ -432,17 +426,14 @@ int main(int argc, char** argv)
 
     auto run = [&](const std::string& fieldName, const DensitySpec& spec, Res r, int steps,
                    int shadow, int lights, ShadowStrategy strategy, bool specialize,
-                   const std::string& note, int shadowLanes = 0) {
+                   const std::string& note) {
         RenderJob job = benchJob(r.w, r.h, lights);
         job.march.steps = steps;
         job.march.shadowSteps = shadow;
         job.specializeKernels = specialize;
-        job.shadowLanes = shadowLanes;
         Row row{fieldName,
                 std::to_string(r.w) + "x" + std::to_string(r.h),
-                strategy == ShadowStrategy::PerLight
-                    ? "per-light" + (shadowLanes ? " " + std::to_string(shadowLanes) + " lanes" : "")
-                    : "inline",
+                strategy == ShadowStrategy::PerLight ? "per-light" : "inline",
                 note,
                 steps,
                 shadow,
@@ -471,9 +462,7 @@ int main(int argc, char** argv)
             // at 10000 steps was predicted at 7 s by pixels and took 0.21 s). A kernel's first
             // launch also pays its loading, so a probe that predicts a skip is taken again,
             // unless it predicts ten times the limit (such probes took 10 s apiece).
-            const int lanes = strategy != ShadowStrategy::PerLight ? 1
-                              : shadowLanes > 0                     ? shadowLanes
-                                                                    : perLightLanes(lights);
+            const int lanes = strategy == ShadowStrategy::PerLight ? perLightLanes(lights) : 1;
             const auto predict = [&](const RenderStats& probe) {
                 const double resident =
                     std::max(1.0, probe.occupancy * 2048.0 * std::max(1, dev.multiprocessors));
@@ -551,24 +540,6 @@ int main(int argc, char** argv)
                      row.registers, row.note.c_str());
     };
 
-    if (lanesSweep) {
-        // Lanes a pixel for the per-light strategy (job.shadowLanes): with more lanes than
-        // lights, each light's shadow rays are shared by several lanes (bench/NOTES.md).
-        for (Res r : {Res{480, 270}, Res{1920, 1080}})
-            for (auto [steps, shadow, lights] : {std::tuple{100, 10, 1}, std::tuple{1000, 10, 1},
-                                                 std::tuple{100, 100, 1}, std::tuple{1000, 100, 1},
-                                                 std::tuple{100, 10, 2}, std::tuple{1000, 10, 4}}) {
-                if (r.w > 480 && steps * shadow > 1000 * 10) continue;  // seconds a frame
-                run("grid", gridSpec, r, steps, shadow, lights, ShadowStrategy::Inline, true,
-                    "lanes sweep");
-                for (int lanes : {2, 4, 8})
-                    if (lanes > lights)
-                        run("grid", gridSpec, r, steps, shadow, lights, ShadowStrategy::PerLight,
-                            true, "lanes sweep", lanes);
-            }
-        std::printf("%s", writeResults().c_str());
-        return 0;
-    }
     // The rows the targets are about come first, in case the time limit cuts the sweep.
     for (int field = 0; field < 2; ++field) {
         const std::string name = field == 0 ? "grid" : "procedural";

@@ -17,6 +17,12 @@
 //   blocks: warp costs / (4 x block costs)       (a block's warps waiting for its slowest)
 //   drain:  (block costs / slots) / makespan     (slots idle while the last blocks run)
 // and the drain with one-warp blocks, and with the costliest blocks launched first.
+//
+// Caveat, measured (run 15, docs/results/gpu-render-bench-2026-12-16-run15.md): samples are not
+// a lane's time. --lanes models lanes sharing a pixel's shadow samples (a split built, timed and
+// reverted): it predicted 1.4-2.2x at 480x270, and the device gave 0.56-1.07x; what a lane does
+// not share (the primary walk, each shadow ray's set-up and majorant walk), left out here, must
+// then be most of its time. The model says where samples wait; a warp's clock on the device says where time does.
 #include "bench/bench_scene.h"
 #include "density/field.h"
 #include "march/integrator.h"
@@ -43,7 +49,7 @@ constexpr int kTileW = 8, kTileH = 4, kWarp = 32;
 
 /// Each lane's samples + 1 in the kernels' order (padding pixels cost 0), with `lanes` lanes a
 /// pixel that all walk its primary ray and share its shadow samples evenly (the split modelled
-/// by --lanes; 1: the inline kernel, a lane a pixel).
+/// by --lanes, built and reverted after run 15; 1: the inline kernel, a lane a pixel).
 std::vector<double> laneCosts(const DensitySpec& spec, const RenderJob& job, int lanes)
 {
     const int tilesX = (job.width + kTileW - 1) / kTileW, tilesY = (job.height + kTileH - 1) / kTileH;

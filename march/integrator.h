@@ -159,21 +159,16 @@ VDBM_HOSTDEV inline Vec3 trackShadow(const Density& density, const Along& along,
     return T;
 }
 
-/// Which steps of each segment of a shadow ray one lane marches: part `part` of `parts` equal
-/// runs of step indices, [n part / parts, n (part + 1) / parts). The CPU, and every GPU kernel
-/// but the per-light one with more lanes than lights, march the whole ray (part 0 of 1); the
-/// parts' transmittances multiply to the ray's (render_cuda.cu, LaneLights).
-struct ShadowPart {
-    int part = 0, parts = 1;
-    VDBM_HOSTDEV int begin(int n) const { return int(int64_t(n) * part / parts); }
-    VDBM_HOSTDEV int end(int n) const { return int(int64_t(n) * (part + 1) / parts); }
-};
-
-/// What light l sends toward x before any shadowing, E_l (1 / d^2 for a point light), with the
-/// direction toward it and where its shadow ray ends (the light, or kInf).
-VDBM_HOSTDEV inline Vec3 lightEmitted(const Light& light, Vec3 x, Vec3& toLight, float& tmax)
+/// Light arriving at x from light l: E_l * Tshadow, and the direction toward the light.
+/// Tshadow is estimated from x to where the ray leaves the field (or reaches a point light)
+/// with the primary ray's estimator: `shadowSteps` steps (march), majorant-sized steps
+/// (adaptive) or tracking; march and adaptive use the primary ray's attenuation variant.
+template <Attenuation A, Estimator E = Estimator::March, class Density>
+VDBM_HOSTDEV inline Vec3 lightArriving(const Density& density, const SceneView& s,
+                                       const Light& light, Vec3 x, uint32_t key, Vec3& toLight,
+                                       uint64_t& samples)
 {
-    tmax = kInf;
+    float tmax = kInf;
     Vec3 e = light.color * light.intensity;
     if (light.type == LightType::Point) {
         const Vec3 d = light.position - x;
@@ -184,33 +179,22 @@ VDBM_HOSTDEV inline Vec3 lightEmitted(const Light& light, Vec3 x, Vec3& toLight,
     } else {
         toLight = light.direction;
     }
-    return e;
-}
-
-/// Tshadow from x toward the light over [0, tmax], with the primary ray's estimator:
-/// `shadowSteps` steps (march), majorant-sized steps (adaptive) or tracking; march and adaptive
-/// use the primary ray's attenuation variant. `part` (march only): the lane's share of the steps.
-template <Attenuation A, Estimator E = Estimator::March, class Density>
-VDBM_HOSTDEV inline Vec3 shadowTransmittance(const Density& density, const SceneView& s, Vec3 x,
-                                             Vec3 toLight, float tmax, uint32_t key,
-                                             uint64_t& samples, ShadowPart part = {})
-{
+    if (!s.march.marchesShadowRays()) return e;
     const Ray shadow{x, toLight};
     const auto along = alongRay(density, shadow);
     if constexpr (isTracking(E))
-        return trackShadow<E>(density, along, shadow, tmax, s.medium.sigmaT(), key, samples);
+        return e * trackShadow<E>(density, along, shadow, tmax, s.medium.sigmaT(), key, samples);
     const float u = s.march.jitter ? hashToUnit(key) : 0.5f;
     Transmittance<A> tr;
     const bool cutoff = s.march.cutoff > 0.0f;
     const float logInverseCutoff = cutoff ? -logf(s.march.cutoff) : kInf;
     uint64_t taken = 0;
     const float minDensity = s.march.minDensity;
-    // n steps over [t0, t0 + length]: a segment (march) or a majorant span (adaptive); this
-    // lane's part of them.
+    // n steps over [t0, t0 + length]: a segment (march) or a majorant span (adaptive).
     const auto marchSteps = [&](float t0, float length, int n) {
         const float dt = length / float(n);
         tr.begin(s.medium.sigmaT(), dt);
-        for (int j = part.begin(n), last = part.end(n); j < last;) {
+        for (int j = 0; j < n;) {
             const float rho = along(t0 + (float(j) + u) * dt);
             ++taken;
             if (rho > minDensity) {
@@ -234,19 +218,7 @@ VDBM_HOSTDEV inline Vec3 shadowTransmittance(const Density& density, const Scene
                               stepsFor(seg.length, s.march.shadowSteps, s.march.shadowStepSize));
     });
     samples += taken;
-    return tr.value();
-}
-
-/// Light arriving at x from light l: E_l * Tshadow, and the direction toward the light.
-template <Attenuation A, Estimator E = Estimator::March, class Density>
-VDBM_HOSTDEV inline Vec3 lightArriving(const Density& density, const SceneView& s,
-                                       const Light& light, Vec3 x, uint32_t key, Vec3& toLight,
-                                       uint64_t& samples)
-{
-    float tmax;
-    const Vec3 e = lightEmitted(light, x, toLight, tmax);
-    if (!s.march.marchesShadowRays()) return e;
-    return e * shadowTransmittance<A, E>(density, s, x, toLight, tmax, key, samples);
+    return e * tr.value();
 }
 
 /// Sums the in-scattered contribution at x of lights first, first + stride, ...: all of them

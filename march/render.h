@@ -22,10 +22,6 @@ struct RenderJob {
     /// CUDA: specialize the kernel by what the scene holds (field kind, lights or none). Off
     /// only to measure what specialization buys: one generic kernel for every scene.
     bool specializeKernels = true;
-    /// CUDA per-light strategy: lanes per pixel, 1, 2, 4, 8 or 32 (0: perLightLanes(lights)).
-    /// Lanes beyond one a light share each light's shadow rays, every lane marching a run of
-    /// their steps (march estimator, no cutoff; else lights only are spread). Set to measure.
-    int shadowLanes = 0;
 };
 
 /// RGBA float framebuffer, rows top to bottom.

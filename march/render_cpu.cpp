@@ -29,8 +29,6 @@ void validateJob(const RenderJob& job)
         fail("shadow steps must be between 0 and 1e8");
     if (!(m.stepSize >= 0.0f) || !(m.shadowStepSize >= 0.0f)) fail("step sizes must be >= 0");
     if (m.spp < 1 || m.spp > 65536) fail("samples per pixel must be between 1 and 65536");
-    if (job.shadowLanes != 0 && perLightLanes(job.shadowLanes) != job.shadowLanes)
-        fail("shadow lanes must be 0 (chosen), 1, 2, 4, 8 or 32");
     if (!(m.cutoff >= 0.0f && m.cutoff < 1.0f)) fail("cutoff must be in [0, 1)");
     if (!(m.minDensity >= 0.0f && m.minDensity < 1e30f)) fail("min density must be >= 0 and finite");
     if (!(job.medium.g > -1.0f && job.medium.g < 1.0f)) fail("medium g must be in (-1, 1)");

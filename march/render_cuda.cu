@@ -59,42 +59,19 @@ struct DeviceArray {
     DeviceArray& operator=(const DeviceArray&) = delete;
 };
 
-/// The per-light strategy's light policy: a group of G lanes (a segment of a warp) walks one
-/// primary ray. With lights to spare (at least G), lane `lane` takes lights lane, lane + G, ...
-/// With fewer, `parts` lanes share each light: lane part p of a light marches run p of its shadow
-/// ray's steps (ShadowPart) and the parts' transmittances are multiplied with shuffles. The
-/// lights' sums are then added with shuffles, so every lane of the group holds the total and the
-/// primary march stays the same on all of them.
+/// The per-light strategy's light policy: lane `lane` of a group of G lanes (a segment of a
+/// warp) takes lights lane, lane + G, ...; the group's sums are added with shuffles, so every
+/// lane of the group holds the total and the primary march stays the same on all of them.
 template <int G>
 struct LaneLights : AllLights {
-    unsigned mask = 0xffffffffu;      // the group's lanes
-    unsigned partMask = 0xffffffffu;  // the lanes sharing this lane's lights
-    ShadowPart shadowPart;
+    unsigned mask = 0xffffffffu;
     template <Attenuation A, Estimator E = Estimator::March, class Density>
     __device__ Vec3 operator()(const Density& density, const SceneView& s, Vec3 x, Vec3 rayDir,
                                uint32_t key, uint64_t& samples) const
     {
-        const int parts = shadowPart.parts;
-        Vec3 sum{0.0f};
-        for (int l = first; l < s.lightCount; l += stride) {
-            Vec3 toLight;
-            float tmax;
-            Vec3 e = lightEmitted(s.lights[l], x, toLight, tmax);
-            if (s.march.marchesShadowRays()) {
-                Vec3 t = shadowTransmittance<A, E>(density, s, x, toLight, tmax,
-                                                   hashCombine(key, uint32_t(l)), samples, shadowPart);
-                for (int offset = parts / 2; offset > 0; offset /= 2) {
-                    t.x *= __shfl_xor_sync(partMask, t.x, offset, G);
-                    t.y *= __shfl_xor_sync(partMask, t.y, offset, G);
-                    t.z *= __shfl_xor_sync(partMask, t.z, offset, G);
-                }
-                e = e * t;
-            }
-            sum += e * phaseHG(dot(toLight, rayDir), s.medium.g);
-        }
+        Vec3 sum = AllLights::operator()<A, E>(density, s, x, rayDir, key, samples);
 #pragma unroll
         for (int offset = G / 2; offset > 0; offset /= 2) {
-            if (offset < parts) break;  // the parts of a light hold the same sum
             sum.x += __shfl_xor_sync(mask, sum.x, offset, G);
             sum.y += __shfl_xor_sync(mask, sum.y, offset, G);
             sum.z += __shfl_xor_sync(mask, sum.z, offset, G);
@@ -103,22 +80,17 @@ struct LaneLights : AllLights {
     }
 };
 
-/// `parts`: lanes a light (a power of two dividing G; 1: lights only are spread).
 template <int G, class Lights>
-__device__ Lights lanePolicy(int lane, int parts)
+__device__ Lights lanePolicy(int lane)
 {
     if constexpr (G > 1) {
         LaneLights<G> l;
-        l.first = lane / parts;
-        l.stride = G / parts;
-        l.shadowPart = ShadowPart{lane % parts, parts};
+        l.first = lane;
+        l.stride = G;
         const unsigned warpLane = threadIdx.x & 31u;
         l.mask = (G == 32 ? 0xffffffffu : ((1u << G) - 1u)) << (warpLane & ~unsigned(G - 1));
-        l.partMask = (parts == 32 ? 0xffffffffu : ((1u << parts) - 1u))
-                     << (warpLane & ~unsigned(parts - 1));
         return l;
     } else {
-        (void)parts;
         return Lights{};
     }
 }
@@ -164,8 +136,8 @@ __device__ inline bool tiledPixel(size_t p, int width, int height, int& x, int& 
 }
 
 template <Attenuation A, Estimator E, class Field, class Lights, int G>
-__global__ void VDBM_LAUNCH_BOUNDS(G) renderKernel(const Field field, const SceneView view, size_t first, int count, int parts,
-                 float4* out, unsigned long long* counters)
+__global__ void VDBM_LAUNCH_BOUNDS(G) renderKernel(const Field field, const SceneView view, size_t first, int count, float4* out,
+                 unsigned long long* counters)
 {
     const int tid = blockIdx.x * blockDim.x + threadIdx.x;
     const int lane = tid % G;
@@ -173,7 +145,7 @@ __global__ void VDBM_LAUNCH_BOUNDS(G) renderKernel(const Field field, const Scen
     int x = 0, y = 0;
     if (tid / G < count && tiledPixel(first + tid / G, view.width, view.height, x, y)) {
         const auto& density = makeSampler(field);
-        const PolicyFor<G, Lights> lights = lanePolicy<G, PolicyFor<G, Lights>>(lane, parts);
+        const PolicyFor<G, Lights> lights = lanePolicy<G, PolicyFor<G, Lights>>(lane);
         const PixelSample p = shadePixel<A, E>(density, view, x, y, lights);
         if (lane == 0) {
             out[size_t(y) * view.width + x] = make_float4(p.rgba[0], p.rgba[1], p.rgba[2], p.rgba[3]);
@@ -488,11 +460,7 @@ RenderStats renderCuda(const DensitySpec& density, const RenderJob& job, Image& 
         (strategy == ShadowStrategy::Auto && view.lightCount >= 4 &&
          pixels <= size_t(2048) * size_t(std::max(1, dev.multiprocessors)));
     const bool perLight = wantPerLight && job.march.estimator == Estimator::March;
-    const int lanes = perLight ? (job.shadowLanes > 0 ? job.shadowLanes : perLightLanes(view.lightCount)) : 1;
-    // Lanes beyond one a light share each light's shadow rays (ShadowPart), where the steps of a
-    // shadow ray can be taken in any order: no cutoff ends it part way.
-    const int lightSlots = std::min(lanes, perLightLanes(view.lightCount));
-    const int parts = job.march.cutoff == 0.0f && job.march.marchesShadowRays() ? lanes / lightSlots : 1;
+    const int lanes = perLight ? perLightLanes(view.lightCount) : 1;
     const auto start = std::chrono::steady_clock::now();
     VDBM_CUDA_CHECK(cudaEventRecord(timer.start));
     const bool specialize = job.specializeKernels;
@@ -521,7 +489,7 @@ RenderStats renderCuda(const DensitySpec& density, const RenderJob& job, Image& 
                             const int count = int(std::min(size_t(band), total - first));
                             const int blocks = int((size_t(count) * G + kBlock - 1) / kBlock);
                             kernel<<<blocks, kBlock>>>(
-                                field, view, first, count, parts, frame.ptr, counters.ptr);
+                                field, view, first, count, frame.ptr, counters.ptr);
                             VDBM_CUDA_CHECK(cudaGetLastError());
                             if (progress) {
                                 VDBM_CUDA_CHECK(cudaDeviceSynchronize());
@@ -555,8 +523,7 @@ RenderStats renderCuda(const DensitySpec& density, const RenderJob& job, Image& 
     const auto end = std::chrono::steady_clock::now();
 
     stats.backend = "cuda";
-    stats.device = dev.name + (lanes > 1 ? ", per-light " + std::to_string(lanes) + " lanes" : "") +
-                   (parts > 1 ? ", " + std::to_string(parts) + " a light" : "");
+    stats.device = dev.name + (lanes > 1 ? ", per-light " + std::to_string(lanes) + " lanes" : "");
     if (wantPerLight && !perLight)
         stats.device += ", inline (per-light is built for the march estimator only)";
     else if (strategy == ShadowStrategy::Auto)

@@ -13,8 +13,6 @@
 #include <cstdlib>
 #include <filesystem>
 #include <random>
-#include <string>
-#include <tuple>
 #include <utility>
 
 namespace vdbm {
@@ -184,12 +182,12 @@ void expectParity(const Image& cpu, const Image& gpu, double rel, const std::str
 }
 
 /// The data/ cloud grid as a scene's density.
-DensitySpec cloudGridSpec(bool skipEmpty = true)
+DensitySpec cloudGridSpec()
 {
     static const auto grid = loadGrid(dataDir() + "/grids/cloud.vdb");
     DensitySpec spec;
     spec.hasGrid = true;
-    spec.grid = makeGridField(*grid, 1.0f, skipEmpty);
+    spec.grid = makeGridField(*grid, 1.0f, true);
     spec.gridOwner = grid;
     return spec;
 }
@@ -300,59 +298,6 @@ TEST(Gpu, GridRenderMatchesCpu)
                 expectParity(cpu, gpu, 1e-4, what);
                 EXPECT_EQ(cs.densitySamples, gs.densitySamples) << what;
             }
-}
-
-/// Per-light with more lanes than lights (RenderJob::shadowLanes): the lanes share each light's
-/// shadow rays, each marching a run of its steps (2, 4, 8 lanes for one light; 8 lanes for three
-/// lights, two a light; 4 lanes for three lights spread lights only), and render the CPU's
-/// image. A run after the first begins with a look-up where the CPU may have skipped empty space:
-/// with skipping the GPU takes at least the CPU's shadow samples, without it exactly as many. A
-/// cutoff may end a shadow ray part way, so with one the lanes spread lights only.
-TEST(Gpu, LanesSharingShadowRaysMatchCpu)
-{
-    REQUIRE_CUDA();
-    for (bool skip : {true, false}) {
-        const DensitySpec spec = cloudGridSpec(skip);
-        for (auto [lights, lanes, parts] : {std::tuple{1, 2, 2}, std::tuple{1, 4, 4},
-                                            std::tuple{1, 8, 8}, std::tuple{3, 8, 2},
-                                            std::tuple{3, 4, 1}})
-            for (Attenuation a : test::kAllVariants)
-                for (bool jitter : {false, true}) {
-                    RenderJob job = parityJob();
-                    job.lights.resize(lights);
-                    job.shadowLanes = lanes;
-                    job.march.attenuation = a;
-                    job.march.jitter = jitter;
-                    Image cpu, gpu;
-                    const RenderStats cs = renderCpu(spec, job, cpu);
-                    const RenderStats gs = renderCuda(spec, job, gpu, ShadowStrategy::PerLight);
-                    const std::string what =
-                        std::to_string(lights) + " lights, " + std::to_string(lanes) + " lanes, variant " +
-                        std::to_string(int(a)) + (jitter ? " jitter" : "") + (skip ? "" : ", no skipping");
-                    const std::string shared = ", " + std::to_string(parts) + " a light";
-                    EXPECT_EQ(gs.device.find(shared) != std::string::npos, parts > 1)
-                        << what << ": " << gs.device;
-                    expectParity(cpu, gpu, 1e-4, what);
-                    EXPECT_EQ(cs.densitySamples - cs.shadowSamples,
-                              gs.densitySamples - gs.shadowSamples)
-                        << what << ": primary samples";
-                    if (skip && parts > 1)
-                        EXPECT_GE(gs.shadowSamples, cs.shadowSamples) << what;
-                    else
-                        EXPECT_EQ(gs.shadowSamples, cs.shadowSamples) << what;
-                }
-    }
-    RenderJob job = parityJob();
-    job.lights.resize(1);
-    job.shadowLanes = 4;
-    job.march.cutoff = 0.05f;
-    const DensitySpec spec = cloudGridSpec();
-    Image cpu, gpu;
-    const RenderStats cs = renderCpu(spec, job, cpu);
-    const RenderStats gs = renderCuda(spec, job, gpu, ShadowStrategy::PerLight);
-    EXPECT_EQ(gs.device.find("a light"), std::string::npos) << gs.device;
-    expectParity(cpu, gpu, 1e-4, "cutoff 0.05, 4 lanes, 1 light");
-    EXPECT_EQ(cs.densitySamples, gs.densitySamples) << "cutoff 0.05";
 }
 
 /// The kernel takes pixels in 8 x 4 tiles: images whose sides are not multiples of the tile

@@ -149,42 +149,5 @@ TEST(Render, CopyWithAllCoresCopiesEveryValue)
     }
 }
 
-/// A shadow ray's steps taken in parts (the CUDA per-light strategy's lanes sharing one light's
-/// shadow rays, ShadowPart): the parts' transmittances multiply to the whole ray's, and, where
-/// nothing is skipped, the parts take exactly the whole ray's samples between them.
-TEST(Integrator, ShadowRayPartsMultiplyToTheWholeRay)
-{
-    NoiseCloud cloud;
-    cloud.radii = Vec3(1.4f, 0.75f, 1.0f);
-    cloud.threshold = 0.35f;
-    cloud.seed = 7;
-    SceneView s = test::transmittanceView(16, Vec3(4.0f, 5.0f, 6.0f));
-    const Vec3 x(-0.3f, 0.1f, 0.2f), toLight = normalize(Vec3(0.5f, 0.8f, 0.35f));
-    for (int shadowSteps : {1, 3, 10, 100, 1000}) {
-        s.march.shadowSteps = shadowSteps;
-        for (Attenuation a : test::kAllVariants)
-            dispatchAttenuation(a, [&](auto tag) {
-                constexpr Attenuation A = decltype(tag)::value;
-                uint64_t wholeSamples = 0;
-                const Vec3 whole = shadowTransmittance<A>(cloud, s, x, toLight, kInf, 7u, wholeSamples);
-                if (shadowSteps >= 10) EXPECT_LT(whole.x, 0.99f) << "the ray crosses the cloud";
-                EXPECT_EQ(wholeSamples, uint64_t(shadowSteps));
-                for (int parts : {2, 4, 8, 32}) {
-                    Vec3 product{1.0f};
-                    uint64_t samples = 0;
-                    for (int p = 0; p < parts; ++p)
-                        product = product * shadowTransmittance<A>(cloud, s, x, toLight, kInf, 7u,
-                                                                   samples, ShadowPart{p, parts});
-                    const std::string what = std::to_string(shadowSteps) + " steps, variant " +
-                                             std::to_string(int(a)) + ", " +
-                                             std::to_string(parts) + " parts";
-                    for (int c = 0; c < 3; ++c)
-                        EXPECT_NEAR(product[c], whole[c], 2e-6f * whole[c] + 1e-30f) << what;
-                    EXPECT_EQ(samples, wholeSamples) << what;
-                }
-            });
-    }
-}
-
 }  // namespace
 }  // namespace vdbm
