@@ -1,10 +1,13 @@
 // The frame's copy back, timed into pageable and into pinned host memory (bench/copy_gpu.h).
 #include "bench/copy_gpu.h"
+#include "march/frame_stage.h"
 
 #include <cuda_runtime.h>
 
 #include <algorithm>
 #include <chrono>
+#include <exception>
+#include <thread>
 #include <vector>
 
 namespace vdbm {
@@ -50,6 +53,35 @@ CopyBackRate measureCopyBack(size_t bytes)
     cudaGetLastError();
     cudaFree(device);
     return r;
+}
+
+double timeStagedCopy(size_t bytes, size_t minPiece)
+{
+    void* device = nullptr;
+    if (bytes == 0 || cudaMalloc(&device, bytes) != cudaSuccess) {
+        cudaGetLastError();
+        return -1.0;
+    }
+    double best = -1.0;
+    try {
+        std::vector<float> host((bytes + sizeof(float) - 1) / sizeof(float), 1.0f);
+        if (cudaMemset(device, 0, bytes) == cudaSuccess) {
+            for (int rep = 0; rep < 8; ++rep) {  // the first is a warm-up
+                std::this_thread::sleep_for(std::chrono::milliseconds(2));
+                const auto start = std::chrono::steady_clock::now();
+                copyFrameToHost(host.data(), device, bytes, minPiece);
+                const double ms = std::chrono::duration<double, std::milli>(
+                                      std::chrono::steady_clock::now() - start)
+                                      .count();
+                if (rep > 0 && (best < 0.0 || ms < best)) best = ms;
+            }
+        }
+    } catch (const std::exception&) {
+        best = -1.0;
+    }
+    cudaGetLastError();
+    cudaFree(device);
+    return best;
 }
 
 }  // namespace vdbm

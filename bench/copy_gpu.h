@@ -15,4 +15,10 @@ struct CopyBackRate {
 /// Best of five device-to-host copies of `bytes` into each kind of host memory.
 CopyBackRate measureCopyBack(size_t bytes);
 
+/// Milliseconds of the CUDA backend's own copy back (copyFrameToHost, march/frame_stage.h) of a
+/// `bytes` frame into a pageable vector, with pieces of at least `minPiece` bytes (0: the
+/// backend's default): the best of seven, each after 2 ms idle (as after a frame's kernels, the
+/// host's threads asleep). -1 without a device or on an error.
+double timeStagedCopy(size_t bytes, size_t minPiece);
+
 }  // namespace vdbm

@@ -5,4 +5,6 @@ namespace vdbm {
 
 CopyBackRate measureCopyBack(size_t) { return {}; }
 
+double timeStagedCopy(size_t, size_t) { return -1.0; }
+
 }  // namespace vdbm

@@ -4,7 +4,7 @@
 //
 //   vdbmarch_bench OUTDIR [--quick] [--no-cpu] [--grid FILE] [--max-seconds S]
 //                         [--gpu-row-seconds S] [--cpu-row-seconds S] [--estimators]
-//                         [--skip-table]
+//                         [--skip-table] [--copy-table]
 //
 // --estimators runs the estimator table instead (estimators.md/.csv): every estimator at
 // several costs on the grid and the procedural cloud (grey medium, one light), with its time
@@ -13,6 +13,9 @@
 //
 // --skip-table runs the skipping table instead (skipping.md/.csv): grid frames with and
 // without empty-space skipping (same images), on the GPU when there is one.
+//
+// --copy-table runs the copy table instead (copy.md/.csv): a frame's copy back through the
+// CUDA backend's page-locked stage with pieces of 16 B to 8 MiB at least, against a plain copy.
 #include "bench/bench_scene.h"
 #include "bench/copy_gpu.h"
 #include "march/render.h"
@@ -29,6 +32,7 @@
 #include <filesystem>
 #include <ctime>
 #include <fstream>
+#include <iterator>
 #include <map>
 #include <sstream>
 #include <string>
@@ -206,6 +210,58 @@ int skipTable(const std::string& outDir, const LoadedGrid& grid, bool quick)
     return writeTable(outDir, "skipping", md.str(), csv.str());
 }
 
+/// The copy table (see the top of the file): a frame's copy back through the CUDA backend's
+/// page-locked stage with pieces of several least sizes, against one plain copy into pageable
+/// memory, at the benchmark's frame sizes.
+int copyTable(const std::string& outDir)
+{
+    const CudaDevice dev = probeCuda();
+    if (!dev.available) {
+        std::fprintf(stderr, "vdbmarch_bench: --copy-table needs a CUDA device: %s\n",
+                     dev.reason.c_str());
+        return 1;
+    }
+    const size_t minPieces[] = {16, size_t(256) << 10, size_t(512) << 10, size_t(1) << 20,
+                                size_t(2) << 20, size_t(4) << 20, size_t(8) << 20};
+    std::ostringstream md, csv;
+    md << "# Copy back: pieces through the page-locked stage\n\n"
+       << utcNow() << ", GPU: " << dev.name
+       << ". Written by `vdbmarch_bench OUTDIR --copy-table` (bench/render_bench.cpp). ms: best "
+          "of seven copies of a frame (16 bytes a pixel) from device memory into a pageable "
+          "vector, each after 2 ms idle; `plain`: one cudaMemcpy (best of five, no idle); the "
+          "other columns: copyFrameToHost with pieces of at least that many bytes (16 B: four "
+          "pieces whatever the size).\n\n"
+       << "| frame | MB | plain |";
+    csv << "frame,bytes,plain_ms";
+    for (size_t m : minPieces) {
+        const std::string name = m < 1024 ? std::to_string(m) + " B"
+                                 : m < (1 << 20) ? std::to_string(m >> 10) + " KiB"
+                                                 : std::to_string(m >> 20) + " MiB";
+        md << " " << name << " |";
+        csv << ",min_" << m << "_ms";
+    }
+    md << "\n|" << std::string("---|") << "---|---|";
+    for (size_t i = 0; i < std::size(minPieces); ++i) md << "---|";
+    md << "\n";
+    csv << "\n";
+    for (auto [w, h] : {std::pair{480, 270}, std::pair{480, 360}, std::pair{1920, 1080}}) {
+        const size_t bytes = size_t(w) * h * 16;
+        const CopyBackRate plain = measureCopyBack(bytes);
+        const double plainMs = plain.pageableGBs > 0 ? double(bytes) / plain.pageableGBs / 1e6 : -1.0;
+        md << "| " << w << "x" << h << " | " << fmt("%.2f", double(bytes) / 1e6) << " | "
+           << fmt("%.3f", plainMs) << " |";
+        csv << w << "x" << h << ',' << bytes << ',' << plainMs;
+        for (size_t m : minPieces) {
+            const double ms = timeStagedCopy(bytes, m);
+            md << " " << fmt("%.3f", ms) << " |";
+            csv << ',' << ms;
+        }
+        md << "\n";
+        csv << "\n";
+    }
+    return writeTable(outDir, "copy", md.str(), csv.str());
+}
+
 /// The estimator table (see the top of the file).
 int estimatorTable(const std::string& outDir, const DensitySpec& grid, const DensitySpec& proc,
                    bool quick)
@@ -280,7 +336,7 @@ int main(int argc, char** argv)
 {
     const char* usage = "usage: vdbmarch_bench OUTDIR [--quick] [--no-cpu] [--grid FILE] "
                         "[--max-seconds S] [--gpu-row-seconds S] [--cpu-row-seconds S] "
-                        "[--estimators] [--skip-table]\n";
+                        "[--estimators] [--skip-table] [--copy-table]\n";
     if (argc >= 2 && (!std::strcmp(argv[1], "--help") || !std::strcmp(argv[1], "-h"))) {
         std::fputs(usage, stdout);
         return 0;
@@ -291,7 +347,7 @@ int main(int argc, char** argv)
         return 2;
     }
     const std::string outDir = argv[1];
-    bool quick = false, cpu = true, estimators = false, skipping = false;
+    bool quick = false, cpu = true, estimators = false, skipping = false, copying = false;
     double maxSeconds = 420.0, gpuRowSeconds = 0.0, cpuRowSeconds = 0.0;
     std::string gridPath = "data/grids/cloud.vdb";
     for (int i = 2; i < argc; ++i) {
@@ -301,6 +357,8 @@ int main(int argc, char** argv)
             estimators = true;
         else if (!std::strcmp(argv[i], "--skip-table"))
             skipping = true;
+        else if (!std::strcmp(argv[i], "--copy-table"))
+            copying = true;
         else if (!std::strcmp(argv[i], "--no-cpu"))
             cpu = false;
         else if (!std::strcmp(argv[i], "--grid") && i + 1 < argc)
@@ -355,6 +413,7 @@ int main(int argc, char** argv)
     const DensitySpec proc = proceduralCloud();
     if (estimators) return estimatorTable(outDir, gridSpec, proc, quick);
     if (skipping) return skipTable(outDir, *grid, quick);
+    if (copying) return copyTable(outDir);
 
     struct Res {
         int w, h;

@@ -1,6 +1,6 @@
 if(VDBMARCH_CUDA)
   add_library(vdbmarch_march STATIC render_cpu.cpp isolate.cpp attenuation_bench.cpp render_cuda.cu
-    attenuation_cuda.cu)
+    frame_stage.cu attenuation_cuda.cu)
   target_link_libraries(vdbmarch_march PUBLIC CUDA::cudart_static)
   set_target_properties(vdbmarch_march PROPERTIES CUDA_SEPARABLE_COMPILATION OFF)
   # --expt-relaxed-constexpr: std::numeric_limits and friends in NanoVDB's headers;

@@ -2,6 +2,8 @@
 // specialized at launch by what the scene holds: field kind, attenuation variant, lights or
 // none, lanes per pixel. It calls the same per-pixel function as the CPU backend
 // (integrator.h); what is here is only launch, memory and the warp reduction of light sums.
+#include "march/cuda_check.h"
+#include "march/frame_stage.h"
 #include "march/render.h"
 
 #include <cuda_runtime.h>
@@ -9,26 +11,12 @@
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
-#include <mutex>
 #include <stdexcept>
 #include <string>
 
 namespace vdbm {
 
 namespace {
-
-/// Every CUDA call and launch goes through this: the error names the call, file and line.
-#define VDBM_CUDA_CHECK(call) cudaCheck((call), #call, __FILE__, __LINE__)
-
-void cudaCheck(cudaError_t err, const char* what, const char* file, int line)
-{
-    if (err == cudaSuccess) return;
-    std::string msg = std::string("CUDA error: ") + cudaGetErrorString(err) + " (" + what + " at " +
-                      file + ":" + std::to_string(line) + ")";
-    if (err == cudaErrorMemoryAllocation)
-        msg = "CUDA: out of device memory (" + std::string(what) + ")";
-    throw std::runtime_error(msg);
-}
 
 /// Device memory owned for the length of one render.
 template <class T>
@@ -255,82 +243,6 @@ struct KernelTimer {
     KernelTimer& operator=(const KernelTimer&) = delete;
 };
 
-/// The frame's way back to the host. A copy into pageable memory (an Image's vector) ran at a
-/// quarter of the link's rate on an H100 host (a 1920x1080 frame: 14.1 GB/s, 54.9 GB/s into
-/// page-locked memory; docs/results/gpu.md, run 12), 2.5 of that frame's 6.6 ms without lights.
-/// So the frame comes back through a ring of page-locked slots kept for the process (32 MiB,
-/// whatever the frame's size): while the link fills one slot, every core copies the one before
-/// it into the Image. Where page-locked memory cannot be had, the plain copy.
-class FrameStage {
-public:
-    static FrameStage& get()
-    {
-        static FrameStage* stage = new FrameStage;  // kept to the process's end, never freed
-        return *stage;
-    }
-
-    void copy(float* host, const float4* device, size_t bytes)
-    {
-        std::lock_guard<std::mutex> lock(mMutex);
-        if (!ready()) {
-            VDBM_CUDA_CHECK(cudaMemcpy(host, device, bytes, cudaMemcpyDeviceToHost));
-            return;
-        }
-        // At least kSlots pieces, so that small frames overlap too; whole float4s each.
-        const size_t share = (bytes + kSlots - 1) / kSlots;
-        const size_t piece = std::min(kSlotBytes, (share + 15) / 16 * 16);
-        const size_t pieces = (bytes + piece - 1) / piece;
-        const auto length = [&](size_t k) { return std::min(piece, bytes - k * piece); };
-        const auto issue = [&](size_t k) {
-            const int slot = int(k % kSlots);
-            VDBM_CUDA_CHECK(cudaMemcpyAsync(mSlots[slot],
-                                            reinterpret_cast<const char*>(device) + k * piece,
-                                            length(k), cudaMemcpyDeviceToHost, 0));
-            VDBM_CUDA_CHECK(cudaEventRecord(mDone[slot], 0));
-        };
-        for (size_t k = 0; k < std::min(pieces, size_t(kSlots)); ++k) issue(k);
-        for (size_t k = 0; k < pieces; ++k) {
-            const int slot = int(k % kSlots);
-            VDBM_CUDA_CHECK(cudaEventSynchronize(mDone[slot]));
-            copyWithAllCores(host + k * piece / sizeof(float), mSlots[slot],
-                             length(k) / sizeof(float));
-            if (k + kSlots < pieces) issue(k + kSlots);
-        }
-    }
-
-private:
-    static constexpr int kSlots = 4;
-    static constexpr size_t kSlotBytes = size_t(8) << 20;
-
-    /// The slots and their events, made on first use; false (and the plain copy) if they
-    /// cannot be.
-    bool ready()
-    {
-        if (mTried) return mSlots[0] != nullptr;
-        mTried = true;
-        float* slots = nullptr;
-        if (cudaMallocHost(&slots, kSlots * kSlotBytes) != cudaSuccess) {
-            cudaGetLastError();
-            return false;
-        }
-        for (int i = 0; i < kSlots; ++i) {
-            if (cudaEventCreateWithFlags(&mDone[i], cudaEventDisableTiming) != cudaSuccess) {
-                cudaGetLastError();
-                for (int j = 0; j < i; ++j) cudaEventDestroy(mDone[j]);
-                cudaFreeHost(slots);
-                return false;
-            }
-            mSlots[i] = slots + i * (kSlotBytes / sizeof(float));
-        }
-        return true;
-    }
-
-    std::mutex mMutex;
-    bool mTried = false;
-    float* mSlots[kSlots] = {};
-    cudaEvent_t mDone[kSlots] = {};
-};
-
 }  // namespace
 
 double measureCudaBandwidth()
@@ -516,7 +428,7 @@ RenderStats renderCuda(const DensitySpec& density, const RenderJob& job, Image& 
     image.rgba.resize(pixels * 4);
     VDBM_CUDA_CHECK(cudaEventSynchronize(timer.stop));
     const auto finished = std::chrono::steady_clock::now();
-    FrameStage::get().copy(image.rgba.data(), frame.ptr, pixels * sizeof(float4));
+    copyFrameToHost(image.rgba.data(), frame.ptr, pixels * sizeof(float4));
     const auto copied = std::chrono::steady_clock::now();
     unsigned long long counts[2] = {0, 0};
     VDBM_CUDA_CHECK(cudaMemcpy(counts, counters.ptr, sizeof counts, cudaMemcpyDeviceToHost));

@@ -1,11 +1,13 @@
 // GPU tests: closed forms on the device and CPU/GPU parity. Without a CUDA device every test
 // skips, saying why.
 #include "gpu_harness.h"
+#include "march/frame_stage.h"
 #include "march/render.h"
 #include "mesh/mesh.h"
 #include "test_util.h"
 #include "volume/volume.h"
 
+#include <cuda_runtime.h>
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -323,8 +325,35 @@ TEST(Gpu, ImageSidesOffTheTileMatchCpu)
         }
 }
 
-/// The frame comes back through a ring of four 8 MiB page-locked slots (render_cuda.cu,
-/// FrameStage): a 2600 x 1000 frame (41.6 MB) takes six pieces, two rounds of the ring, and
+/// The copy back itself (march/frame_stage.h): frames of one float4 to 41.6 MB, with pieces of
+/// at least 16 B (four), 1 MiB, 3 MiB + 16 B, 8 MiB and 64 MiB (one piece, or the slots' 8 MiB),
+/// come back value for value, over a host buffer filled with NaN.
+TEST(Gpu, CopyFrameToHostIsWholeForEveryPieceSize)
+{
+    REQUIRE_CUDA();
+    const size_t sizes[] = {16, size_t(480) * 270 * 16, size_t(2600) * 1000 * 16};
+    const size_t pieces[] = {16, size_t(1) << 20, (size_t(3) << 20) + 16, size_t(8) << 20,
+                             size_t(64) << 20};
+    for (size_t bytes : sizes) {
+        const size_t n = bytes / sizeof(float);
+        std::vector<float> pattern(n);
+        for (size_t i = 0; i < n; ++i) pattern[i] = float(i % 1000003) + 0.25f;
+        void* device = nullptr;
+        ASSERT_EQ(cudaMalloc(&device, bytes), cudaSuccess);
+        ASSERT_EQ(cudaMemcpy(device, pattern.data(), bytes, cudaMemcpyHostToDevice), cudaSuccess);
+        for (size_t minPiece : pieces) {
+            std::vector<float> host(n, std::nanf(""));
+            copyFrameToHost(host.data(), device, bytes, minPiece);
+            size_t wrong = 0;
+            for (size_t i = 0; i < n; ++i) wrong += !(host[i] == pattern[i]);
+            EXPECT_EQ(wrong, 0u) << bytes << " bytes, pieces of at least " << minPiece;
+        }
+        cudaFree(device);
+    }
+}
+
+/// The frame comes back through a ring of four 8 MiB page-locked slots (march/frame_stage.cu):
+/// a 2600 x 1000 frame (41.6 MB) takes five pieces, the fifth through the first slot again, and
 /// must arrive whole and in order; a smaller frame into the same Image afterwards too.
 TEST(Gpu, FramesLargerThanTheCopyStageComeBackWhole)
 {

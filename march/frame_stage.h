@@ -1,0 +1,17 @@
+// The CUDA backend's copy of a finished frame into host memory (an Image's pageable vector),
+// in its own translation unit so that the benchmark can time it apart from the kernels.
+#pragma once
+
+#include <cstddef>
+
+namespace vdbm {
+
+/// Copies `bytes` from device memory into `host` through a ring of four 8 MiB page-locked slots
+/// kept for the process: the link fills one slot while every core copies the one before into
+/// `host`. Four pieces or more, each at least `minPiece` bytes where the frame allows (0: the
+/// default, frame_stage.cu), whole float4s each. One plain cudaMemcpy where page-locked memory
+/// cannot be had. Throws std::runtime_error on a CUDA error. Safe to call from several threads
+/// (one copy at a time).
+void copyFrameToHost(float* host, const void* device, size_t bytes, size_t minPiece = 0);
+
+}  // namespace vdbm
