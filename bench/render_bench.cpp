@@ -240,8 +240,8 @@ int copyTable(const std::string& outDir)
         md << " " << name << " |";
         csv << ",min_" << m << "_ms";
     }
-    md << "\n|" << std::string("---|") << "---|---|";
-    for (size_t i = 0; i < std::size(minPieces); ++i) md << "---|";
+    md << "\n| --- | --- | --- |";
+    for (size_t i = 0; i < std::size(minPieces); ++i) md << " --- |";
     md << "\n";
     csv << "\n";
     for (auto [w, h] : {std::pair{480, 270}, std::pair{480, 360}, std::pair{1920, 1080}}) {
@@ -389,6 +389,8 @@ int main(int argc, char** argv)
         std::fprintf(stderr, "vdbmarch_bench: %s: %s\n", outDir.c_str(), made.message().c_str());
         return 1;
     }
+    // The copy table needs neither the grid nor the sweep's bandwidth measures.
+    if (copying) return copyTable(outDir);
     const auto benchStart = std::chrono::steady_clock::now();
     const CudaDevice dev = probeCuda();
     if (!dev.available)
@@ -413,7 +415,6 @@ int main(int argc, char** argv)
     const DensitySpec proc = proceduralCloud();
     if (estimators) return estimatorTable(outDir, gridSpec, proc, quick);
     if (skipping) return skipTable(outDir, *grid, quick);
-    if (copying) return copyTable(outDir);
 
     struct Res {
         int w, h;

@@ -93,14 +93,24 @@ double makespan(const std::vector<double>& jobs, int slots)
     return end;
 }
 
-/// Drain efficiency of blocks of `warpsPerBlock` warps launched in bands of 2^20 threads, each
-/// band after the last ends; `longestFirst` sorts each band's blocks by cost, largest first.
-double drain(const std::vector<double>& warpCost, int warpsPerBlock, int slots, bool longestFirst,
-             double& blockSum)
+/// Blocks of `warpsPerBlock` warps launched in bands of 2^20 threads, each band after the last
+/// ends, onto `slots` block slots; `longestFirst` sorts each band's blocks by cost, largest first.
+struct Schedule {
+    double blockWork = 0.0;  ///< lane-time the blocks hold their slots: cost x warps, summed
+    double span = 0.0;       ///< the bands' makespans, summed
+
+    /// The share of the slots' lane-time (slots x warps a block over the span) the blocks fill.
+    double drain(int slots, int warpsPerBlock) const
+    {
+        return blockWork / warpsPerBlock / slots / span;
+    }
+};
+
+Schedule schedule(const std::vector<double>& warpCost, int warpsPerBlock, int slots,
+                  bool longestFirst)
 {
     const size_t bandWarps = (size_t(1) << 20) / kWarp;
-    double span = 0.0;
-    blockSum = 0.0;
+    Schedule out;
     for (size_t first = 0; first < warpCost.size(); first += bandWarps) {
         const size_t last = std::min(warpCost.size(), first + bandWarps);
         std::vector<double> blocks;
@@ -108,13 +118,12 @@ double drain(const std::vector<double>& warpCost, int warpsPerBlock, int slots, 
             double m = 0.0;
             for (size_t k = w; k < std::min(last, w + warpsPerBlock); ++k) m = std::max(m, warpCost[k]);
             blocks.push_back(m);
-            blockSum += m * warpsPerBlock;
+            out.blockWork += m * warpsPerBlock;
         }
         if (longestFirst) std::sort(blocks.begin(), blocks.end(), std::greater<double>());
-        span += makespan(blocks, slots);
+        out.span += makespan(blocks, slots);
     }
-    // Lane-time of the warp slots (slots x warps a block) over the span, against the work.
-    return blockSum / warpsPerBlock / slots / span;
+    return out;
 }
 
 bool parseInt(const char* s, int& v)
@@ -190,16 +199,17 @@ int main(int argc, char** argv)
             warp[i] = *std::max_element(lane.begin() + i * kWarp, lane.begin() + (i + 1) * kWarp);
         const double laneSum = std::accumulate(lane.begin(), lane.end(), 0.0);
         const double warpSum = std::accumulate(warp.begin(), warp.end(), 0.0);
-        double blockSum = 0.0, blockSum1 = 0.0, blockSumLpt = 0.0;
-        const double d4 = drain(warp, 4, sms * warpsPerSm / 4, false, blockSum);
-        const double d1 = drain(warp, 1, sms * warpsPerSm, false, blockSum1);
-        const double dl = drain(warp, 4, sms * warpsPerSm / 4, true, blockSumLpt);
-        const double eLanes = laneSum / (kWarp * warpSum), eBlocks = warpSum / blockSum;
+        const int blockSlots = sms * warpsPerSm / 4;
+        const Schedule four = schedule(warp, 4, blockSlots, false);
+        const double d4 = four.drain(blockSlots, 4);
+        const double d1 = schedule(warp, 1, sms * warpsPerSm, false).drain(sms * warpsPerSm, 1);
+        const double dl = schedule(warp, 4, blockSlots, true).drain(blockSlots, 4);
+        const double eLanes = laneSum / (kWarp * warpSum), eBlocks = warpSum / four.blockWork;
         // The costliest warp against the span if the device's warp slots shared all the work.
         const double ideal = warpSum / (sms * warpsPerSm);
         const double critical = *std::max_element(warp.begin(), warp.end()) / ideal;
         // The modelled span in lane-cost units (millions), comparable across --lanes.
-        const double span = blockSum / 4.0 / (sms * warpsPerSm / 4) / d4 / 1e6;
+        const double span = four.span / 1e6;
         std::printf("%-10s %7.2f %7.3f %7.3f %7.3f %7.3f %8.3f %9.3f %9.3f %12.4f\n",
                     (std::to_string(w) + "x" + std::to_string(h)).c_str(),
                     double(warp.size()) / (sms * warpsPerSm), eLanes, eBlocks, d4,
