@@ -4,7 +4,7 @@
 //
 //   vdbmarch_bench OUTDIR [--quick] [--no-cpu] [--grid FILE] [--max-seconds S]
 //                         [--gpu-row-seconds S] [--cpu-row-seconds S] [--estimators]
-//                         [--skip-table] [--copy-table]
+//                         [--skip-table] [--copy-table] [--warp-table]
 //
 // --estimators runs the estimator table instead (estimators.md/.csv): every estimator at
 // several costs on the grid and the procedural cloud (grey medium, one light), with its time
@@ -16,8 +16,14 @@
 //
 // --copy-table runs the copy table instead (copy.md/.csv): a frame's copy back through the
 // CUDA backend's page-locked stage with pieces of 16 B to 8 MiB at least, against a plain copy.
+//
+// --warp-table runs the warp table instead (warps.md/.csv, and each row's warps in warps/):
+// every warp of a frame timed on the device (start, end, SM, samples), summarized as how full
+// the SMs stayed over the kernels' span and how long the last warps ran, at 480x270 and
+// 1920x1080.
 #include "bench/bench_scene.h"
 #include "bench/copy_gpu.h"
+#include "bench/warp_stats.h"
 #include "march/render.h"
 #include "volume/volume.h"
 
@@ -262,6 +268,121 @@ int copyTable(const std::string& outDir)
     return writeTable(outDir, "copy", md.str(), csv.str());
 }
 
+/// The warp table (see the top of the file): where a frame's kernel time goes, from every warp
+/// timed on the device (renderCuda's warps), at both benchmark sizes. Each row also writes its
+/// warps, one a line, to OUTDIR/warps/.
+int warpTable(const std::string& outDir, const DensitySpec& grid, const DensitySpec& proc)
+{
+    const CudaDevice dev = probeCuda();
+    if (!dev.available) {
+        std::fprintf(stderr, "vdbmarch_bench: --warp-table needs a CUDA device: %s\n",
+                     dev.reason.c_str());
+        return 1;
+    }
+    std::error_code made;
+    std::filesystem::create_directories(outDir + "/warps", made);
+    if (made) {
+        std::fprintf(stderr, "vdbmarch_bench: %s/warps: %s\n", outDir.c_str(),
+                     made.message().c_str());
+        return 1;
+    }
+    struct Config {
+        bool grid;
+        int w, h, steps, shadow, lights;
+        ShadowStrategy strategy;
+    };
+    std::vector<Config> configs;
+    for (auto [w, h] : {std::pair{480, 270}, std::pair{1920, 1080}})
+        for (auto [steps, shadow] : {std::pair{10, 0}, std::pair{1000, 0}, std::pair{100, 10},
+                                     std::pair{1000, 10}, std::pair{100, 100}})
+            configs.push_back({true, w, h, steps, shadow, 1, ShadowStrategy::Inline});
+    configs.push_back({true, 480, 270, 100, 10, 4, ShadowStrategy::PerLight});
+    configs.push_back({true, 480, 270, 100, 10, 4, ShadowStrategy::Inline});
+    configs.push_back({false, 480, 270, 1000, 10, 1, ShadowStrategy::Inline});
+    configs.push_back({false, 1920, 1080, 1000, 10, 1, ShadowStrategy::Inline});
+    configs.push_back({true, 480, 360, 10000, 10, 1, ShadowStrategy::Inline});  // seed worst case
+
+    std::ostringstream md, csv;
+    md << "# Timed warps: where the kernels' time goes\n\n"
+       << utcNow() << ", GPU: " << dev.name << " (" << dev.multiprocessors
+       << " SMs). Written by `vdbmarch_bench OUTDIR --warp-table` (bench/render_bench.cpp, "
+          "summary by bench/warp_stats.h). Each warp stores the device's global timer and its "
+          "SM's clock at its start and end. kernel ms: CUDA events around the kernels, untimed "
+          "render / timed render (best of three each, after a warm-up); span: first warp's "
+          "start to last warp's end; resident: warps an SM held, most at once and on average "
+          "over the span; fill: average over most; last start, 50/90/99% ended: when, as a "
+          "share of the span; warp us: median / 90th percentile / longest; fit: a warp's ns "
+          "= fixed + per sample x its busiest lane's samples; GHz: SM cycles over ns.\n\n"
+       << "| field | res | steps | shadow | lights | strategy | kernel ms untimed / timed | "
+          "span ms | warps | resident most / mean | fill | last start | ended 50/90/99% | "
+          "warp us median / p90 / longest | fit fixed us + ns/sample | GHz |\n"
+       << "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- "
+          "| --- | --- |\n";
+    csv << "field,resolution,steps,shadow_steps,lights,strategy,kernel_ms_untimed,"
+           "kernel_ms_timed,span_ms,warps,sms,most_resident,mean_resident,fill,last_start,"
+           "ended50,ended90,ended99,median_us,p90_us,longest_us,fit_fixed_us,fit_ns_per_sample,"
+           "ghz,density_samples\n";
+    for (const Config& c : configs) {
+        const DensitySpec& spec = c.grid ? grid : proc;
+        RenderJob job = benchJob(c.w, c.h, c.lights);
+        job.march.steps = c.steps;
+        job.march.shadowSteps = c.shadow;
+        Image image;
+        renderCuda(spec, job, image, c.strategy);  // warm-up
+        RenderStats untimed, timed;
+        std::vector<WarpTime> warps, best;
+        for (int rep = 0; rep < 3; ++rep) {
+            const RenderStats u = renderCuda(spec, job, image, c.strategy);
+            if (rep == 0 || u.kernelSeconds < untimed.kernelSeconds) untimed = u;
+            const RenderStats t = renderCuda(spec, job, image, c.strategy, {}, &warps);
+            if (rep == 0 || t.kernelSeconds < timed.kernelSeconds) timed = t, best.swap(warps);
+        }
+        const WarpSummary s = summarizeWarps(best);
+        const std::string field = c.grid ? "grid" : "procedural";
+        const std::string res = std::to_string(c.w) + "x" + std::to_string(c.h);
+        const std::string strategy = c.strategy == ShadowStrategy::PerLight ? "per-light" : "inline";
+        md << "| " << field << " | " << res << " | " << c.steps << " | " << c.shadow << " | "
+           << c.lights << " | " << strategy << " | " << fmt("%.3f", untimed.kernelSeconds * 1e3)
+           << " / " << fmt("%.3f", timed.kernelSeconds * 1e3) << " | "
+           << fmt("%.3f", s.spanNs * 1e-6) << " | " << s.warps << " | " << s.mostResident << " / "
+           << fmt("%.1f", s.meanResident) << " | " << fmt("%.2f", s.fill) << " | "
+           << fmt("%.2f", s.lastStartAt) << " | " << fmt("%.2f", s.endedAt50) << " / "
+           << fmt("%.2f", s.endedAt90) << " / " << fmt("%.2f", s.endedAt99) << " | "
+           << fmt("%.1f", s.medianNs * 1e-3) << " / " << fmt("%.1f", s.p90Ns * 1e-3) << " / "
+           << fmt("%.1f", s.longestNs * 1e-3) << " | " << fmt("%.2f", s.fixedNs * 1e-3) << " + "
+           << fmt("%.2f", s.perSampleNs) << " | " << fmt("%.2f", s.cyclesPerNs) << " |\n";
+        csv << field << ',' << res << ',' << c.steps << ',' << c.shadow << ',' << c.lights << ','
+            << strategy << ',' << untimed.kernelSeconds * 1e3 << ',' << timed.kernelSeconds * 1e3
+            << ',' << s.spanNs * 1e-6 << ',' << s.warps << ',' << s.sms << ',' << s.mostResident
+            << ',' << s.meanResident << ',' << s.fill << ',' << s.lastStartAt << ','
+            << s.endedAt50 << ',' << s.endedAt90 << ',' << s.endedAt99 << ','
+            << s.medianNs * 1e-3 << ',' << s.p90Ns * 1e-3 << ',' << s.longestNs * 1e-3 << ','
+            << s.fixedNs * 1e-3 << ',' << s.perSampleNs << ',' << s.cyclesPerNs << ','
+            << timed.densitySamples << '\n';
+        // The warps themselves, times from the first warp's start.
+        uint64_t t0 = ~uint64_t(0);
+        for (const WarpTime& w : best)
+            if (w.endNs) t0 = std::min(t0, w.startNs);
+        std::ofstream one(outDir + "/warps/" + field + "-" + res + "-" + std::to_string(c.steps) +
+                          "-" + std::to_string(c.shadow) + "-" + std::to_string(c.lights) + "-" +
+                          strategy + ".csv");
+        one << "warp,sm,start_ns,end_ns,cycles,samples,busiest_lane\n";
+        for (size_t i = 0; i < best.size(); ++i) {
+            const WarpTime& w = best[i];
+            if (!w.endNs) continue;
+            one << i << ',' << w.sm << ',' << w.startNs - t0 << ',' << w.endNs - t0 << ','
+                << w.cycles << ',' << w.samples << ',' << w.busiestLane << '\n';
+        }
+        std::fprintf(stderr,
+                     "%-10s %-9s steps %5d shadow %3d lights %d %-9s kernels %.3f / %.3f ms, "
+                     "fill %.2f, 90%% ended at %.2f, longest warp %.0f us\n",
+                     field.c_str(), res.c_str(), c.steps, c.shadow, c.lights, strategy.c_str(),
+                     untimed.kernelSeconds * 1e3, timed.kernelSeconds * 1e3, s.fill, s.endedAt90,
+                     s.longestNs * 1e-3);
+    }
+    return writeTable(outDir, "warps", md.str(), csv.str());
+}
+
 /// The estimator table (see the top of the file).
 int estimatorTable(const std::string& outDir, const DensitySpec& grid, const DensitySpec& proc,
                    bool quick)
@@ -336,7 +457,7 @@ int main(int argc, char** argv)
 {
     const char* usage = "usage: vdbmarch_bench OUTDIR [--quick] [--no-cpu] [--grid FILE] "
                         "[--max-seconds S] [--gpu-row-seconds S] [--cpu-row-seconds S] "
-                        "[--estimators] [--skip-table] [--copy-table]\n";
+                        "[--estimators] [--skip-table] [--copy-table] [--warp-table]\n";
     if (argc >= 2 && (!std::strcmp(argv[1], "--help") || !std::strcmp(argv[1], "-h"))) {
         std::fputs(usage, stdout);
         return 0;
@@ -347,7 +468,8 @@ int main(int argc, char** argv)
         return 2;
     }
     const std::string outDir = argv[1];
-    bool quick = false, cpu = true, estimators = false, skipping = false, copying = false;
+    bool quick = false, cpu = true, estimators = false, skipping = false, copying = false,
+         timingWarps = false;
     double maxSeconds = 420.0, gpuRowSeconds = 0.0, cpuRowSeconds = 0.0;
     std::string gridPath = "data/grids/cloud.vdb";
     for (int i = 2; i < argc; ++i) {
@@ -359,6 +481,8 @@ int main(int argc, char** argv)
             skipping = true;
         else if (!std::strcmp(argv[i], "--copy-table"))
             copying = true;
+        else if (!std::strcmp(argv[i], "--warp-table"))
+            timingWarps = true;
         else if (!std::strcmp(argv[i], "--no-cpu"))
             cpu = false;
         else if (!std::strcmp(argv[i], "--grid") && i + 1 < argc)
@@ -415,6 +539,7 @@ int main(int argc, char** argv)
     const DensitySpec proc = proceduralCloud();
     if (estimators) return estimatorTable(outDir, gridSpec, proc, quick);
     if (skipping) return skipTable(outDir, *grid, quick);
+    if (timingWarps) return warpTable(outDir, gridSpec, proc);
 
     struct Res {
         int w, h;

@@ -91,11 +91,24 @@ double measureCudaBandwidth();
 /// its page-locked stage into an Image.
 void copyWithAllCores(float* dst, const float* src, size_t count);
 
+/// One warp of a CUDA render, timed on the device (renderCuda's `warps`): the benchmark's
+/// warp table reads where a frame's kernel time goes (how full the SMs are, how long the last
+/// warps run) from these rather than from a model.
+struct WarpTime {
+    uint64_t startNs = 0, endNs = 0;  ///< the device's global timer at the warp's start and end
+    uint64_t cycles = 0;              ///< its SM's clock cycles from start to end
+    uint64_t samples = 0;             ///< density samples its lanes took (primary + shadow)
+    uint32_t busiestLane = 0;         ///< the most samples one lane took
+    uint32_t sm = 0;                  ///< the SM it ran on
+};
+
 /// Renders on the first CUDA device; throws std::runtime_error naming the CUDA call and the
-/// error when anything fails (no device, out of memory, a failed launch).
+/// error when anything fails (no device, out of memory, a failed launch). With `warps`, every
+/// warp of the kernels is timed into it, in launch order (a global timer read and a store at
+/// each warp's start and end: for measuring, not for renders).
 RenderStats renderCuda(const DensitySpec& density, const RenderJob& job, Image& image,
                        ShadowStrategy strategy = ShadowStrategy::Auto,
-                       const ProgressFn& progress = {});
+                       const ProgressFn& progress = {}, std::vector<WarpTime>* warps = nullptr);
 
 /// Renders on the CPU with `threads` TBB threads (0: all cores).
 RenderStats renderCpu(const DensitySpec& density, const RenderJob& job, Image& image,

@@ -123,10 +123,44 @@ __device__ inline bool tiledPixel(size_t p, int width, int height, int& x, int& 
     return x < width && y < height;
 }
 
+/// A warp's clocks as the kernel writes them (WarpTime on the host).
+struct WarpClock {
+    unsigned long long startNs, startCycle, endNs, endCycle, samples;
+    unsigned busiestLane, sm;
+};
+
+__device__ inline unsigned long long globalTimerNs()
+{
+    unsigned long long t;
+    asm volatile("mov.u64 %0, %%globaltimer;" : "=l"(t));
+    return t;
+}
+
+__device__ inline unsigned smId()
+{
+    unsigned id;
+    asm volatile("mov.u32 %0, %%smid;" : "=r"(id));
+    return id;
+}
+
+/// Warps are numbered over all bands: band `first` (a pixel index in tile order) begins at
+/// warp first * G / 32 (bands are whole warps: 2^20 / G pixels).
+__device__ inline WarpClock& warpClock(WarpClock* clocks, size_t first, int G)
+{
+    return clocks[(first * G + blockIdx.x * blockDim.x + threadIdx.x) / 32];
+}
+
 template <Attenuation A, Estimator E, class Field, class Lights, int G>
 __global__ void VDBM_LAUNCH_BOUNDS(G) renderKernel(const Field field, const SceneView view, size_t first, int count, float4* out,
-                 unsigned long long* counters)
+                 unsigned long long* counters, WarpClock* clocks)
 {
+    // Timed warps (clocks non-null) store their start at once, so that no register holds it
+    // over the march.
+    if (clocks && (threadIdx.x & 31) == 0) {
+        WarpClock& c = warpClock(clocks, first, G);
+        c.startNs = globalTimerNs();
+        c.startCycle = clock64();
+    }
     const int tid = blockIdx.x * blockDim.x + threadIdx.x;
     const int lane = tid % G;
     uint64_t primary = 0, shadow = 0;
@@ -141,6 +175,9 @@ __global__ void VDBM_LAUNCH_BOUNDS(G) renderKernel(const Field field, const Scen
         }
         shadow = p.shadowSamples;
     }
+    const unsigned busiest =
+        clocks ? __reduce_max_sync(0xffffffffu, unsigned(min(primary + shadow, uint64_t(~0u))))
+               : 0u;
     // One atomic per warp for the sample counters.
     for (int offset = 16; offset > 0; offset /= 2) {
         primary += __shfl_down_sync(0xffffffffu, primary, offset);
@@ -149,6 +186,14 @@ __global__ void VDBM_LAUNCH_BOUNDS(G) renderKernel(const Field field, const Scen
     if ((threadIdx.x & 31) == 0) {
         atomicAdd(&counters[0], (unsigned long long)primary);
         atomicAdd(&counters[1], (unsigned long long)shadow);
+        if (clocks) {
+            WarpClock& c = warpClock(clocks, first, G);
+            c.endCycle = clock64();
+            c.endNs = globalTimerNs();
+            c.samples = primary + shadow;
+            c.busiestLane = busiest;
+            c.sm = smId();
+        }
     }
 }
 
@@ -297,7 +342,8 @@ CudaDevice probeCuda()
 }
 
 RenderStats renderCuda(const DensitySpec& density, const RenderJob& job, Image& image,
-                       ShadowStrategy strategy, const ProgressFn& progress)
+                       ShadowStrategy strategy, const ProgressFn& progress,
+                       std::vector<WarpTime>* warps)
 {
     validateJob(job);
     const CudaDevice dev = probeCuda();
@@ -373,6 +419,17 @@ RenderStats renderCuda(const DensitySpec& density, const RenderJob& job, Image& 
          pixels <= size_t(2048) * size_t(std::max(1, dev.multiprocessors)));
     const bool perLight = wantPerLight && job.march.estimator == Estimator::March;
     const int lanes = perLight ? perLightLanes(view.lightCount) : 1;
+    // Warp clocks: every band's blocks, four warps each (lanes is the kernel's G: without lights,
+    // or with the other estimators, perLight is false).
+    const size_t tiled = tiledPixelCount(job.width, job.height);
+    const size_t bandPixels = size_t(std::max(1, (1 << 20) / lanes));
+    const size_t lastBand = (tiled - 1) / bandPixels * bandPixels;
+    const size_t warpSlots =
+        warps ? lastBand * lanes / 32 +
+                    ((tiled - lastBand) * lanes + kBlock - 1) / kBlock * (kBlock / 32)
+              : 0;
+    DeviceArray<WarpClock> clocks(warpSlots, "the warp clocks");
+    if (warpSlots) VDBM_CUDA_CHECK(cudaMemset(clocks.ptr, 0, warpSlots * sizeof(WarpClock)));
     const auto start = std::chrono::steady_clock::now();
     VDBM_CUDA_CHECK(cudaEventRecord(timer.start));
     const bool specialize = job.specializeKernels;
@@ -395,17 +452,20 @@ RenderStats renderCuda(const DensitySpec& density, const RenderJob& job, Image& 
                         // Bands of about 2^20 threads: progress between them, and no launch
                         // long enough to trip a display watchdog.
                         // The bands count pixels in tile order (tiledPixel).
+                        if (warps && G != lanes)
+                            throw std::logic_error("CUDA backend: warp clocks sized for " +
+                                                   std::to_string(lanes) + " lanes, kernel has " +
+                                                   std::to_string(G));
                         const int band = std::max(1, (1 << 20) / G);
-                        const size_t total = tiledPixelCount(job.width, job.height);
-                        for (size_t first = 0; first < total; first += size_t(band)) {
-                            const int count = int(std::min(size_t(band), total - first));
+                        for (size_t first = 0; first < tiled; first += size_t(band)) {
+                            const int count = int(std::min(size_t(band), tiled - first));
                             const int blocks = int((size_t(count) * G + kBlock - 1) / kBlock);
-                            kernel<<<blocks, kBlock>>>(
-                                field, view, first, count, frame.ptr, counters.ptr);
+                            kernel<<<blocks, kBlock>>>(field, view, first, count, frame.ptr,
+                                                       counters.ptr, clocks.ptr);
                             VDBM_CUDA_CHECK(cudaGetLastError());
                             if (progress) {
                                 VDBM_CUDA_CHECK(cudaDeviceSynchronize());
-                                progress(double(first + size_t(count)) / double(total));
+                                progress(double(first + size_t(count)) / double(tiled));
                             }
                         }
                         return 0;
@@ -433,6 +493,21 @@ RenderStats renderCuda(const DensitySpec& density, const RenderJob& job, Image& 
     unsigned long long counts[2] = {0, 0};
     VDBM_CUDA_CHECK(cudaMemcpy(counts, counters.ptr, sizeof counts, cudaMemcpyDeviceToHost));
     const auto end = std::chrono::steady_clock::now();
+    if (warps) {
+        std::vector<WarpClock> raw(warpSlots);
+        VDBM_CUDA_CHECK(cudaMemcpy(raw.data(), clocks.ptr, warpSlots * sizeof(WarpClock),
+                                   cudaMemcpyDeviceToHost));
+        warps->resize(warpSlots);
+        for (size_t i = 0; i < warpSlots; ++i) {
+            WarpTime& w = (*warps)[i];
+            w.startNs = raw[i].startNs;
+            w.endNs = raw[i].endNs;
+            w.cycles = raw[i].endCycle - raw[i].startCycle;
+            w.samples = raw[i].samples;
+            w.busiestLane = raw[i].busiestLane;
+            w.sm = raw[i].sm;
+        }
+    }
 
     stats.backend = "cuda";
     stats.device = dev.name + (lanes > 1 ? ", per-light " + std::to_string(lanes) + " lanes" : "");

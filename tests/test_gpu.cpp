@@ -325,6 +325,55 @@ TEST(Gpu, ImageSidesOffTheTileMatchCpu)
         }
 }
 
+/// Timing every warp (renderCuda's warps, for the benchmark's warp table) changes nothing in
+/// the image or the counts, and times every warp the kernels launched: each once, on a real SM,
+/// its samples adding up to the render's. 93x51 with three lights inline and per-light (four
+/// lanes a pixel), and 1500x800: two bands (more than 2^20 pixels).
+TEST(Gpu, TimedWarpsChangeNothingAndCoverEveryWarp)
+{
+    REQUIRE_CUDA();
+    const DensitySpec spec = cloudGridSpec();
+    struct Case {
+        int w, h;
+        ShadowStrategy strategy;
+        int lanes;
+    };
+    for (const Case& c : {Case{93, 51, ShadowStrategy::Inline, 1},
+                          Case{93, 51, ShadowStrategy::PerLight, 4},
+                          Case{1500, 800, ShadowStrategy::Inline, 1}}) {
+        RenderJob job = parityJob();
+        job.width = c.w, job.height = c.h;
+        Image plain, timed;
+        const RenderStats ps = renderCuda(spec, job, plain, c.strategy);
+        std::vector<WarpTime> warps;
+        const RenderStats ts = renderCuda(spec, job, timed, c.strategy, {}, &warps);
+        const std::string what = std::to_string(c.w) + "x" + std::to_string(c.h) + ", " +
+                                 std::to_string(c.lanes) + " lanes";
+        ASSERT_EQ(plain.rgba.size(), timed.rgba.size()) << what;
+        EXPECT_TRUE(std::equal(plain.rgba.begin(), plain.rgba.end(), timed.rgba.begin())) << what;
+        EXPECT_EQ(ps.densitySamples, ts.densitySamples) << what;
+        // Warps launched: every band's blocks of 128 threads (4 warps), tiled pixels x lanes.
+        const size_t tiled = size_t((c.w + 7) / 8 * 8) * size_t((c.h + 3) / 4 * 4);
+        const size_t band = (size_t(1) << 20) / c.lanes;
+        size_t launched = 0;
+        for (size_t first = 0; first < tiled; first += band)
+            launched += (std::min(band, tiled - first) * c.lanes + 127) / 128 * 4;
+        ASSERT_EQ(warps.size(), launched) << what;
+        const int sms = probeCuda().multiprocessors;
+        uint64_t samples = 0;
+        for (const WarpTime& w : warps) {
+            ASSERT_NE(w.startNs, 0u) << what;
+            ASSERT_GE(w.endNs, w.startNs) << what;
+            ASSERT_LT(int(w.sm), sms) << what;
+            ASSERT_LE(uint64_t(w.busiestLane), w.samples) << what;
+            ASSERT_GE(32 * uint64_t(w.busiestLane), w.samples) << what;
+            samples += w.samples;
+        }
+        EXPECT_EQ(samples, ts.densitySamples) << what;
+        EXPECT_GT(ts.densitySamples, 0u) << what;
+    }
+}
+
 /// The copy back itself (march/frame_stage.h): frames of one float4 to 41.6 MB, with pieces of
 /// at least 16 B (four), 1 MiB, 3 MiB + 16 B, 8 MiB and 64 MiB (one piece, or the slots' 8 MiB),
 /// come back value for value, over a host buffer filled with NaN.
