@@ -10,9 +10,12 @@ namespace vdbm {
 
 namespace {
 
-/// Pieces of at least this many bytes where minPiece is 0. 16: four pieces whatever the
-/// frame's size, as 58fc0fb built it (run 14: 0.15-0.35 ms for a 2.07 MB frame).
-constexpr size_t kDefaultMinPiece = 16;
+/// Pieces of at least this many bytes where minPiece is 0: a frame of up to 4 MiB (480x270 is
+/// 2.07 MB) in one piece, larger ones in four or more. Chosen on an H200 (docs/results/gpu.md,
+/// run 16): the copy table 0.220 ms for a 480x270 frame against 0.299 ms in four pieces of
+/// 16 B or more (as 58fc0fb built it), 1.024 against 1.281 ms at 1920x1080; in the render
+/// sweep's 480x270 rows the copy back took 0.274 ms (median of 42) against 0.338.
+constexpr size_t kDefaultMinPiece = size_t(4) << 20;
 
 /// The frame's way back to the host. A copy into pageable memory (an Image's vector) ran at a
 /// quarter of the link's rate on an H100 host (a 1920x1080 frame: 14.1 GB/s, 54.9 GB/s into
