@@ -17,7 +17,8 @@
 // --copy-table runs the copy table instead (copy.md/.csv): a frame's copy back through the
 // CUDA backend's page-locked stage with pieces of 16 B to 8 MiB at least, against a plain copy.
 //
-// --warp-table runs the warp table instead (warps.md/.csv, and each row's warps in warps/):
+// --warp-table runs the warp table instead (warps.md/.csv, and the small frames' warps in
+// warps-small.csv):
 // every warp of a frame timed on the device (start, end, SM, samples), summarized as how full
 // the SMs stayed over the kernels' span and how long the last warps ran, at 480x270 and
 // 1920x1080.
@@ -269,8 +270,9 @@ int copyTable(const std::string& outDir)
 }
 
 /// The warp table (see the top of the file): where a frame's kernel time goes, from every warp
-/// timed on the device (renderCuda's warps), at both benchmark sizes. Each row also writes its
-/// warps, one a line, to OUTDIR/warps/.
+/// timed on the device (renderCuda's warps), at both benchmark sizes. The rows of frames up to
+/// 480x360 also write their warps, one a line, to OUTDIR/warps-small.csv (one file: the device
+/// tool returns a handful of files; 1920x1080 rows would add 2-3 MB each).
 int warpTable(const std::string& outDir, const DensitySpec& grid, const DensitySpec& proc)
 {
     const CudaDevice dev = probeCuda();
@@ -279,13 +281,9 @@ int warpTable(const std::string& outDir, const DensitySpec& grid, const DensityS
                      dev.reason.c_str());
         return 1;
     }
-    std::error_code made;
-    std::filesystem::create_directories(outDir + "/warps", made);
-    if (made) {
-        std::fprintf(stderr, "vdbmarch_bench: %s/warps: %s\n", outDir.c_str(),
-                     made.message().c_str());
-        return 1;
-    }
+    std::ofstream perWarp(outDir + "/warps-small.csv");
+    perWarp << "field,resolution,steps,shadow_steps,lights,strategy,warp,sm,start_ns,end_ns,"
+               "cycles,samples,busiest_lane\n";
     struct Config {
         bool grid;
         int w, h, steps, shadow, lights;
@@ -311,17 +309,19 @@ int warpTable(const std::string& outDir, const DensitySpec& grid, const DensityS
           "render / timed render (best of three each, after a warm-up); span: first warp's "
           "start to last warp's end; resident: warps an SM held, most at once and on average "
           "over the span; fill: average over most; last start, 50/90/99% ended: when, as a "
-          "share of the span; warp us: median / 90th percentile / longest; fit: a warp's ns "
-          "= fixed + per sample x its busiest lane's samples; GHz: SM cycles over ns.\n\n"
+          "share of the span; warp us: median / 90th percentile / longest; longest: its share "
+          "of the span / when it started; fit: a warp's ns = fixed + per sample x its busiest "
+          "lane's samples; GHz: SM cycles over ns.\n\n"
        << "| field | res | steps | shadow | lights | strategy | kernel ms untimed / timed | "
           "span ms | warps | resident most / mean | fill | last start | ended 50/90/99% | "
-          "warp us median / p90 / longest | fit fixed us + ns/sample | GHz |\n"
+          "warp us median / p90 / longest | longest share / start | fit fixed us + ns/sample "
+          "| GHz |\n"
        << "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- "
-          "| --- | --- |\n";
+          "| --- | --- | --- |\n";
     csv << "field,resolution,steps,shadow_steps,lights,strategy,kernel_ms_untimed,"
            "kernel_ms_timed,span_ms,warps,sms,most_resident,mean_resident,fill,last_start,"
-           "ended50,ended90,ended99,median_us,p90_us,longest_us,fit_fixed_us,fit_ns_per_sample,"
-           "ghz,density_samples\n";
+           "ended50,ended90,ended99,median_us,p90_us,longest_us,longest_share,longest_start,"
+           "fit_fixed_us,fit_ns_per_sample,ghz,density_samples\n";
     for (const Config& c : configs) {
         const DensitySpec& spec = c.grid ? grid : proc;
         RenderJob job = benchJob(c.w, c.h, c.lights);
@@ -349,7 +349,8 @@ int warpTable(const std::string& outDir, const DensitySpec& grid, const DensityS
            << fmt("%.2f", s.lastStartAt) << " | " << fmt("%.2f", s.endedAt50) << " / "
            << fmt("%.2f", s.endedAt90) << " / " << fmt("%.2f", s.endedAt99) << " | "
            << fmt("%.1f", s.medianNs * 1e-3) << " / " << fmt("%.1f", s.p90Ns * 1e-3) << " / "
-           << fmt("%.1f", s.longestNs * 1e-3) << " | " << fmt("%.2f", s.fixedNs * 1e-3) << " + "
+           << fmt("%.1f", s.longestNs * 1e-3) << " | " << fmt("%.2f", s.longestShare) << " / "
+           << fmt("%.3f", s.longestStartAt) << " | " << fmt("%.2f", s.fixedNs * 1e-3) << " + "
            << fmt("%.2f", s.perSampleNs) << " | " << fmt("%.2f", s.cyclesPerNs) << " |\n";
         csv << field << ',' << res << ',' << c.steps << ',' << c.shadow << ',' << c.lights << ','
             << strategy << ',' << untimed.kernelSeconds * 1e3 << ',' << timed.kernelSeconds * 1e3
@@ -357,21 +358,19 @@ int warpTable(const std::string& outDir, const DensitySpec& grid, const DensityS
             << ',' << s.meanResident << ',' << s.fill << ',' << s.lastStartAt << ','
             << s.endedAt50 << ',' << s.endedAt90 << ',' << s.endedAt99 << ','
             << s.medianNs * 1e-3 << ',' << s.p90Ns * 1e-3 << ',' << s.longestNs * 1e-3 << ','
-            << s.fixedNs * 1e-3 << ',' << s.perSampleNs << ',' << s.cyclesPerNs << ','
+            << s.longestShare << ',' << s.longestStartAt << ',' << s.fixedNs * 1e-3 << ',' << s.perSampleNs << ',' << s.cyclesPerNs << ','
             << timed.densitySamples << '\n';
         // The warps themselves, times from the first warp's start.
         uint64_t t0 = ~uint64_t(0);
         for (const WarpTime& w : best)
             if (w.endNs) t0 = std::min(t0, w.startNs);
-        std::ofstream one(outDir + "/warps/" + field + "-" + res + "-" + std::to_string(c.steps) +
-                          "-" + std::to_string(c.shadow) + "-" + std::to_string(c.lights) + "-" +
-                          strategy + ".csv");
-        one << "warp,sm,start_ns,end_ns,cycles,samples,busiest_lane\n";
-        for (size_t i = 0; i < best.size(); ++i) {
+        for (size_t i = 0; c.w * c.h <= 480 * 360 && i < best.size(); ++i) {
             const WarpTime& w = best[i];
             if (!w.endNs) continue;
-            one << i << ',' << w.sm << ',' << w.startNs - t0 << ',' << w.endNs - t0 << ','
-                << w.cycles << ',' << w.samples << ',' << w.busiestLane << '\n';
+            perWarp << field << ',' << res << ',' << c.steps << ',' << c.shadow << ','
+                    << c.lights << ',' << strategy << ',' << i << ',' << w.sm << ','
+                    << w.startNs - t0 << ',' << w.endNs - t0 << ',' << w.cycles << ','
+                    << w.samples << ',' << w.busiestLane << '\n';
         }
         std::fprintf(stderr,
                      "%-10s %-9s steps %5d shadow %3d lights %d %-9s kernels %.3f / %.3f ms, "
@@ -379,6 +378,10 @@ int warpTable(const std::string& outDir, const DensitySpec& grid, const DensityS
                      field.c_str(), res.c_str(), c.steps, c.shadow, c.lights, strategy.c_str(),
                      untimed.kernelSeconds * 1e3, timed.kernelSeconds * 1e3, s.fill, s.endedAt90,
                      s.longestNs * 1e-3);
+    }
+    if (!perWarp) {
+        std::fprintf(stderr, "vdbmarch_bench: cannot write %s/warps-small.csv\n", outDir.c_str());
+        return 1;
     }
     return writeTable(outDir, "warps", md.str(), csv.str());
 }

@@ -28,6 +28,9 @@ struct WarpSummary {
     double lastStartAt = 0;  ///< when the last warp started, a fraction of the span
     double endedAt50 = 0, endedAt90 = 0, endedAt99 = 0;  ///< when that share had ended, likewise
     double medianNs = 0, p90Ns = 0, longestNs = 0;       ///< warp durations
+    /// The longest warp: its share of the span, and when it started (a share of the span). A
+    /// share near 1 with a start near 0: the frame lasts as long as that one warp.
+    double longestShare = 0, longestStartAt = 0;
     double cyclesPerNs = 0;  ///< the SMs' clock: all cycles over all durations (GHz)
     /// Least squares of a warp's duration on its busiest lane's samples: ns = fixed + perSample x.
     double fixedNs = 0, perSampleNs = 0;
@@ -64,11 +67,13 @@ inline WarpSummary summarizeWarps(const std::vector<WarpTime>& all)
     std::map<uint32_t, std::vector<std::pair<uint64_t, int>>> events;
     std::vector<double> durations, ends;
     double busyNs = 0, cycles = 0;
+    const WarpTime* longest = warps[0];
     double sx = 0, sy = 0, sxx = 0, sxy = 0;
     for (const WarpTime* w : warps) {
         events[w->sm].push_back({w->startNs, +1});
         events[w->sm].push_back({w->endNs, -1});
         const double d = double(w->endNs - w->startNs);
+        if (w->endNs - w->startNs > longest->endNs - longest->startNs) longest = w;
         durations.push_back(d);
         ends.push_back(double(w->endNs - t0) / span);
         busyNs += d;
@@ -93,6 +98,8 @@ inline WarpSummary summarizeWarps(const std::vector<WarpTime>& all)
     s.medianNs = quantile(durations, 0.50);
     s.p90Ns = quantile(durations, 0.90);
     s.longestNs = durations.back();  // sorted by quantile
+    s.longestShare = s.longestNs / span;
+    s.longestStartAt = double(longest->startNs - t0) / span;
     s.cyclesPerNs = busyNs > 0 ? cycles / busyNs : 0.0;
     const double n = double(warps.size()), den = n * sxx - sx * sx;
     if (den > 0) {

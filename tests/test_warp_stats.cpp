@@ -37,6 +37,8 @@ TEST(WarpStats, FullSmsFillOne)
     EXPECT_DOUBLE_EQ(s.lastStartAt, 0.5);
     EXPECT_DOUBLE_EQ(s.endedAt50, 1.0);  // nearest rank of 8: the fifth end, at 1200
     EXPECT_DOUBLE_EQ(s.longestNs, 100.0);
+    EXPECT_DOUBLE_EQ(s.longestShare, 0.5);
+    EXPECT_DOUBLE_EQ(s.longestStartAt, 0.0);  // the first of the equally long
     EXPECT_DOUBLE_EQ(s.cyclesPerNs, 1.5);
 }
 
@@ -52,7 +54,20 @@ TEST(WarpStats, TailWarpLeavesTheSmIdle)
     EXPECT_DOUBLE_EQ(s.meanResident, 400.0 / 300.0);
     EXPECT_DOUBLE_EQ(s.fill, 2.0 / 3.0);
     EXPECT_DOUBLE_EQ(s.longestNs, 300.0);
+    EXPECT_DOUBLE_EQ(s.longestShare, 1.0);  // the frame is this one warp
+    EXPECT_DOUBLE_EQ(s.longestStartAt, 0.0);
     EXPECT_DOUBLE_EQ(s.endedAt99, 1.0);
+}
+
+// A long warp that starts late: it ends the span, and its start says so.
+TEST(WarpStats, LateLongWarpIsSeenStartingLate)
+{
+    const std::vector<WarpTime> w = {warp(0, 100, 200), warp(0, 100, 200), warp(1, 150, 400)};
+    const bench::WarpSummary s = bench::summarizeWarps(w);
+    EXPECT_DOUBLE_EQ(s.spanNs, 300.0);
+    EXPECT_DOUBLE_EQ(s.longestShare, 250.0 / 300.0);
+    EXPECT_DOUBLE_EQ(s.longestStartAt, 50.0 / 300.0);
+    EXPECT_DOUBLE_EQ(s.lastStartAt, 50.0 / 300.0);
 }
 
 // Durations 50 + 2 x busiest lane's samples: the fit gives both parts back.
