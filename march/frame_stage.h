@@ -9,9 +9,9 @@ namespace vdbm {
 /// Copies `bytes` from device memory into `host` through a ring of four 8 MiB page-locked slots
 /// kept for the process: the link fills one slot while every core copies the one before into
 /// `host`. Pieces of at least `minPiece` bytes (0: the default, 4 MiB, frame_stage.cu), four or
-/// more where the frame holds four such, so a small frame comes back in one; whole float4s each. One plain cudaMemcpy where page-locked memory
-/// cannot be had. Throws std::runtime_error on a CUDA error. Safe to call from several threads
-/// (one copy at a time).
+/// more where the frame holds four such, so a small frame comes back in one; whole float4s each.
+/// One plain cudaMemcpy where page-locked memory cannot be had. Throws std::runtime_error on a
+/// CUDA error. Safe to call from several threads (one copy at a time).
 void copyFrameToHost(float* host, const void* device, size_t bytes, size_t minPiece = 0);
 
 }  // namespace vdbm

@@ -106,6 +106,10 @@ constexpr int kBlock = 128;
 /// image's right or bottom edge (the last column and row of tiles are padded).
 constexpr int kTileW = 8, kTileH = 4;
 
+/// Pixels a launch takes with G lanes a pixel: bands of about 2^20 threads, so that progress
+/// comes between them and no launch is long enough to trip a display watchdog.
+inline size_t bandPixels(int G) { return size_t(std::max(1, (1 << 20) / G)); }
+
 __host__ __device__ inline size_t tiledPixelCount(int width, int height)
 {
     return size_t((width + kTileW - 1) / kTileW) * kTileW * size_t((height + kTileH - 1) / kTileH) *
@@ -422,8 +426,7 @@ RenderStats renderCuda(const DensitySpec& density, const RenderJob& job, Image& 
     // Warp clocks: every band's blocks, four warps each (lanes is the kernel's G: without lights,
     // or with the other estimators, perLight is false).
     const size_t tiled = tiledPixelCount(job.width, job.height);
-    const size_t bandPixels = size_t(std::max(1, (1 << 20) / lanes));
-    const size_t lastBand = (tiled - 1) / bandPixels * bandPixels;
+    const size_t lastBand = (tiled - 1) / bandPixels(lanes) * bandPixels(lanes);
     const size_t warpSlots =
         warps ? lastBand * lanes / 32 +
                     ((tiled - lastBand) * lanes + kBlock - 1) / kBlock * (kBlock / 32)
@@ -449,16 +452,14 @@ RenderStats renderCuda(const DensitySpec& density, const RenderJob& job, Image& 
                         stats.registers = info.registers;
                         stats.localBytes = info.localBytes;
                         stats.occupancy = info.occupancy;
-                        // Bands of about 2^20 threads: progress between them, and no launch
-                        // long enough to trip a display watchdog.
-                        // The bands count pixels in tile order (tiledPixel).
+                        // Bands (bandPixels) count pixels in tile order (tiledPixel).
                         if (warps && G != lanes)
                             throw std::logic_error("CUDA backend: warp clocks sized for " +
                                                    std::to_string(lanes) + " lanes, kernel has " +
                                                    std::to_string(G));
-                        const int band = std::max(1, (1 << 20) / G);
-                        for (size_t first = 0; first < tiled; first += size_t(band)) {
-                            const int count = int(std::min(size_t(band), tiled - first));
+                        const size_t band = bandPixels(G);
+                        for (size_t first = 0; first < tiled; first += band) {
+                            const int count = int(std::min(band, tiled - first));
                             const int blocks = int((size_t(count) * G + kBlock - 1) / kBlock);
                             kernel<<<blocks, kBlock>>>(field, view, first, count, frame.ptr,
                                                        counters.ptr, clocks.ptr);
