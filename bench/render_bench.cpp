@@ -516,17 +516,12 @@ int main(int argc, char** argv)
         std::fprintf(stderr, "vdbmarch_bench: %s: %s\n", outDir.c_str(), made.message().c_str());
         return 1;
     }
-    // The copy table needs neither the grid nor the sweep's bandwidth measures.
+    // The copy table needs no grid.
     if (copying) return copyTable(outDir);
     const auto benchStart = std::chrono::steady_clock::now();
     const CudaDevice dev = probeCuda();
     if (!dev.available)
         std::fprintf(stderr, "vdbmarch_bench: %s: GPU columns stay empty\n", dev.reason.c_str());
-    const double bandwidth = dev.available ? measureCudaBandwidth() : 0.0;
-    // What a 1920x1080 frame's copy back (16 bytes a pixel) can take, into each kind of memory.
-    const CopyBackRate copyBack =
-        dev.available ? measureCopyBack(size_t(1920) * 1080 * 16) : CopyBackRate{};
-    const int cores = int(std::thread::hardware_concurrency());
 
     std::shared_ptr<LoadedGrid> grid;
     try {
@@ -543,6 +538,13 @@ int main(int argc, char** argv)
     if (estimators) return estimatorTable(outDir, gridSpec, proc, quick);
     if (skipping) return skipTable(outDir, *grid, quick);
     if (timingWarps) return warpTable(outDir, gridSpec, proc);
+
+    // The sweep's header: the device's copy rates (the other tables do not use them).
+    const double bandwidth = dev.available ? measureCudaBandwidth() : 0.0;
+    // What a 1920x1080 frame's copy back (16 bytes a pixel) can take, into each kind of memory.
+    const CopyBackRate copyBack =
+        dev.available ? measureCopyBack(size_t(1920) * 1080 * 16) : CopyBackRate{};
+    const int cores = int(std::thread::hardware_concurrency());
 
     struct Res {
         int w, h;

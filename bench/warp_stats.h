@@ -36,11 +36,9 @@ struct WarpSummary {
     double fixedNs = 0, perSampleNs = 0;
 };
 
-/// The value below which `share` of `v` lies (nearest rank; `v` is sorted here).
-inline double quantile(std::vector<double>& v, double share)
+/// The value below which `share` of the sorted, non-empty `v` lies (nearest rank).
+inline double quantile(const std::vector<double>& v, double share)
 {
-    if (v.empty()) return 0.0;
-    std::sort(v.begin(), v.end());
     const size_t i = size_t(share * double(v.size() - 1) + 0.5);
     return v[std::min(i, v.size() - 1)];
 }
@@ -92,12 +90,14 @@ inline WarpSummary summarizeWarps(const std::vector<WarpTime>& all)
     }
     s.meanResident = busyNs / (double(s.sms) * span);
     s.fill = s.mostResident > 0 ? s.meanResident / s.mostResident : 0.0;
+    std::sort(ends.begin(), ends.end());
+    std::sort(durations.begin(), durations.end());
     s.endedAt50 = quantile(ends, 0.50);
     s.endedAt90 = quantile(ends, 0.90);
     s.endedAt99 = quantile(ends, 0.99);
     s.medianNs = quantile(durations, 0.50);
     s.p90Ns = quantile(durations, 0.90);
-    s.longestNs = durations.back();  // sorted by quantile
+    s.longestNs = durations.back();
     s.longestShare = s.longestNs / span;
     s.longestStartAt = double(longest->startNs - t0) / span;
     s.cyclesPerNs = busyNs > 0 ? cycles / busyNs : 0.0;
