@@ -358,19 +358,21 @@ int warpTable(const std::string& outDir, const DensitySpec& grid, const DensityS
             << ',' << s.meanResident << ',' << s.fill << ',' << s.lastStartAt << ','
             << s.endedAt50 << ',' << s.endedAt90 << ',' << s.endedAt99 << ','
             << s.medianNs * 1e-3 << ',' << s.p90Ns * 1e-3 << ',' << s.longestNs * 1e-3 << ','
-            << s.longestShare << ',' << s.longestStartAt << ',' << s.fixedNs * 1e-3 << ',' << s.perSampleNs << ',' << s.cyclesPerNs << ','
-            << timed.densitySamples << '\n';
-        // The warps themselves, times from the first warp's start.
-        uint64_t t0 = ~uint64_t(0);
-        for (const WarpTime& w : best)
-            if (w.endNs) t0 = std::min(t0, w.startNs);
-        for (size_t i = 0; c.w * c.h <= 480 * 360 && i < best.size(); ++i) {
-            const WarpTime& w = best[i];
-            if (!w.endNs) continue;
-            perWarp << field << ',' << res << ',' << c.steps << ',' << c.shadow << ','
-                    << c.lights << ',' << strategy << ',' << i << ',' << w.sm << ','
-                    << w.startNs - t0 << ',' << w.endNs - t0 << ',' << w.cycles << ','
-                    << w.samples << ',' << w.busiestLane << '\n';
+            << s.longestShare << ',' << s.longestStartAt << ',' << s.fixedNs * 1e-3 << ','
+            << s.perSampleNs << ',' << s.cyclesPerNs << ',' << timed.densitySamples << '\n';
+        // Small frames' warps themselves, times from the first warp's start.
+        if (c.w * c.h <= 480 * 360) {
+            uint64_t t0 = ~uint64_t(0);
+            for (const WarpTime& w : best)
+                if (w.endNs) t0 = std::min(t0, w.startNs);
+            for (size_t i = 0; i < best.size(); ++i) {
+                const WarpTime& w = best[i];
+                if (!w.endNs) continue;
+                perWarp << field << ',' << res << ',' << c.steps << ',' << c.shadow << ','
+                        << c.lights << ',' << strategy << ',' << i << ',' << w.sm << ','
+                        << w.startNs - t0 << ',' << w.endNs - t0 << ',' << w.cycles << ','
+                        << w.samples << ',' << w.busiestLane << '\n';
+            }
         }
         std::fprintf(stderr,
                      "%-10s %-9s steps %5d shadow %3d lights %d %-9s kernels %.3f / %.3f ms, "
