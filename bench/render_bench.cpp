@@ -362,9 +362,7 @@ int warpTable(const std::string& outDir, const DensitySpec& grid, const DensityS
             << s.perSampleNs << ',' << s.cyclesPerNs << ',' << timed.densitySamples << '\n';
         // Small frames' warps themselves, times from the first warp's start.
         if (c.w * c.h <= 480 * 360) {
-            uint64_t t0 = ~uint64_t(0);
-            for (const WarpTime& w : best)
-                if (w.endNs) t0 = std::min(t0, w.startNs);
+            const uint64_t t0 = s.firstStartNs;
             for (size_t i = 0; i < best.size(); ++i) {
                 const WarpTime& w = best[i];
                 if (!w.endNs) continue;

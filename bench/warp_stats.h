@@ -19,6 +19,7 @@ namespace bench {
 struct WarpSummary {
     size_t warps = 0;         ///< warps timed (a start and an end recorded)
     int sms = 0;              ///< SMs they ran on
+    uint64_t firstStartNs = 0;  ///< the first warp's start (the clock's own origin)
     double spanNs = 0;        ///< first warp's start to last warp's end
     int mostResident = 0;     ///< the most warps resident at once on one SM
     double meanResident = 0;  ///< warps resident per SM, averaged over the span
@@ -57,6 +58,7 @@ inline WarpSummary summarizeWarps(const std::vector<WarpTime>& all)
         t1 = std::max(t1, w->endNs);
         lastStart = std::max(lastStart, w->startNs);
     }
+    s.firstStartNs = t0;
     s.spanNs = double(t1 - t0);
     const double span = std::max(1.0, s.spanNs);
     s.lastStartAt = double(lastStart - t0) / span;

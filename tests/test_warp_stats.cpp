@@ -30,6 +30,7 @@ TEST(WarpStats, FullSmsFillOne)
     const bench::WarpSummary s = bench::summarizeWarps(w);
     EXPECT_EQ(s.warps, 8u);
     EXPECT_EQ(s.sms, 2);
+    EXPECT_EQ(s.firstStartNs, 1000u);
     EXPECT_DOUBLE_EQ(s.spanNs, 200.0);
     EXPECT_EQ(s.mostResident, 2);  // an end and a start at 1100 do not overlap
     EXPECT_DOUBLE_EQ(s.meanResident, 2.0);
