@@ -365,7 +365,7 @@ int warpTable(const std::string& outDir, const DensitySpec& grid, const DensityS
             const uint64_t t0 = s.firstStartNs;
             for (size_t i = 0; i < best.size(); ++i) {
                 const WarpTime& w = best[i];
-                if (!w.endNs) continue;
+                if (!timedWarp(w)) continue;
                 perWarp << field << ',' << res << ',' << c.steps << ',' << c.shadow << ','
                         << c.lights << ',' << strategy << ',' << i << ',' << w.sm << ','
                         << w.startNs - t0 << ',' << w.endNs - t0 << ',' << w.cycles << ','

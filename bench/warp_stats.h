@@ -44,12 +44,16 @@ inline double quantile(const std::vector<double>& v, double share)
     return v[std::min(i, v.size() - 1)];
 }
 
+/// Whether a warp's record holds a time: an end was written (0: never) and it is not before the
+/// start. The summary and the warp table's per-warp rows count the same warps.
+inline bool timedWarp(const WarpTime& w) { return w.endNs != 0 && w.endNs >= w.startNs; }
+
 inline WarpSummary summarizeWarps(const std::vector<WarpTime>& all)
 {
     WarpSummary s;
     std::vector<const WarpTime*> warps;
     for (const WarpTime& w : all)
-        if (w.endNs != 0 && w.endNs >= w.startNs) warps.push_back(&w);  // 0: never written
+        if (timedWarp(w)) warps.push_back(&w);
     s.warps = warps.size();
     if (warps.empty()) return s;
     uint64_t t0 = warps[0]->startNs, t1 = warps[0]->endNs, lastStart = warps[0]->startNs;

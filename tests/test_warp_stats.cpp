@@ -93,5 +93,18 @@ TEST(WarpStats, UnwrittenSlotsAreLeftOut)
     EXPECT_EQ(bench::summarizeWarps({}).warps, 0u);
 }
 
+// An end before its start (a clock read out of order) is no time either; the first start is
+// the timed warps' own, so the per-warp rows measured from it cannot wrap below zero.
+TEST(WarpStats, BackwardsWarpIsNotTimed)
+{
+    const std::vector<WarpTime> w = {warp(0, 300, 400), warp(0, 200, 150)};
+    EXPECT_TRUE(bench::timedWarp(w[0]));
+    EXPECT_FALSE(bench::timedWarp(w[1]));
+    EXPECT_FALSE(bench::timedWarp(WarpTime{}));
+    const bench::WarpSummary s = bench::summarizeWarps(w);
+    EXPECT_EQ(s.warps, 1u);
+    EXPECT_EQ(s.firstStartNs, 300u);
+}
+
 }  // namespace
 }  // namespace vdbm
