@@ -21,7 +21,8 @@
 // warps-small.csv):
 // every warp of a frame timed on the device (start, end, SM, samples), summarized as how full
 // the SMs stayed over the kernels' span and how long the last warps ran, at 480x270 and
-// 1920x1080.
+// 1920x1080, and the seed case (480x360), inline against per-step 4 and 8 (and 8 without
+// shared reads) where one light's shadow rays are the work.
 #include "bench/bench_scene.h"
 #include "bench/copy_gpu.h"
 #include "bench/warp_stats.h"
@@ -31,6 +32,7 @@
 #include <tbb/global_control.h>
 
 #include <algorithm>
+#include <array>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -269,6 +271,16 @@ int copyTable(const std::string& outDir)
     return writeTable(outDir, "copy", md.str(), csv.str());
 }
 
+/// A row's strategy as the tables print it: `inline`, `per-light`, `per-step 8`, `per-step 8
+/// unshared` (its lanes do not share the primary ray's reads).
+std::string strategyLabel(ShadowStrategy strategy, int stepLanes, bool sharedReads = true)
+{
+    std::string label = strategyName(strategy);
+    if (strategy == ShadowStrategy::PerStep)
+        label += " " + std::to_string(stepLanes) + (sharedReads ? "" : " unshared");
+    return label;
+}
+
 /// The warp table (see the top of the file): where a frame's kernel time goes, from every warp
 /// timed on the device (renderCuda's warps), at both benchmark sizes. The rows of frames up to
 /// 480x360 also write their warps, one a line, to OUTDIR/warps-small.csv (one file: the device
@@ -288,17 +300,30 @@ int warpTable(const std::string& outDir, const DensitySpec& grid, const DensityS
         bool grid;
         int w, h, steps, shadow, lights;
         ShadowStrategy strategy;
+        int stepLanes = 8;
+        bool sharedReads = true;
     };
     std::vector<Config> configs;
+    // First, so that a run cut short still has them: the small one-light frames whose time is
+    // one lane's chain of samples (run 16), inline against per-step 4 and 8, and 8 without
+    // shared reads.
+    for (auto [w, h, steps, shadow] : {std::array{480, 270, 1000, 10}, std::array{480, 270, 100, 100},
+                                       std::array{480, 360, 10000, 10}}) {
+        configs.push_back({true, w, h, steps, shadow, 1, ShadowStrategy::Inline});
+        for (int lanes : {4, 8})
+            configs.push_back({true, w, h, steps, shadow, 1, ShadowStrategy::PerStep, lanes});
+        configs.push_back({true, w, h, steps, shadow, 1, ShadowStrategy::PerStep, 8, false});
+    }
+    configs.push_back({true, 480, 270, 100, 10, 4, ShadowStrategy::PerStep, 8});
     for (auto [w, h] : {std::pair{480, 270}, std::pair{1920, 1080}})
         for (auto [steps, shadow] : {std::pair{10, 0}, std::pair{1000, 0}, std::pair{100, 10},
                                      std::pair{1000, 10}, std::pair{100, 100}})
-            configs.push_back({true, w, h, steps, shadow, 1, ShadowStrategy::Inline});
+            if (w > 480 || !((steps == 1000 && shadow == 10) || (steps == 100 && shadow == 100)))
+                configs.push_back({true, w, h, steps, shadow, 1, ShadowStrategy::Inline});
     configs.push_back({true, 480, 270, 100, 10, 4, ShadowStrategy::PerLight});
     configs.push_back({true, 480, 270, 100, 10, 4, ShadowStrategy::Inline});
     configs.push_back({false, 480, 270, 1000, 10, 1, ShadowStrategy::Inline});
     configs.push_back({false, 1920, 1080, 1000, 10, 1, ShadowStrategy::Inline});
-    configs.push_back({true, 480, 360, 10000, 10, 1, ShadowStrategy::Inline});  // seed worst case
 
     std::ostringstream md, csv;
     md << "# Timed warps: where the kernels' time goes\n\n"
@@ -327,6 +352,8 @@ int warpTable(const std::string& outDir, const DensitySpec& grid, const DensityS
         RenderJob job = benchJob(c.w, c.h, c.lights);
         job.march.steps = c.steps;
         job.march.shadowSteps = c.shadow;
+        job.stepLanes = c.stepLanes;
+        job.stepSharedReads = c.sharedReads;
         Image image;
         renderCuda(spec, job, image, c.strategy);  // warm-up
         RenderStats untimed, timed;
@@ -340,7 +367,7 @@ int warpTable(const std::string& outDir, const DensitySpec& grid, const DensityS
         const WarpSummary s = summarizeWarps(best);
         const std::string field = c.grid ? "grid" : "procedural";
         const std::string res = std::to_string(c.w) + "x" + std::to_string(c.h);
-        const std::string strategy = c.strategy == ShadowStrategy::PerLight ? "per-light" : "inline";
+        const std::string strategy = strategyLabel(c.strategy, c.stepLanes, c.sharedReads);
         md << "| " << field << " | " << res << " | " << c.steps << " | " << c.shadow << " | "
            << c.lights << " | " << strategy << " | " << fmt("%.3f", untimed.kernelSeconds * 1e3)
            << " / " << fmt("%.3f", timed.kernelSeconds * 1e3) << " | "
@@ -623,7 +650,7 @@ int main(int argc, char** argv)
         job.specializeKernels = specialize;
         Row row{fieldName,
                 std::to_string(r.w) + "x" + std::to_string(r.h),
-                strategy == ShadowStrategy::PerLight ? "per-light" : "inline",
+                strategyLabel(strategy, job.stepLanes),
                 note,
                 steps,
                 shadow,
@@ -652,7 +679,9 @@ int main(int argc, char** argv)
             // at 10000 steps was predicted at 7 s by pixels and took 0.21 s). A kernel's first
             // launch also pays its loading, so a probe that predicts a skip is taken again,
             // unless it predicts ten times the limit (such probes took 10 s apiece).
-            const int lanes = strategy == ShadowStrategy::PerLight ? perLightLanes(lights) : 1;
+            const int lanes = strategy == ShadowStrategy::PerLight  ? perLightLanes(lights)
+                              : strategy == ShadowStrategy::PerStep ? job.stepLanes
+                                                                    : 1;
             const auto predict = [&](const RenderStats& probe) {
                 const double resident =
                     std::max(1.0, probe.occupancy * 2048.0 * std::max(1, dev.multiprocessors));
@@ -737,6 +766,8 @@ int main(int argc, char** argv)
         // The seed paper's worst case: 480x360, 10000 primary steps, 10-step shadows, one light.
         run(name, spec, Res{480, 360}, 10000, 10, 1, ShadowStrategy::Inline, true,
             "seed-paper worst case");
+        run(name, spec, Res{480, 360}, 10000, 10, 1, ShadowStrategy::PerStep, true,
+            "seed-paper worst case");
         // What specialization buys: the same image from one generic kernel.
         run(name, spec, Res{1920, 1080}, 1000, 0, 0, ShadowStrategy::Inline, true,
             "no lights, specialized");
@@ -765,6 +796,10 @@ int main(int argc, char** argv)
                         run(name, spec, r, steps, shadow, lights, ShadowStrategy::Inline, true, "");
                         if (lights > 1 && shadow > 0)
                             run(name, spec, r, steps, shadow, lights, ShadowStrategy::PerLight,
+                                true, "");
+                        // Per-step (8 lanes) where the pixels alone leave the device idle.
+                        if (shadow > 0 && r.w * r.h <= 480 * 270)
+                            run(name, spec, r, steps, shadow, lights, ShadowStrategy::PerStep,
                                 true, "");
                     }
     }

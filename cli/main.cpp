@@ -31,6 +31,7 @@ struct RenderOptions {
     std::string backend = "auto", shadowStrategy = "auto";
     bool jitter = false, quiet = false, nanToZero = false, noSkip = false;
     int threads = 0;
+    int stepLanes = 8;
 };
 
 bool isGridFile(const std::string& path)
@@ -231,6 +232,7 @@ int runRender(const RenderOptions& o)
                      scene.meshReport.triangles, scene.mesh->nodes.size(), scene.mesh->depth);
     try {
         applyOverrides(o, scene);
+        scene.job.stepLanes = o.stepLanes;
         validateJob(scene.job);
     } catch (const std::invalid_argument& e) {
         throw std::invalid_argument(o.input + ": " + e.what());
@@ -250,8 +252,9 @@ int runRender(const RenderOptions& o)
                     cuda ? ("cuda (" + dev.name + ")").c_str() : ("cpu; " + dev.reason).c_str());
         }
         const ShadowStrategy strategy = o.shadowStrategy == "per-light" ? ShadowStrategy::PerLight
-                                        : o.shadowStrategy == "inline"  ? ShadowStrategy::Inline
-                                                                        : ShadowStrategy::Auto;
+                                        : o.shadowStrategy == "per-step"  ? ShadowStrategy::PerStep
+                                        : o.shadowStrategy == "inline"    ? ShadowStrategy::Inline
+                                                                          : ShadowStrategy::Auto;
         stats = cuda ? renderCuda(scene.density, scene.job, image, strategy, progress)
                      : renderCpu(scene.density, scene.job, image, progress, o.threads);
     }
@@ -370,8 +373,13 @@ int main(int argc, char** argv)
         ->add_option(
             "--shadow-strategy", ro.shadowStrategy,
             "CUDA shadow rays: auto (per-light for small images with 4+ lights, else inline) | "
-            "inline (one thread per pixel) | per-light (a lane per light)")
-        ->check(CLI::IsMember({"auto", "inline", "per-light"}));
+            "inline (one thread per pixel) | per-light (a lane per light) | per-step (lanes "
+            "share a pixel's lit steps; not yet timed on a device)")
+        ->check(CLI::IsMember({"auto", "inline", "per-light", "per-step"}));
+    render
+        ->add_option("--step-lanes", ro.stepLanes,
+                     "lanes per pixel of the per-step shadow strategy: 4 or 8 (default 8)")
+        ->check(CLI::IsMember({4, 8}));
     render->add_flag("-q,--quiet", ro.quiet, "print nothing but errors");
 
     std::string infoFile;

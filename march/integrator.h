@@ -225,8 +225,16 @@ VDBM_HOSTDEV inline Vec3 lightArriving(const Density& density, const SceneView& 
 /// one after another by default (the `inline` shadow strategy); the CUDA `per-light` strategy
 /// gives each lane of a group its own subset and adds the lanes' sums.
 /// Returns sum_l phase(cos) * E_l * Tshadow_l.
+///
+/// A policy with kDealsSteps (the CUDA `per-step` strategy, render_cuda.cu) is handed each lit
+/// step instead, with the weight the step's in-scattered light takes (addStep), and the ray's
+/// radiance at its end (endRay): it may march a step's shadow rays later, or on another lane,
+/// so long as every step's weight * in-scattered light ends up in the radiance once. It also
+/// reads the primary ray's samples (sample: the density at index i of n steps from t0; it may
+/// read several indices at once, on several lanes), which must be the values inline reads.
 struct AllLights {
     static constexpr bool kAny = true;
+    static constexpr bool kDealsSteps = false;
     int first = 0, stride = 1;
     template <Attenuation A, Estimator E = Estimator::March, class Density>
     VDBM_HOSTDEV Vec3 operator()(const Density& density, const SceneView& s, Vec3 x, Vec3 rayDir,
@@ -246,6 +254,7 @@ struct AllLights {
 /// A scene without lights: no shadow or in-scattering code is compiled in.
 struct NoLights {
     static constexpr bool kAny = false;
+    static constexpr bool kDealsSteps = false;
     template <Attenuation A, Estimator E = Estimator::March, class Density>
     VDBM_HOSTDEV Vec3 operator()(const Density&, const SceneView&, Vec3, Vec3, uint32_t,
                                  uint64_t&) const
@@ -274,6 +283,7 @@ VDBM_HOSTDEV inline RaySample marchRay(const Density& density, const SceneView& 
     uint32_t stepBase = 0;  // steps of earlier segments: shadow-ray keys stay distinct
     const bool lit = Lights::kAny && s.lightCount > 0;
     const bool together = lit && s.march.marchesShadowRays();  // advance: lanes in step
+    [[maybe_unused]] Lights dealt = lights;  // a policy that deals out steps keeps them here
     // n steps over [t0, t0 + length]: a segment (march) or a majorant span (adaptive).
     const auto marchSteps = [&](float t0, float length, int n) {
         if (n <= 0) return true;
@@ -283,7 +293,13 @@ VDBM_HOSTDEV inline RaySample marchRay(const Density& density, const SceneView& 
         for (int i = 0; i < n;) {
             const float ti = t0 + (float(i) + u) * dt;
             const bool known = i < skipTo;  // known empty: only when lanes advance together
-            const float rho = known ? 0.0f : along(ti);
+            float rho = 0.0f;
+            if (!known) {
+                if constexpr (Lights::kDealsSteps)
+                    rho = dealt.sample(along, i, n, t0, dt, u, ti);
+                else
+                    rho = along(ti);
+            }
             taken += known ? 0 : 1;
             const bool empty = known || !(rho > s.march.minDensity);
             const int next = advance(along, t0, dt, u, i, empty, s.march.minDensity, together, skipTo);
@@ -297,10 +313,16 @@ VDBM_HOSTDEV inline RaySample marchRay(const Density& density, const SceneView& 
                     grey ? Vec3(-expm1f(-sigmaT.x * rho * dt))
                          : Vec3(-expm1f(-sigmaT.x * rho * dt), -expm1f(-sigmaT.y * rho * dt),
                                 -expm1f(-sigmaT.z * rho * dt));
-                const Vec3 inscatter = lights.template operator()<A, E>(
-                    density, s, ray.at(ti), ray.dir, hashCombine(key, stepBase + uint32_t(i) + 1u),
-                    out.shadowSamples);
-                radiance += tr.value() * stepAlpha * albedo * inscatter;
+                const Vec3 weight = tr.value() * stepAlpha * albedo;
+                const uint32_t stepKey = hashCombine(key, stepBase + uint32_t(i) + 1u);
+                if constexpr (Lights::kDealsSteps) {
+                    dealt.template addStep<A, E>(density, s, ray.at(ti), ray.dir, stepKey, weight,
+                                                 radiance, out.shadowSamples);
+                } else {
+                    radiance += weight * lights.template operator()<A, E>(
+                                             density, s, ray.at(ti), ray.dir, stepKey,
+                                             out.shadowSamples);
+                }
             }
             tr.add(rho);
             i = next;
@@ -317,6 +339,8 @@ VDBM_HOSTDEV inline RaySample marchRay(const Density& density, const SceneView& 
             return marchSteps(seg.t0, seg.length,
                               stepsFor(seg.length, s.march.steps, s.march.stepSize));
     });
+    if constexpr (Lights::kDealsSteps)
+        dealt.template endRay<A, E>(density, s, ray.dir, radiance, out.shadowSamples);
     out.primarySamples += taken;
     out.radiance = radiance;
     out.transmittance = tr.value();

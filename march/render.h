@@ -22,6 +22,10 @@ struct RenderJob {
     /// CUDA: specialize the kernel by what the scene holds (field kind, lights or none). Off
     /// only to measure what specialization buys: one generic kernel for every scene.
     bool specializeKernels = true;
+    /// CUDA, `per-step` shadow strategy: lanes per pixel, 4 or 8, and whether they share the
+    /// primary ray's reads (off only to measure what sharing buys).
+    int stepLanes = 8;
+    bool stepSharedReads = true;
 };
 
 /// RGBA float framebuffer, rows top to bottom.
@@ -60,8 +64,15 @@ SceneView makeSceneView(const RenderJob& job, const Light* lights);
 /// primary ray and each lane marches the shadow rays of its own lights, a warp shuffle adding
 /// their contributions per step; `auto`, per-light where the image has fewer pixels than the
 /// device holds threads (2048 per SM) and there are at least 4 lights, else inline (chosen from
-/// the H100 numbers in docs/results/gpu.md, run 4).
-enum class ShadowStrategy : uint8_t { Inline, PerLight, Auto };
+/// the H100 numbers in docs/results/gpu.md, run 4); `per-step`, a group of RenderJob::stepLanes
+/// lanes walks the same primary ray and deals its lit steps out among them, lane k taking the
+/// steps k, k + G, ..., so that G steps' shadow rays (toward every light) march at once, and
+/// the lanes' radiance is added at the ray's end. Per-light and per-step are built for the
+/// march estimator; the others run inline.
+enum class ShadowStrategy : uint8_t { Inline, PerLight, PerStep, Auto };
+
+/// The strategy's name as the command line spells it (`per-light`, ...).
+const char* strategyName(ShadowStrategy strategy);
 
 /// Lanes per pixel for the per-light strategy: the smallest of 2, 4, 8, 32 that holds every
 /// light (1 for one light or none).

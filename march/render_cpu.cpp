@@ -52,6 +52,23 @@ void validateJob(const RenderJob& job)
         fail("camera up must not be parallel to the view direction");
     if (minComponent(job.medium.sigmaA) < 0.0f || minComponent(job.medium.sigmaS) < 0.0f)
         fail("sigma_a and sigma_s must be >= 0");
+    if (job.stepLanes != 4 && job.stepLanes != 8)
+        fail("step lanes (per-step shadow strategy) must be 4 or 8");
+}
+
+const char* strategyName(ShadowStrategy strategy)
+{
+    switch (strategy) {
+        case ShadowStrategy::Inline:
+            return "inline";
+        case ShadowStrategy::PerLight:
+            return "per-light";
+        case ShadowStrategy::PerStep:
+            return "per-step";
+        case ShadowStrategy::Auto:
+            break;
+    }
+    return "auto";
 }
 
 SceneView makeSceneView(const RenderJob& job, const Light* lights)

@@ -47,6 +47,18 @@ struct DeviceArray {
     DeviceArray& operator=(const DeviceArray&) = delete;
 };
 
+/// Adds v over the G lanes of this lane's group (`mask`): every lane of it ends with the sum.
+template <int G>
+__device__ VDBM_FORCEINLINE void groupSum(unsigned mask, Vec3& v)
+{
+#pragma unroll
+    for (int offset = G / 2; offset > 0; offset /= 2) {
+        v.x += __shfl_xor_sync(mask, v.x, offset, G);
+        v.y += __shfl_xor_sync(mask, v.y, offset, G);
+        v.z += __shfl_xor_sync(mask, v.z, offset, G);
+    }
+}
+
 /// The per-light strategy's light policy: lane `lane` of a group of G lanes (a segment of a
 /// warp) takes lights lane, lane + G, ...; the group's sums are added with shuffles, so every
 /// lane of the group holds the total and the primary march stays the same on all of them.
@@ -58,33 +70,108 @@ struct LaneLights : AllLights {
                                uint32_t key, uint64_t& samples) const
     {
         Vec3 sum = AllLights::operator()<A, E>(density, s, x, rayDir, key, samples);
-#pragma unroll
-        for (int offset = G / 2; offset > 0; offset /= 2) {
-            sum.x += __shfl_xor_sync(mask, sum.x, offset, G);
-            sum.y += __shfl_xor_sync(mask, sum.y, offset, G);
-            sum.z += __shfl_xor_sync(mask, sum.z, offset, G);
-        }
+        groupSum<G>(mask, sum);
         return sum;
     }
 };
 
-template <int G, class Lights>
-__device__ Lights lanePolicy(int lane)
-{
-    if constexpr (G > 1) {
-        LaneLights<G> l;
-        l.first = lane;
-        l.stride = G;
-        const unsigned warpLane = threadIdx.x & 31u;
-        l.mask = (G == 32 ? 0xffffffffu : ((1u << G) - 1u)) << (warpLane & ~unsigned(G - 1));
-        return l;
-    } else {
-        return Lights{};
+/// The per-step strategy's light policy: the G lanes of a group (a segment of a warp) walk the
+/// same primary ray, sample for sample, and deal its lit steps out: the group's c-th lit step
+/// goes to lane c % G, which keeps the step's position, key and weight. When each lane holds
+/// one, the G lanes march their steps' shadow rays (toward every light) at once. At the ray's
+/// end the lanes still holding a step march theirs, and the group adds its lanes' radiance
+/// with shuffles, so that every lane holds the ray's total. The samples are inline's; only the
+/// order of the radiance sum differs.
+///
+/// With `sharedReads` the group also reads the primary ray G samples at a time: asked for
+/// index i outside the G it holds, lane k reads index i + k (the position inline computes for
+/// it), and each index's value comes from its lane by a shuffle. The walk's reads are then in
+/// flight together and not repeated on every lane; values the walk skips past are read and
+/// dropped (the counts stay inline's: samples the walk takes).
+template <int G>
+struct StepLanes : AllLights {
+    static constexpr bool kDealsSteps = true;
+    unsigned mask = 0xffffffffu;
+    int lane = 0;
+    bool sharedReads = true;
+    int held = 0;  ///< lit steps dealt since the group last marched: lanes [0, held) hold one
+    Vec3 x{0.0f}, weight{0.0f};
+    uint32_t key = 0;
+    // The G samples held: indices [base, base + G) of the steps of length dt from t0.
+    int base = 0;
+    float baseT0 = kInf, baseDt = 0.0f, read = 0.0f;
+
+    template <class Along>
+    __device__ float sample(const Along& along, int i, int n, float t0, float dt, float u,
+                            float ti)
+    {
+        if (!sharedReads) return along(ti);
+        if (t0 != baseT0 || dt != baseDt || i < base || i >= base + G) {
+            base = i;
+            baseT0 = t0;
+            baseDt = dt;
+            const int k = i + lane;
+            read = k < n ? along(t0 + (float(k) + u) * dt) : 0.0f;
+        }
+        return __shfl_sync(mask, read, i - base, G);
     }
+
+    template <Attenuation A, Estimator E, class Density>
+    __device__ void addStep(const Density& density, const SceneView& s, Vec3 at, Vec3 rayDir,
+                            uint32_t stepKey, Vec3 stepWeight, Vec3& radiance, uint64_t& samples)
+    {
+        if (held == lane) {
+            x = at;
+            key = stepKey;
+            weight = stepWeight;
+        }
+        if (++held == G) {
+            radiance += weight * AllLights::operator()<A, E>(density, s, x, rayDir, key, samples);
+            held = 0;
+        }
+    }
+
+    template <Attenuation A, Estimator E, class Density>
+    __device__ void endRay(const Density& density, const SceneView& s, Vec3 rayDir, Vec3& radiance,
+                           uint64_t& samples)
+    {
+        if (lane < held)
+            radiance += weight * AllLights::operator()<A, E>(density, s, x, rayDir, key, samples);
+        held = 0;
+        groupSum<G>(mask, radiance);
+    }
+};
+
+/// The shuffle mask of the group of G lanes that this thread belongs to.
+template <int G>
+__device__ unsigned groupMask()
+{
+    const unsigned warpLane = threadIdx.x & 31u;
+    return (G == 32 ? 0xffffffffu : ((1u << G) - 1u)) << (warpLane & ~unsigned(G - 1));
 }
 
-template <int G, class Lights>
-using PolicyFor = std::conditional_t<(G > 1), LaneLights<G>, Lights>;
+/// The light policy of lane `lane` of its group: per-light's or per-step's with G > 1 lanes a
+/// pixel, else the scene's own (Lights: all lights inline, or none).
+template <int G, bool Steps, class Lights>
+using PolicyFor = std::conditional_t<(G == 1), Lights,
+                                     std::conditional_t<Steps, StepLanes<G>, LaneLights<G>>>;
+
+template <int G, bool Steps, class Lights>
+__device__ PolicyFor<G, Steps, Lights> lanePolicy(int lane, bool sharedReads)
+{
+    PolicyFor<G, Steps, Lights> l{};
+    if constexpr (G > 1) {
+        l.mask = groupMask<G>();
+        if constexpr (Steps) {
+            l.lane = lane;
+            l.sharedReads = sharedReads;
+        } else {
+            l.first = lane;
+            l.stride = G;
+        }
+    }
+    return l;
+}
 
 /// Renders pixels [first, first + count) of the image; G lanes per pixel.
 // Threads per block, and the blocks per SM the compiler must leave registers for
@@ -154,9 +241,9 @@ __device__ inline WarpClock& warpClock(WarpClock* clocks, size_t first, int G)
     return clocks[(first * G + blockIdx.x * blockDim.x + threadIdx.x) / 32];
 }
 
-template <Attenuation A, Estimator E, class Field, class Lights, int G>
+template <Attenuation A, Estimator E, class Field, class Lights, int G, bool Steps>
 __global__ void VDBM_LAUNCH_BOUNDS(G) renderKernel(const Field field, const SceneView view, size_t first, int count, float4* out,
-                 unsigned long long* counters, WarpClock* clocks)
+                 unsigned long long* counters, WarpClock* clocks, bool sharedReads)
 {
     // Timed warps (clocks non-null) store their start at once, so that no register holds it
     // over the march.
@@ -171,7 +258,7 @@ __global__ void VDBM_LAUNCH_BOUNDS(G) renderKernel(const Field field, const Scen
     int x = 0, y = 0;
     if (tid / G < count && tiledPixel(first + tid / G, view.width, view.height, x, y)) {
         const auto& density = makeSampler(field);
-        const PolicyFor<G, Lights> lights = lanePolicy<G, PolicyFor<G, Lights>>(lane);
+        const PolicyFor<G, Steps, Lights> lights = lanePolicy<G, Steps, Lights>(lane, sharedReads);
         const PixelSample p = shadePixel<A, E>(density, view, x, y, lights);
         if (lane == 0) {
             out[size_t(y) * view.width + x] = make_float4(p.rgba[0], p.rgba[1], p.rgba[2], p.rgba[3]);
@@ -261,11 +348,11 @@ KernelInfo queryKernel(const void* kernel)
 }
 
 /// Asked once per kernel and process: the queries cost more than a small frame's kernels.
-template <Attenuation A, Estimator E, class Field, class Lights, int G>
+template <Attenuation A, Estimator E, class Field, class Lights, int G, bool Steps>
 const KernelInfo& kernelInfo()
 {
     static const KernelInfo info =
-        queryKernel(reinterpret_cast<const void*>(renderKernel<A, E, Field, Lights, G>));
+        queryKernel(reinterpret_cast<const void*>(renderKernel<A, E, Field, Lights, G, Steps>));
     return info;
 }
 
@@ -422,9 +509,13 @@ RenderStats renderCuda(const DensitySpec& density, const RenderJob& job, Image& 
         (strategy == ShadowStrategy::Auto && view.lightCount >= 4 &&
          pixels <= size_t(2048) * size_t(std::max(1, dev.multiprocessors)));
     const bool perLight = wantPerLight && job.march.estimator == Estimator::March;
-    const int lanes = perLight ? perLightLanes(view.lightCount) : 1;
+    // Per-step where asked for, with lights and the march estimator; never chosen by auto
+    // until a device has timed it (bench/NOTES.md).
+    const bool wantPerStep = strategy == ShadowStrategy::PerStep && view.lightCount > 0;
+    const bool perStep = wantPerStep && job.march.estimator == Estimator::March;
+    const int lanes = perStep ? job.stepLanes : perLight ? perLightLanes(view.lightCount) : 1;
     // Warp clocks: every band's blocks, four warps each (lanes is the kernel's G: without lights,
-    // or with the other estimators, perLight is false).
+    // or with the other estimators, perLight and perStep are false).
     const size_t tiled = tiledPixelCount(job.width, job.height);
     const size_t lastBand = (tiled - 1) / bandPixels(lanes) * bandPixels(lanes);
     const size_t warpSlots =
@@ -444,11 +535,12 @@ RenderStats renderCuda(const DensitySpec& density, const RenderJob& job, Image& 
                 constexpr Estimator E = decltype(e)::value;
                 dispatchLights(specialize ? view.lightCount : 1, [&](auto l) {
                     using Lights = decltype(l);
-                    const auto launch = [&](auto g) {
+                    const auto launch = [&](auto g, auto steps) {
                         constexpr int G = decltype(g)::value;
+                        constexpr bool Steps = decltype(steps)::value;
                         constexpr Attenuation A = decltype(a)::value;
-                        const auto kernel = renderKernel<A, E, Field, Lights, G>;
-                        const KernelInfo& info = kernelInfo<A, E, Field, Lights, G>();
+                        const auto kernel = renderKernel<A, E, Field, Lights, G, Steps>;
+                        const KernelInfo& info = kernelInfo<A, E, Field, Lights, G, Steps>();
                         stats.registers = info.registers;
                         stats.localBytes = info.localBytes;
                         stats.occupancy = info.occupancy;
@@ -462,7 +554,8 @@ RenderStats renderCuda(const DensitySpec& density, const RenderJob& job, Image& 
                             const int count = int(std::min(band, tiled - first));
                             const int blocks = int((size_t(count) * G + kBlock - 1) / kBlock);
                             kernel<<<blocks, kBlock>>>(field, view, first, count, frame.ptr,
-                                                       counters.ptr, clocks.ptr);
+                                                       counters.ptr, clocks.ptr,
+                                                       job.stepSharedReads);
                             VDBM_CUDA_CHECK(cudaGetLastError());
                             if (progress) {
                                 VDBM_CUDA_CHECK(cudaDeviceSynchronize());
@@ -472,10 +565,18 @@ RenderStats renderCuda(const DensitySpec& density, const RenderJob& job, Image& 
                         return 0;
                     };
                     // Without lights there is one lane per pixel: no other kernel is built.
-                    if constexpr (Lights::kAny && E == Estimator::March)
-                        return dispatchLanes(lanes, launch);
-                    else
-                        return launch(std::integral_constant<int, 1>{});
+                    // Per-step is built for 4 and 8 lanes (validateJob).
+                    if constexpr (Lights::kAny && E == Estimator::March) {
+                        if (perStep)
+                            return lanes == 4 ? launch(std::integral_constant<int, 4>{},
+                                                       std::true_type{})
+                                              : launch(std::integral_constant<int, 8>{},
+                                                       std::true_type{});
+                        return dispatchLanes(lanes,
+                                             [&](auto g) { return launch(g, std::false_type{}); });
+                    } else {
+                        return launch(std::integral_constant<int, 1>{}, std::false_type{});
+                    }
                 });
                 return 0;
             });
@@ -511,9 +612,12 @@ RenderStats renderCuda(const DensitySpec& density, const RenderJob& job, Image& 
     }
 
     stats.backend = "cuda";
-    stats.device = dev.name + (lanes > 1 ? ", per-light " + std::to_string(lanes) + " lanes" : "");
-    if (wantPerLight && !perLight)
-        stats.device += ", inline (per-light is built for the march estimator only)";
+    stats.device = dev.name + (lanes > 1 ? std::string(perStep ? ", per-step " : ", per-light ") +
+                                               std::to_string(lanes) + " lanes"
+                                         : std::string());
+    if ((wantPerLight && !perLight) || (wantPerStep && !perStep))
+        stats.device += std::string(", inline (") + strategyName(strategy) +
+                        " is built for the march estimator only)";
     else if (strategy == ShadowStrategy::Auto)
         stats.device += lanes > 1 ? " (auto)" : ", inline (auto)";
     stats.densitySamples = counts[0] + counts[1];

@@ -134,6 +134,10 @@ TEST_F(Cli, MissingSceneAndBadFlagsFail)
     EXPECT_NE(run("render " + data("scenes/cloud.json") + " -o " + exr.string() +
                   " --estimator guess"),
               0);
+    EXPECT_NE(run("render " + data("scenes/cloud.json") + " -o " + exr.string() +
+                  " --res 4x4 --shadow-strategy per-step --step-lanes 5"),
+              0);
+    EXPECT_NE(err.find("--step-lanes"), std::string::npos) << err;
     EXPECT_EQ(leftovers(), "");
 }
 

@@ -183,6 +183,21 @@ void expectParity(const Image& cpu, const Image& gpu, double rel, const std::str
                           << gpu.rgba[at];
 }
 
+/// A shadow strategy as the parity tests run it: per-step with 4 and 8 lanes.
+struct StrategyCase {
+    ShadowStrategy strategy;
+    int stepLanes;
+    std::string name() const
+    {
+        std::string n = strategyName(strategy);
+        return strategy == ShadowStrategy::PerStep ? n + " " + std::to_string(stepLanes) : n;
+    }
+};
+const StrategyCase kStrategies[] = {{ShadowStrategy::Inline, 8},
+                                    {ShadowStrategy::PerLight, 8},
+                                    {ShadowStrategy::PerStep, 4},
+                                    {ShadowStrategy::PerStep, 8}};
+
 /// The data/ cloud grid as a scene's density.
 DensitySpec cloudGridSpec()
 {
@@ -287,19 +302,64 @@ TEST(Gpu, GridRenderMatchesCpu)
     const DensitySpec spec = cloudGridSpec();
     for (Attenuation a : test::kAllVariants)
         for (bool jitter : {false, true})
-            for (ShadowStrategy strategy : {ShadowStrategy::Inline, ShadowStrategy::PerLight}) {
+            for (const StrategyCase& sc : kStrategies) {
                 RenderJob job = parityJob();
                 job.march.attenuation = a;
                 job.march.jitter = jitter;
+                job.stepLanes = sc.stepLanes;
                 Image cpu, gpu;
                 const RenderStats cs = renderCpu(spec, job, cpu);
-                const RenderStats gs = renderCuda(spec, job, gpu, strategy);
-                const std::string what =
-                    "variant " + std::to_string(int(a)) + (jitter ? " jitter" : "") +
-                    (strategy == ShadowStrategy::PerLight ? " per-light" : " inline");
+                const RenderStats gs = renderCuda(spec, job, gpu, sc.strategy);
+                const std::string what = "variant " + std::to_string(int(a)) +
+                                         (jitter ? " jitter " : " ") + sc.name();
                 expectParity(cpu, gpu, 1e-4, what);
                 EXPECT_EQ(cs.densitySamples, gs.densitySamples) << what;
+                EXPECT_EQ(cs.shadowSamples, gs.shadowSamples) << what;
             }
+}
+
+/// Per-step on the device, with shared primary reads and without: rays with fewer lit steps
+/// than lanes, a lane's worth, one more, and many, with two samples a pixel and with the
+/// cutoff, render what the CPU does with the same samples; stats.device names the strategy. With no lights, or another estimator, it renders
+/// inline and says so.
+TEST(Gpu, PerStepDealsEveryLitStepOnce)
+{
+    REQUIRE_CUDA();
+    const DensitySpec spec = cloudGridSpec();
+    for (auto [lanes, shared] : {std::pair{4, true}, std::pair{8, true}, std::pair{8, false}})
+        for (int steps : {1, 3, 4, 8, 9, 100})
+            for (float cutoff : {0.0f, 0.1f}) {
+                RenderJob job = parityJob();
+                job.lights.resize(1);
+                job.march.steps = steps;
+                job.march.spp = 2;
+                job.march.cutoff = cutoff;
+                job.stepLanes = lanes;
+                job.stepSharedReads = shared;
+                Image cpu, gpu;
+                const RenderStats cs = renderCpu(spec, job, cpu);
+                const RenderStats gs = renderCuda(spec, job, gpu, ShadowStrategy::PerStep);
+                const std::string what = std::to_string(lanes) + " lanes" +
+                                         (shared ? ", " : " unshared, ") + std::to_string(steps) +
+                                         " steps, cutoff " + std::to_string(cutoff);
+                EXPECT_NE(gs.device.find("per-step " + std::to_string(lanes) + " lanes"),
+                          std::string::npos)
+                    << what << ": " << gs.device;
+                expectParity(cpu, gpu, 1e-4, what);
+                EXPECT_EQ(cs.densitySamples, gs.densitySamples) << what;
+                EXPECT_EQ(cs.shadowSamples, gs.shadowSamples) << what;
+            }
+    RenderJob job = parityJob();
+    job.lights.clear();
+    Image image;
+    RenderStats s = renderCuda(spec, job, image, ShadowStrategy::PerStep);
+    EXPECT_EQ(s.device.find("per-step"), std::string::npos) << s.device;
+    job = parityJob();
+    job.march.estimator = Estimator::Adaptive;
+    s = renderCuda(spec, job, image, ShadowStrategy::PerStep);
+    EXPECT_NE(s.device.find("inline (per-step is built for the march estimator only)"),
+              std::string::npos)
+        << s.device;
 }
 
 /// The kernel takes pixels in 8 x 4 tiles: images whose sides are not multiples of the tile
@@ -310,14 +370,15 @@ TEST(Gpu, ImageSidesOffTheTileMatchCpu)
     const DensitySpec spec = cloudGridSpec();
     const std::pair<int, int> sizes[] = {{1, 1}, {7, 3}, {9, 5}, {93, 51}};
     for (const auto& [w, h] : sizes)
-        for (ShadowStrategy strategy : {ShadowStrategy::Inline, ShadowStrategy::PerLight}) {
+        for (const StrategyCase& sc : kStrategies) {
             RenderJob job = parityJob();
             job.width = w, job.height = h;
+            job.stepLanes = sc.stepLanes;
             job.camera.fovDegrees = 20.0f;  // the cloud across the whole of small images
             Image cpu, gpu;
             const RenderStats cs = renderCpu(spec, job, cpu);
-            const RenderStats gs = renderCuda(spec, job, gpu, strategy);
-            const std::string what = std::to_string(w) + "x" + std::to_string(h);
+            const RenderStats gs = renderCuda(spec, job, gpu, sc.strategy);
+            const std::string what = std::to_string(w) + "x" + std::to_string(h) + " " + sc.name();
             ASSERT_EQ(gpu.width, w) << what;
             ASSERT_EQ(gpu.height, h) << what;
             expectParity(cpu, gpu, 1e-4, what);
@@ -340,9 +401,12 @@ TEST(Gpu, TimedWarpsChangeNothingAndCoverEveryWarp)
     };
     for (const Case& c : {Case{93, 51, ShadowStrategy::Inline, 1},
                           Case{93, 51, ShadowStrategy::PerLight, 4},
-                          Case{1500, 800, ShadowStrategy::Inline, 1}}) {
+                          Case{93, 51, ShadowStrategy::PerStep, 8},
+                          Case{1500, 800, ShadowStrategy::Inline, 1},
+                          Case{1500, 800, ShadowStrategy::PerStep, 4}}) {
         RenderJob job = parityJob();
         job.width = c.w, job.height = c.h;
+        if (c.strategy == ShadowStrategy::PerStep) job.stepLanes = c.lanes;
         Image plain, timed;
         const RenderStats ps = renderCuda(spec, job, plain, c.strategy);
         std::vector<WarpTime> warps;
@@ -451,12 +515,13 @@ TEST(Gpu, ProceduralRenderMatchesCpu)
             fog.fog.count = 1;
             spec.leaves.push_back(fog);
         }
-        for (ShadowStrategy strategy : {ShadowStrategy::Inline, ShadowStrategy::PerLight}) {
+        for (const StrategyCase& sc : kStrategies) {
             RenderJob job = parityJob();
+            job.stepLanes = sc.stepLanes;
             Image cpu, gpu;
             renderCpu(spec, job, cpu);
-            renderCuda(spec, job, gpu, strategy);
-            expectParity(cpu, gpu, 1e-4, std::to_string(fields) + " field(s)");
+            renderCuda(spec, job, gpu, sc.strategy);
+            expectParity(cpu, gpu, 1e-4, std::to_string(fields) + " field(s) " + sc.name());
         }
     }
 }
@@ -485,15 +550,15 @@ TEST(Gpu, MeshBoundedRenderMatchesCpu)
         }
         spec.hasBounds = true;
         spec.bounds = bvh.view();
-        for (ShadowStrategy strategy : {ShadowStrategy::Inline, ShadowStrategy::PerLight}) {
+        for (const StrategyCase& sc : kStrategies) {
             RenderJob job = parityJob();
             job.march.steps = 24;
             job.march.shadowSteps = 8;
+            job.stepLanes = sc.stepLanes;
             Image cpu, gpu;
             const RenderStats cs = renderCpu(spec, job, cpu);
-            const RenderStats gs = renderCuda(spec, job, gpu, strategy);
-            const std::string what = std::string(useGrid ? "grid" : "box") +
-                                     (strategy == ShadowStrategy::PerLight ? " per-light" : " inline");
+            const RenderStats gs = renderCuda(spec, job, gpu, sc.strategy);
+            const std::string what = std::string(useGrid ? "grid " : "box ") + sc.name();
             expectParity(cpu, gpu, 1e-4, what);
             EXPECT_EQ(cs.densitySamples, gs.densitySamples) << what;
             EXPECT_EQ(cs.shadowSamples, gs.shadowSamples) << what;

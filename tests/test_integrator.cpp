@@ -6,6 +6,8 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <string>
+#include <utility>
 #include <vector>
 
 namespace vdbm {
@@ -82,6 +84,93 @@ TEST(Integrator, CountsShadowSamplesPerLight)
     EXPECT_GT(r.radiance.x, 0.0f);
 }
 
+/// A light policy that deals out steps (kDealsSteps, as the CUDA per-step strategy does) on
+/// one thread: it holds up to G lit steps and marches their shadow rays when it holds G, and
+/// the rest at the ray's end, in order; and it reads the primary ray G samples ahead, from the
+/// index it is asked for, as the device's lanes do together. marchRay must hand it every lit
+/// step once, with the weight inline uses, and end the ray, and the samples read ahead must be
+/// inline's: the radiance is then inline's, bit for bit.
+template <int G>
+struct HeldSteps : AllLights {
+    static constexpr bool kDealsSteps = true;
+    Vec3 at[G], weight[G];
+    uint32_t key[G] = {};
+    int held = 0;
+    float ahead[G] = {};
+    int base = -G;
+    float baseT0 = kInf;
+    template <class Along>
+    float sample(const Along& along, int i, int n, float t0, float dt, float u, float)
+    {
+        if (t0 != baseT0 || i < base || i >= base + G) {
+            base = i, baseT0 = t0;
+            for (int k = 0; k < G; ++k)
+                ahead[k] = i + k < n ? along(t0 + (float(i + k) + u) * dt) : 0.0f;
+        }
+        return ahead[i - base];
+    }
+    int* steps = nullptr;    ///< counts the steps handed over
+    int* batches = nullptr;  ///< counts the marches of held steps
+    template <Attenuation A, Estimator E, class Density>
+    void addStep(const Density& d, const SceneView& s, Vec3 x, Vec3 dir, uint32_t k, Vec3 w,
+                 Vec3& radiance, uint64_t& samples)
+    {
+        ++*steps;
+        at[held] = x, key[held] = k, weight[held] = w;
+        if (++held == G) endRay<A, E>(d, s, dir, radiance, samples);
+    }
+    template <Attenuation A, Estimator E, class Density>
+    void endRay(const Density& d, const SceneView& s, Vec3 dir, Vec3& radiance, uint64_t& samples)
+    {
+        for (int i = 0; i < held; ++i)
+            radiance += weight[i] * AllLights::operator()<A, E>(d, s, at[i], dir, key[i], samples);
+        *batches += held > 0;
+        held = 0;
+    }
+};
+
+TEST(Integrator, StepsDealtOutAddUpToInline)
+{
+    ConstantSphere sphere{Vec3(0.1f, 0.0f, 0.0f), 1.0f, 1.5f};
+    const Light lights[2] = {Light{LightType::Directional, Vec3(0, 1, 0), Vec3(), Vec3(1.0f), 1.0f},
+                             Light{LightType::Point, Vec3(), Vec3(0, 3, 1), Vec3(1.0f), 2.0f}};
+    for (int steps : {1, 3, 7, 8, 9, 100}) {
+        for (auto [cutoff, jitter] : {std::pair{0.0f, false}, std::pair{0.2f, false},
+                                      std::pair{0.0f, true}}) {
+            SceneView s = test::transmittanceView(steps);
+            s.march.shadowSteps = 5;
+            s.march.cutoff = cutoff;
+            s.march.jitter = jitter;
+            s.lights = lights;
+            s.lightCount = 2;
+            const Ray ray{Vec3(0, 0.2f, -5), Vec3(0, 0, 1)};
+            const RaySample inline_ = marchRay<Attenuation::Incremental>(sphere, s, ray, 9u);
+            int handed = 0, batches = 0;
+            HeldSteps<8> held;
+            held.steps = &handed;
+            held.batches = &batches;
+            const RaySample dealt = marchRay<Attenuation::Incremental>(sphere, s, ray, 9u, held);
+            const std::string what = std::to_string(steps) + " steps, cutoff " +
+                                     std::to_string(cutoff) + (jitter ? ", jitter" : "");
+            EXPECT_EQ(dealt.radiance.x, inline_.radiance.x) << what;
+            EXPECT_EQ(dealt.radiance.z, inline_.radiance.z) << what;
+            EXPECT_EQ(dealt.transmittance.x, inline_.transmittance.x) << what;
+            EXPECT_EQ(dealt.primarySamples, inline_.primarySamples) << what;
+            EXPECT_EQ(dealt.shadowSamples, inline_.shadowSamples) << what;
+            EXPECT_GT(inline_.radiance.x, 0.0f) << what;
+            // Held steps are marched 8 at a time, the rest at the end. Without the cutoff
+            // (which ends shadow rays too) and jitter (which may put a sample on the sphere's
+            // rim, where a shadow ray grazes it and takes no steps), each lit step sent 2
+            // shadow rays of 5 steps.
+            EXPECT_GT(handed, 0) << what;
+            EXPECT_EQ(batches, (handed + 7) / 8) << what;
+            if (cutoff == 0.0f && !jitter) {
+                EXPECT_EQ(uint64_t(handed) * 10u, inline_.shadowSamples) << what;
+            }
+        }
+    }
+}
+
 /// The transmittance cutoff stops a ray early (biased, off by default): fewer samples, and a
 /// transmittance no larger than the cutoff.
 TEST(Integrator, CutoffStopsOpaqueRaysEarly)
@@ -132,6 +221,11 @@ TEST(Render, RejectsAbsurdJobs)
     job = RenderJob{};
     job.camera.up = job.camera.lookAt - job.camera.position;
     EXPECT_THROW(renderCpu(spec, job, image), std::invalid_argument);
+    for (int lanes : {0, 3, 16}) {
+        job = RenderJob{};
+        job.stepLanes = lanes;
+        EXPECT_THROW(renderCpu(spec, job, image), std::invalid_argument) << lanes << " lanes";
+    }
 }
 
 /// The CUDA backend's step from its pinned stage into an Image: every value lands where it
