@@ -313,15 +313,17 @@ VDBM_HOSTDEV inline RaySample marchRay(const Density& density, const SceneView& 
                     grey ? Vec3(-expm1f(-sigmaT.x * rho * dt))
                          : Vec3(-expm1f(-sigmaT.x * rho * dt), -expm1f(-sigmaT.y * rho * dt),
                                 -expm1f(-sigmaT.z * rho * dt));
-                const Vec3 weight = tr.value() * stepAlpha * albedo;
                 const uint32_t stepKey = hashCombine(key, stepBase + uint32_t(i) + 1u);
                 if constexpr (Lights::kDealsSteps) {
-                    dealt.template addStep<A, E>(density, s, ray.at(ti), ray.dir, stepKey, weight,
-                                                 radiance, out.shadowSamples);
+                    dealt.template addStep<A, E>(density, s, ray.at(ti), ray.dir, stepKey,
+                                                 tr.value() * stepAlpha * albedo, radiance,
+                                                 out.shadowSamples);
                 } else {
-                    radiance += weight * lights.template operator()<A, E>(
-                                             density, s, ray.at(ti), ray.dir, stepKey,
-                                             out.shadowSamples);
+                    // The weight is formed after the shadow rays, as before per-step, so that
+                    // inline and per-light hold what they held over them.
+                    const Vec3 inscatter = lights.template operator()<A, E>(
+                        density, s, ray.at(ti), ray.dir, stepKey, out.shadowSamples);
+                    radiance += tr.value() * stepAlpha * albedo * inscatter;
                 }
             }
             tr.add(rho);
