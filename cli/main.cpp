@@ -251,10 +251,11 @@ int runRender(const RenderOptions& o)
                     stderr, "vdbmarch: backend auto: %s\n",
                     cuda ? ("cuda (" + dev.name + ")").c_str() : ("cpu; " + dev.reason).c_str());
         }
-        const ShadowStrategy strategy = o.shadowStrategy == "per-light" ? ShadowStrategy::PerLight
-                                        : o.shadowStrategy == "per-step"  ? ShadowStrategy::PerStep
-                                        : o.shadowStrategy == "inline"    ? ShadowStrategy::Inline
-                                                                          : ShadowStrategy::Auto;
+        // The flag's values are the strategies' names (checked by CLI11 below).
+        ShadowStrategy strategy = ShadowStrategy::Auto;
+        for (ShadowStrategy s :
+             {ShadowStrategy::Inline, ShadowStrategy::PerLight, ShadowStrategy::PerStep})
+            if (o.shadowStrategy == strategyName(s)) strategy = s;
         stats = cuda ? renderCuda(scene.density, scene.job, image, strategy, progress)
                      : renderCpu(scene.density, scene.job, image, progress, o.threads);
     }
