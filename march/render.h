@@ -85,6 +85,21 @@ inline int perLightLanes(int lights)
     return 32;
 }
 
+/// What the CUDA backend runs for a job and the strategy asked for: `strategy` as it resolves
+/// (auto to per-light or inline; per-light or per-step to inline for the other estimators, and
+/// per-step to inline without lights), `lanes` per pixel (the kernel's group size G: 1 inline,
+/// perLightLanes for per-light, RenderJob::stepLanes for per-step) and, where a strategy asked
+/// for by name could not run, `fallback` saying why. Decided here once, for renderCuda and for
+/// the benchmark's predictions of its time.
+struct ShadowPlan {
+    ShadowStrategy strategy = ShadowStrategy::Inline;
+    int lanes = 1;
+    const char* fallback = nullptr;
+};
+/// `multiprocessors`: the device's SM count (auto's per-light arm asks whether the pixels fill
+/// 2048 threads on each).
+ShadowPlan planShadows(const RenderJob& job, ShadowStrategy asked, int multiprocessors);
+
 /// Whether a CUDA device can be used, its name, or why not. Never throws.
 struct CudaDevice {
     bool available = false;

@@ -6,6 +6,7 @@
 #include <tbb/global_control.h>
 #include <tbb/parallel_for.h>
 
+#include <algorithm>
 #include <atomic>
 #include <chrono>
 #include <cstring>
@@ -69,6 +70,35 @@ const char* strategyName(ShadowStrategy strategy)
             break;
     }
     return "auto";
+}
+
+ShadowPlan planShadows(const RenderJob& job, ShadowStrategy asked, int multiprocessors)
+{
+    const int lights = int(job.lights.size());
+    const size_t pixels = size_t(job.width) * size_t(job.height);
+    const bool march = job.march.estimator == Estimator::March;
+    ShadowPlan plan;
+    // Auto: per-light where its lanes fill a device the pixels alone would leave idle (on an
+    // H100 it was 1.05-1.67x faster at 480x270 with 4 and 32 lights, inline 1.2-1.8x faster at
+    // 1920x1080). Per-step is never chosen by auto until a device has timed it (bench/NOTES.md).
+    const bool autoPerLight = asked == ShadowStrategy::Auto && lights >= 4 && march &&
+                              pixels <= size_t(2048) * size_t(std::max(1, multiprocessors));
+    if (asked == ShadowStrategy::PerLight || autoPerLight) {
+        if (march) {
+            plan.strategy = ShadowStrategy::PerLight;
+            plan.lanes = perLightLanes(lights);
+        } else {
+            plan.fallback = "per-light is built for the march estimator only";
+        }
+    } else if (asked == ShadowStrategy::PerStep && lights > 0) {
+        if (march) {
+            plan.strategy = ShadowStrategy::PerStep;
+            plan.lanes = job.stepLanes;
+        } else {
+            plan.fallback = "per-step is built for the march estimator only";
+        }
+    }
+    return plan;
 }
 
 SceneView makeSceneView(const RenderJob& job, const Light* lights)

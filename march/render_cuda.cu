@@ -500,22 +500,11 @@ RenderStats renderCuda(const DensitySpec& density, const RenderJob& job, Image& 
 
     RenderStats stats;
     SceneView view = makeSceneView(job, lights.ptr);
-    // The per-light strategy is built for the fixed-step march; the other estimators run inline.
-    // Auto: per-light where its lanes fill a device the pixels alone would leave idle (on an
-    // H100 it was 1.05-1.67x faster at 480x270 with 4 and 32 lights, inline 1.2-1.8x faster at
-    // 1920x1080).
-    const bool wantPerLight =
-        strategy == ShadowStrategy::PerLight ||
-        (strategy == ShadowStrategy::Auto && view.lightCount >= 4 &&
-         pixels <= size_t(2048) * size_t(std::max(1, dev.multiprocessors)));
-    const bool perLight = wantPerLight && job.march.estimator == Estimator::March;
-    // Per-step where asked for, with lights and the march estimator; never chosen by auto
-    // until a device has timed it (bench/NOTES.md).
-    const bool wantPerStep = strategy == ShadowStrategy::PerStep && view.lightCount > 0;
-    const bool perStep = wantPerStep && job.march.estimator == Estimator::March;
-    const int lanes = perStep ? job.stepLanes : perLight ? perLightLanes(view.lightCount) : 1;
-    // Warp clocks: every band's blocks, four warps each (lanes is the kernel's G: without lights,
-    // or with the other estimators, perLight and perStep are false).
+    const ShadowPlan plan = planShadows(job, strategy, dev.multiprocessors);
+    const bool perStep = plan.strategy == ShadowStrategy::PerStep;
+    const int lanes = plan.lanes;
+    // Warp clocks: every band's blocks, four warps each (lanes is the kernel's G: planShadows
+    // gives 1 without lights and for the other estimators, whose kernels are built with G = 1).
     const size_t tiled = tiledPixelCount(job.width, job.height);
     const size_t lastBand = (tiled - 1) / bandPixels(lanes) * bandPixels(lanes);
     const size_t warpSlots =
@@ -612,12 +601,11 @@ RenderStats renderCuda(const DensitySpec& density, const RenderJob& job, Image& 
     }
 
     stats.backend = "cuda";
-    stats.device = dev.name + (lanes > 1 ? std::string(perStep ? ", per-step " : ", per-light ") +
+    stats.device = dev.name + (lanes > 1 ? std::string(", ") + strategyName(plan.strategy) + " " +
                                                std::to_string(lanes) + " lanes"
                                          : std::string());
-    if ((wantPerLight && !perLight) || (wantPerStep && !perStep))
-        stats.device += std::string(", inline (") + strategyName(strategy) +
-                        " is built for the march estimator only)";
+    if (plan.fallback)
+        stats.device += std::string(", inline (") + plan.fallback + ")";
     else if (strategy == ShadowStrategy::Auto)
         stats.device += lanes > 1 ? " (auto)" : ", inline (auto)";
     stats.densitySamples = counts[0] + counts[1];

@@ -228,6 +228,53 @@ TEST(Render, RejectsAbsurdJobs)
     }
 }
 
+/// What the CUDA backend runs for each strategy asked for (planShadows, the one place that
+/// decides it for renderCuda and the benchmark): the lanes per pixel, auto's per-light arm only
+/// where the pixels leave a 132-SM device's 2048 threads per SM idle and there are 4+ lights,
+/// per-step's lanes from the job, and the fallbacks to inline named.
+TEST(Render, ShadowPlanPerStrategy)
+{
+    const auto job = [](int width, int height, int lights) {
+        RenderJob j;
+        j.width = width;
+        j.height = height;
+        j.lights.assign(size_t(lights), Light{});
+        return j;
+    };
+    const auto plan = [](const RenderJob& j, ShadowStrategy asked) {
+        const ShadowPlan p = planShadows(j, asked, 132);
+        return std::string(strategyName(p.strategy)) + " " + std::to_string(p.lanes) +
+               (p.fallback ? std::string(" (") + p.fallback + ")" : std::string());
+    };
+    using S = ShadowStrategy;
+    EXPECT_EQ(plan(job(480, 270, 1), S::Inline), "inline 1");
+    EXPECT_EQ(plan(job(480, 270, 4), S::Inline), "inline 1");
+    for (const auto& [lights, lanes] :
+         std::vector<std::pair<int, int>>{{0, 1}, {1, 1}, {2, 2}, {3, 4}, {4, 4}, {5, 8},
+                                          {8, 8}, {9, 32}, {32, 32}})
+        EXPECT_EQ(plan(job(1920, 1080, lights), S::PerLight), "per-light " + std::to_string(lanes))
+            << lights << " lights";
+    // Auto: 480x270 is 129600 pixels, under 132 x 2048 = 270336; 1920x1080 is over.
+    EXPECT_EQ(plan(job(480, 270, 4), S::Auto), "per-light 4");
+    EXPECT_EQ(plan(job(480, 270, 32), S::Auto), "per-light 32");
+    EXPECT_EQ(plan(job(480, 270, 3), S::Auto), "inline 1");
+    EXPECT_EQ(plan(job(1920, 1080, 4), S::Auto), "inline 1");
+    EXPECT_EQ(plan(job(528, 512, 4), S::Auto), "per-light 4");  // 270336 pixels: at the edge
+    EXPECT_EQ(plan(job(529, 512, 4), S::Auto), "inline 1");
+    RenderJob steps = job(480, 270, 1);
+    EXPECT_EQ(plan(steps, S::PerStep), "per-step 8");
+    steps.stepLanes = 4;
+    EXPECT_EQ(plan(steps, S::PerStep), "per-step 4");
+    EXPECT_EQ(plan(job(480, 270, 0), S::PerStep), "inline 1");  // no shadow rays to deal out
+    RenderJob adaptive = job(480, 270, 4);
+    adaptive.march.estimator = Estimator::Adaptive;
+    EXPECT_EQ(plan(adaptive, S::PerStep),
+              "inline 1 (per-step is built for the march estimator only)");
+    EXPECT_EQ(plan(adaptive, S::PerLight),
+              "inline 1 (per-light is built for the march estimator only)");
+    EXPECT_EQ(plan(adaptive, S::Auto), "inline 1");
+}
+
 /// The CUDA backend's step from its pinned stage into an Image: every value lands where it
 /// belongs, for counts below, at and across the 2^16-float pieces the copy is split into.
 TEST(Render, CopyWithAllCoresCopiesEveryValue)
