@@ -679,7 +679,7 @@ int main(int argc, char** argv)
             // at 10000 steps was predicted at 7 s by pixels and took 0.21 s). A kernel's first
             // launch also pays its loading, so a probe that predicts a skip is taken again,
             // unless it predicts ten times the limit (such probes took 10 s apiece).
-            const int lanes = planShadows(job, strategy, dev.multiprocessors).lanes;
+            const int lanes = planShadows(spec, job, strategy, dev.multiprocessors).lanes;
             const auto predict = [&](const RenderStats& probe) {
                 const double resident =
                     std::max(1.0, probe.occupancy * 2048.0 * std::max(1, dev.multiprocessors));

@@ -373,9 +373,9 @@ int main(int argc, char** argv)
     render
         ->add_option(
             "--shadow-strategy", ro.shadowStrategy,
-            "CUDA shadow rays: auto (per-light for small images with 4+ lights, else inline) | "
-            "inline (one thread per pixel) | per-light (a lane per light) | per-step (lanes "
-            "share a pixel's lit steps; not yet timed on a device)")
+            "CUDA shadow rays: auto (small images: per-step for a grid with 1000+ steps and "
+            "100+ shadow steps, per-light with 4+ lights; else inline) | inline (one thread per "
+            "pixel) | per-light (a lane per light) | per-step (lanes share a pixel's lit steps)")
         ->check(CLI::IsMember({"auto", "inline", "per-light", "per-step"}));
     render
         ->add_option("--step-lanes", ro.stepLanes,

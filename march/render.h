@@ -62,9 +62,8 @@ SceneView makeSceneView(const RenderJob& job, const Light* lights);
 /// How the CUDA backend spreads a pixel's shadow rays: `inline`, one thread marches the primary
 /// ray and every light's shadow rays; `per-light`, a group of lanes of a warp walks the same
 /// primary ray and each lane marches the shadow rays of its own lights, a warp shuffle adding
-/// their contributions per step; `auto`, per-light where the image has fewer pixels than the
-/// device holds threads (2048 per SM) and there are at least 4 lights, else inline (chosen from
-/// the H100 numbers in docs/results/gpu.md, run 4); `per-step`, a group of RenderJob::stepLanes
+/// their contributions per step; `auto`, per-step or per-light for images with fewer pixels
+/// than the device holds threads, as planShadows says, else inline; `per-step`, a group of RenderJob::stepLanes
 /// lanes walks the same primary ray and deals its lit steps out among them, lane k taking the
 /// steps k, k + G, ..., so that G steps' shadow rays (toward every light) march at once, and
 /// the lanes' radiance is added at the ray's end. Per-light and per-step are built for the
@@ -96,9 +95,13 @@ struct ShadowPlan {
     int lanes = 1;
     const char* fallback = nullptr;
 };
-/// `multiprocessors`: the device's SM count (auto's per-light arm asks whether the pixels fill
-/// 2048 threads on each).
-ShadowPlan planShadows(const RenderJob& job, ShadowStrategy asked, int multiprocessors);
+/// Auto, from the H100 numbers of docs/results/gpu.md (run 17), where the pixels alone would
+/// leave the device idle (no more than 2048 per SM of `multiprocessors`) and the march
+/// estimator runs: per-step (RenderJob::stepLanes) for a grid with at least 1000 primary and 100
+/// shadow steps (1.30-1.54x faster than inline with one light, 1.0-1.24x than per-light with
+/// four), else per-light with 4 or more lights, else inline.
+ShadowPlan planShadows(const DensitySpec& density, const RenderJob& job, ShadowStrategy asked,
+                       int multiprocessors);
 
 /// Whether a CUDA device can be used, its name, or why not. Never throws.
 struct CudaDevice {

@@ -72,17 +72,26 @@ const char* strategyName(ShadowStrategy strategy)
     return "auto";
 }
 
-ShadowPlan planShadows(const RenderJob& job, ShadowStrategy asked, int multiprocessors)
+ShadowPlan planShadows(const DensitySpec& density, const RenderJob& job, ShadowStrategy asked,
+                       int multiprocessors)
 {
     const int lights = int(job.lights.size());
-    const size_t pixels = size_t(job.width) * size_t(job.height);
-    const bool march = job.march.estimator == Estimator::March;
+    const MarchSettings& m = job.march;
+    const bool march = m.estimator == Estimator::March;
+    // Auto's arms (H100, docs/results/gpu.md run 17): only where the pixels leave the device
+    // idle. Per-light was 1.05-1.67x faster than inline at 480x270 with 4 and 32 lights and
+    // 1.2-1.8x slower at 1920x1080 (run 4). Per-step 8 was 1.30x (1000 x 100 steps) and 1.54x
+    // (10000 x 100) faster than inline on the grid with one light, 1.24x than per-light with
+    // four at 10000 x 100; with 10 shadow steps, fewer primary steps or a procedural field
+    // (1.1-2x slower) it lost.
+    const bool small = size_t(job.width) * size_t(job.height) <=
+                       size_t(2048) * size_t(std::max(1, multiprocessors));
+    const bool autoPerStep = asked == ShadowStrategy::Auto && small && march && lights > 0 &&
+                             density.hasGrid && m.stepSize <= 0.0f && m.steps >= 1000 &&
+                             m.shadowStepSize <= 0.0f && m.shadowSteps >= 100;
+    const bool autoPerLight =
+        asked == ShadowStrategy::Auto && small && march && lights >= 4 && !autoPerStep;
     ShadowPlan plan;
-    // Auto: per-light where its lanes fill a device the pixels alone would leave idle (on an
-    // H100 it was 1.05-1.67x faster at 480x270 with 4 and 32 lights, inline 1.2-1.8x faster at
-    // 1920x1080). Per-step is never chosen by auto until a device has timed it (bench/NOTES.md).
-    const bool autoPerLight = asked == ShadowStrategy::Auto && lights >= 4 && march &&
-                              pixels <= size_t(2048) * size_t(std::max(1, multiprocessors));
     if (asked == ShadowStrategy::PerLight || autoPerLight) {
         if (march) {
             plan.strategy = ShadowStrategy::PerLight;
@@ -90,7 +99,7 @@ ShadowPlan planShadows(const RenderJob& job, ShadowStrategy asked, int multiproc
         } else {
             plan.fallback = "per-light is built for the march estimator only";
         }
-    } else if (asked == ShadowStrategy::PerStep && lights > 0) {
+    } else if ((asked == ShadowStrategy::PerStep && lights > 0) || autoPerStep) {
         if (march) {
             plan.strategy = ShadowStrategy::PerStep;
             plan.lanes = job.stepLanes;

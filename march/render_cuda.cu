@@ -500,7 +500,7 @@ RenderStats renderCuda(const DensitySpec& density, const RenderJob& job, Image& 
 
     RenderStats stats;
     SceneView view = makeSceneView(job, lights.ptr);
-    const ShadowPlan plan = planShadows(job, strategy, dev.multiprocessors);
+    const ShadowPlan plan = planShadows(density, job, strategy, dev.multiprocessors);
     const bool perStep = plan.strategy == ShadowStrategy::PerStep;
     const int lanes = plan.lanes;
     // Warp clocks: every band's blocks, four warps each (lanes is the kernel's G: planShadows

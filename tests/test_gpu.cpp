@@ -231,8 +231,9 @@ RenderJob parityJob()
     return job;
 }
 
-/// `auto` picks per-light for an image smaller than the device with 4 or more lights, inline
-/// otherwise (stats.device says which, and that auto chose it), and renders what the CPU does.
+/// `auto` picks per-light for an image smaller than the device with 4 or more lights, per-step
+/// for the grid with 1000+ primary and 100+ shadow steps, inline otherwise (stats.device says
+/// which, and that auto chose it), and renders what the CPU does.
 TEST(Gpu, AutoStrategyFollowsImageSizeAndLights)
 {
     REQUIRE_CUDA();
@@ -249,6 +250,13 @@ TEST(Gpu, AutoStrategyFollowsImageSizeAndLights)
     s = renderCuda(spec, job, gpu, ShadowStrategy::Auto);  // 4 lights, 5184 pixels
     EXPECT_NE(s.device.find("per-light 4 lanes (auto)"), std::string::npos) << s.device;
     expectParity(cpu, gpu, 1e-4, "auto, 4 lights");
+    RenderJob deep = job;
+    deep.width = 48, deep.height = 27;
+    deep.march.steps = 1000, deep.march.shadowSteps = 100;
+    renderCpu(spec, deep, cpu);
+    s = renderCuda(spec, deep, gpu, ShadowStrategy::Auto);
+    EXPECT_NE(s.device.find("per-step 8 lanes (auto)"), std::string::npos) << s.device;
+    expectParity(cpu, gpu, 1e-4, "auto, 1000 x 100 steps");
     job.width = 1920, job.height = 1080;  // more pixels than an H100 holds threads
     job.march.steps = 8, job.march.shadowSteps = 2;
     const int sms = probeCuda().multiprocessors;

@@ -229,50 +229,82 @@ TEST(Render, RejectsAbsurdJobs)
 }
 
 /// What the CUDA backend runs for each strategy asked for (planShadows, the one place that
-/// decides it for renderCuda and the benchmark): the lanes per pixel, auto's per-light arm only
-/// where the pixels leave a 132-SM device's 2048 threads per SM idle and there are 4+ lights,
-/// per-step's lanes from the job, and the fallbacks to inline named.
+/// decides it for renderCuda and the benchmark): the lanes per pixel; auto's arms only where the
+/// pixels leave a 132-SM device's 2048 threads per SM idle, per-step for a grid with 1000+
+/// primary and 100+ shadow steps, per-light for 4+ lights; per-step's lanes from the job; the
+/// fallbacks to inline named.
 TEST(Render, ShadowPlanPerStrategy)
 {
-    const auto job = [](int width, int height, int lights) {
+    const auto job = [](int width, int height, int lights, int steps = 100, int shadow = 10) {
         RenderJob j;
         j.width = width;
         j.height = height;
         j.lights.assign(size_t(lights), Light{});
+        j.march.steps = steps;
+        j.march.shadowSteps = shadow;
         return j;
     };
-    const auto plan = [](const RenderJob& j, ShadowStrategy asked) {
-        const ShadowPlan p = planShadows(j, asked, 132);
+    DensitySpec procedural;
+    procedural.leaves.push_back(FieldLeaf{});
+    DensitySpec grid;
+    grid.hasGrid = true;
+    const auto plan = [](const RenderJob& j, ShadowStrategy asked, const DensitySpec& d) {
+        const ShadowPlan p = planShadows(d, j, asked, 132);
         return std::string(strategyName(p.strategy)) + " " + std::to_string(p.lanes) +
                (p.fallback ? std::string(" (") + p.fallback + ")" : std::string());
     };
     using S = ShadowStrategy;
-    EXPECT_EQ(plan(job(480, 270, 1), S::Inline), "inline 1");
-    EXPECT_EQ(plan(job(480, 270, 4), S::Inline), "inline 1");
-    for (const auto& [lights, lanes] :
-         std::vector<std::pair<int, int>>{{0, 1}, {1, 1}, {2, 2}, {3, 4}, {4, 4}, {5, 8},
-                                          {8, 8}, {9, 32}, {32, 32}})
-        EXPECT_EQ(plan(job(1920, 1080, lights), S::PerLight), "per-light " + std::to_string(lanes))
-            << lights << " lights";
-    // Auto: 480x270 is 129600 pixels, under 132 x 2048 = 270336; 1920x1080 is over.
-    EXPECT_EQ(plan(job(480, 270, 4), S::Auto), "per-light 4");
-    EXPECT_EQ(plan(job(480, 270, 32), S::Auto), "per-light 32");
-    EXPECT_EQ(plan(job(480, 270, 3), S::Auto), "inline 1");
-    EXPECT_EQ(plan(job(1920, 1080, 4), S::Auto), "inline 1");
-    EXPECT_EQ(plan(job(528, 512, 4), S::Auto), "per-light 4");  // 270336 pixels: at the edge
-    EXPECT_EQ(plan(job(529, 512, 4), S::Auto), "inline 1");
-    RenderJob steps = job(480, 270, 1);
-    EXPECT_EQ(plan(steps, S::PerStep), "per-step 8");
-    steps.stepLanes = 4;
-    EXPECT_EQ(plan(steps, S::PerStep), "per-step 4");
-    EXPECT_EQ(plan(job(480, 270, 0), S::PerStep), "inline 1");  // no shadow rays to deal out
-    RenderJob adaptive = job(480, 270, 4);
-    adaptive.march.estimator = Estimator::Adaptive;
-    EXPECT_EQ(plan(adaptive, S::PerStep),
-              "inline 1 (per-step is built for the march estimator only)");
-    EXPECT_EQ(plan(adaptive, S::PerLight),
-              "inline 1 (per-light is built for the march estimator only)");
-    EXPECT_EQ(plan(adaptive, S::Auto), "inline 1");
+    for (const DensitySpec* d : {&procedural, &grid}) {
+        const std::string what = d->hasGrid ? "grid" : "procedural";
+        EXPECT_EQ(plan(job(480, 270, 1), S::Inline, *d), "inline 1") << what;
+        EXPECT_EQ(plan(job(480, 270, 4, 1000, 100), S::Inline, *d), "inline 1") << what;
+        for (const auto& [lights, lanes] :
+             std::vector<std::pair<int, int>>{{0, 1}, {1, 1}, {2, 2}, {3, 4}, {4, 4}, {5, 8},
+                                              {8, 8}, {9, 32}, {32, 32}})
+            EXPECT_EQ(plan(job(1920, 1080, lights), S::PerLight, *d),
+                      "per-light " + std::to_string(lanes))
+                << what << ", " << lights << " lights";
+        // Auto: 480x270 is 129600 pixels, under 132 x 2048 = 270336; 1920x1080 is over.
+        EXPECT_EQ(plan(job(480, 270, 4), S::Auto, *d), "per-light 4") << what;
+        EXPECT_EQ(plan(job(480, 270, 32), S::Auto, *d), "per-light 32") << what;
+        EXPECT_EQ(plan(job(480, 270, 3), S::Auto, *d), "inline 1") << what;
+        EXPECT_EQ(plan(job(1920, 1080, 4), S::Auto, *d), "inline 1") << what;
+        EXPECT_EQ(plan(job(528, 512, 4), S::Auto, *d), "per-light 4") << what;  // at the edge
+        EXPECT_EQ(plan(job(529, 512, 4), S::Auto, *d), "inline 1") << what;
+        RenderJob steps = job(480, 270, 1);
+        EXPECT_EQ(plan(steps, S::PerStep, *d), "per-step 8") << what;
+        steps.stepLanes = 4;
+        EXPECT_EQ(plan(steps, S::PerStep, *d), "per-step 4") << what;
+        EXPECT_EQ(plan(job(480, 270, 0), S::PerStep, *d), "inline 1") << what;  // no shadow rays
+        RenderJob adaptive = job(480, 270, 4, 1000, 100);
+        adaptive.march.estimator = Estimator::Adaptive;
+        EXPECT_EQ(plan(adaptive, S::PerStep, *d),
+                  "inline 1 (per-step is built for the march estimator only)")
+            << what;
+        EXPECT_EQ(plan(adaptive, S::PerLight, *d),
+                  "inline 1 (per-light is built for the march estimator only)")
+            << what;
+        EXPECT_EQ(plan(adaptive, S::Auto, *d), "inline 1") << what;
+    }
+    // Auto's per-step arm: the grid only, small frames, 1000+ primary and 100+ shadow steps
+    // given as counts, before per-light.
+    EXPECT_EQ(plan(job(480, 270, 1, 1000, 100), S::Auto, grid), "per-step 8");
+    EXPECT_EQ(plan(job(480, 360, 1, 10000, 100), S::Auto, grid), "per-step 8");
+    EXPECT_EQ(plan(job(480, 270, 4, 1000, 100), S::Auto, grid), "per-step 8");
+    EXPECT_EQ(plan(job(480, 270, 32, 1000, 100), S::Auto, grid), "per-step 8");
+    RenderJob four = job(480, 270, 1, 1000, 100);
+    four.stepLanes = 4;
+    EXPECT_EQ(plan(four, S::Auto, grid), "per-step 4");
+    EXPECT_EQ(plan(job(480, 270, 1, 1000, 100), S::Auto, procedural), "inline 1");
+    EXPECT_EQ(plan(job(480, 270, 4, 1000, 100), S::Auto, procedural), "per-light 4");
+    EXPECT_EQ(plan(job(480, 270, 1, 999, 100), S::Auto, grid), "inline 1");
+    EXPECT_EQ(plan(job(480, 270, 1, 10000, 99), S::Auto, grid), "inline 1");
+    EXPECT_EQ(plan(job(480, 360, 1, 10000, 10), S::Auto, grid), "inline 1");  // the seed case
+    EXPECT_EQ(plan(job(1920, 1080, 1, 1000, 100), S::Auto, grid), "inline 1");
+    EXPECT_EQ(plan(job(480, 270, 0, 1000, 100), S::Auto, grid), "inline 1");
+    RenderJob sized = job(480, 270, 1, 1000, 100);
+    sized.march.stepSize = 0.01f;  // a step length: the count is the ray's, not known here
+    EXPECT_EQ(plan(sized, S::Auto, grid), "inline 1");
 }
 
 /// The CUDA backend's step from its pinned stage into an Image: every value lands where it
