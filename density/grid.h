@@ -97,43 +97,73 @@ struct GridField {
     }
 };
 
-/// A per-thread view of a GridField: trilinear samples through its brick table.
-class GridSampler {
+/// Samples a ray march reads at once by default (BasicGridSampler's K): a CMake cache option.
+#ifndef VDBM_READ_AHEAD
+#define VDBM_READ_AHEAD 1
+#endif
+
+/// A per-thread view of a GridField: trilinear samples through its brick table. K > 1: a ray
+/// march reads K samples at a time (atIndices; integrator.h, SampleWindow), so that a lane
+/// has K samples' reads in flight rather than one: the lane's reads are a chain of one block
+/// entry and then its brick's voxels, twice the memory latency a sample, and the longest
+/// warps of a small frame wait on that chain (docs/results/gpu.md, run 17: about 510 ns a
+/// sample on an H100).
+template <int K>
+class BasicGridSampler {
 public:
     using Leaf = nanovdb::NanoLeaf<float>;
+    static constexpr int kReadAhead = K;
 
-    VDBM_HOSTDEV explicit GridSampler(const GridField& f) : mField(f) {}
+    VDBM_HOSTDEV explicit BasicGridSampler(const GridField& f) : mField(f) {}
 
     /// Trilinear density at index-space position p: voxels floor(p) and floor(p) + 1, from the
     /// brick of the block holding floor(p), or that block's constant value.
     VDBM_HOSTDEV float atIndex(Vec3 p) const
     {
-        const float fx = floorf(p.x), fy = floorf(p.y), fz = floorf(p.z);
-        const int x = int(fx), y = int(fy), z = int(fz);
-        const float u = p.x - fx, v = p.y - fy, w = p.z - fz;
+        const Stencil at = stencil(p);
         const BrickTable& t = mField.bricks;
         float c[8];  // c[k] with k = 4x + 2y + z
         if (t.cells) {
-            const int lx = x - t.origin[0], ly = y - t.origin[1], lz = z - t.origin[2];
-            const int bx = lx >> 3, by = ly >> 3, bz = lz >> 3;
-            if (!(unsigned(bx) < unsigned(t.n[0]) && unsigned(by) < unsigned(t.n[1]) &&
-                  unsigned(bz) < unsigned(t.n[2])))
-                return t.background * mField.scale;
-            const int32_t e = t.cells[t.index(bx, by, bz)];
+            if (!at.inside) return t.background * mField.scale;
+            const int32_t e = t.cells[at.cell];
             if (e < 0) return t.tiles[~e] * mField.scale;
-            constexpr int S = BrickTable::kSide;
-            const float* b = t.bricks + size_t(e) * BrickTable::kVoxels;
-            const int n = ((lx & 7) * S + (ly & 7)) * S + (lz & 7);
-            c[0] = b[n], c[1] = b[n + 1], c[2] = b[n + S], c[3] = b[n + S + 1];
-            c[4] = b[n + S * S], c[5] = b[n + S * S + 1], c[6] = b[n + S * S + S],
-            c[7] = b[n + S * S + S + 1];
+            brickStencil(e, at.voxel, c);
         } else {
-            treeStencil(x, y, z, c);
+            treeStencil(at.x, at.y, at.z, c);
         }
-        const float x00 = c[0] + w * (c[1] - c[0]), x01 = c[2] + w * (c[3] - c[2]);
-        const float x10 = c[4] + w * (c[5] - c[4]), x11 = c[6] + w * (c[7] - c[6]);
-        const float y0 = x00 + v * (x01 - x00), y1 = x10 + v * (x11 - x10);
-        return (y0 + u * (y1 - y0)) * mField.scale;
+        return trilinear(at, c);
+    }
+
+    /// atIndex at M positions, every block entry read before any brick, and every brick's
+    /// eight voxels before any interpolation; the same values as M calls of atIndex.
+    template <int M>
+    VDBM_HOSTDEV void atIndices(const Vec3 (&p)[M], float (&out)[M]) const
+    {
+        const BrickTable& t = mField.bricks;
+        if (!t.cells) {
+            for (int k = 0; k < M; ++k) out[k] = atIndex(p[k]);
+            return;
+        }
+        Stencil at[M];
+        int32_t e[M];
+        VDBM_UNROLL
+        for (int k = 0; k < M; ++k) {
+            at[k] = stencil(p[k]);
+            e[k] = at[k].inside ? t.cells[at[k].cell] : -1;
+        }
+        float c[M][8] = {};  // tiles and the outside read none
+        VDBM_UNROLL
+        for (int k = 0; k < M; ++k)
+            if (e[k] >= 0) brickStencil(e[k], at[k].voxel, c[k]);
+        VDBM_UNROLL
+        for (int k = 0; k < M; ++k) {
+            if (!at[k].inside)
+                out[k] = t.background * mField.scale;
+            else if (e[k] < 0)
+                out[k] = t.tiles[~e[k]] * mField.scale;
+            else
+                out[k] = trilinear(at[k], c[k]);
+        }
     }
 
     VDBM_HOSTDEV float operator()(Vec3 world) const { return atIndex(mField.toIndex(world)); }
@@ -144,6 +174,48 @@ public:
     VDBM_HOSTDEV const GridField& field() const { return mField; }
 
 private:
+    /// Where a trilinear sample at p reads: its base voxel, the fractions past it, and (with a
+    /// brick table) the block entry and the base voxel's index in the block's brick.
+    struct Stencil {
+        int x, y, z;
+        float u, v, w;
+        bool inside;  ///< the base voxel's block lies in the table's array
+        size_t cell;  ///< that block's entry (valid where inside)
+        int voxel;    ///< the base voxel's index in the block's brick
+    };
+    VDBM_HOSTDEV Stencil stencil(Vec3 p) const
+    {
+        const float fx = floorf(p.x), fy = floorf(p.y), fz = floorf(p.z);
+        Stencil s;
+        s.x = int(fx), s.y = int(fy), s.z = int(fz);
+        s.u = p.x - fx, s.v = p.y - fy, s.w = p.z - fz;
+        const BrickTable& t = mField.bricks;
+        const int lx = s.x - t.origin[0], ly = s.y - t.origin[1], lz = s.z - t.origin[2];
+        const int bx = lx >> 3, by = ly >> 3, bz = lz >> 3;
+        s.inside = unsigned(bx) < unsigned(t.n[0]) && unsigned(by) < unsigned(t.n[1]) &&
+                   unsigned(bz) < unsigned(t.n[2]);
+        s.cell = s.inside ? t.index(bx, by, bz) : 0;
+        constexpr int S = BrickTable::kSide;
+        s.voxel = ((lx & 7) * S + (ly & 7)) * S + (lz & 7);
+        return s;
+    }
+    /// The eight voxels of the stencil based at voxel n of brick e.
+    VDBM_HOSTDEV void brickStencil(int32_t e, int n, float c[8]) const
+    {
+        constexpr int S = BrickTable::kSide;
+        const float* b = mField.bricks.bricks + size_t(e) * BrickTable::kVoxels;
+        c[0] = b[n], c[1] = b[n + 1], c[2] = b[n + S], c[3] = b[n + S + 1];
+        c[4] = b[n + S * S], c[5] = b[n + S * S + 1], c[6] = b[n + S * S + S],
+        c[7] = b[n + S * S + S + 1];
+    }
+    VDBM_HOSTDEV float trilinear(const Stencil& s, const float c[8]) const
+    {
+        const float x00 = c[0] + s.w * (c[1] - c[0]), x01 = c[2] + s.w * (c[3] - c[2]);
+        const float x10 = c[4] + s.w * (c[5] - c[4]), x11 = c[6] + s.w * (c[7] - c[6]);
+        const float y0 = x00 + s.v * (x01 - x00), y1 = x10 + s.v * (x11 - x10);
+        return (y0 + s.u * (y1 - y0)) * mField.scale;
+    }
+
     /// Without a table: the stencil's eight voxels through the tree, one leaf (or tile) probe
     /// per block the stencil touches.
     VDBM_HOSTDEV void treeStencil(int x, int y, int z, float c[8]) const
@@ -161,11 +233,16 @@ private:
     const GridField& mField;
 };
 
+using GridSampler = BasicGridSampler<VDBM_READ_AHEAD>;
+
 /// A grid sampled along one ray, in index space: the world-to-index map is applied once per
 /// ray, and the majorant cell a sample lies in is remembered until the ray leaves it.
+template <int K>
 class GridRaySampler {
 public:
-    VDBM_HOSTDEV GridRaySampler(const GridSampler& s, const Ray& world)
+    static constexpr int kReadAhead = K;
+
+    VDBM_HOSTDEV GridRaySampler(const BasicGridSampler<K>& s, const Ray& world)
         : mS(s), mRay(s.field().indexRay(world))
     {
         for (int a = 0; a < 3; ++a) mInv[a] = mRay.dir[a] != 0.0f ? 1.0f / mRay.dir[a] : 0.0f;
@@ -175,6 +252,14 @@ public:
     }
 
     VDBM_HOSTDEV float operator()(float t) const { return mS.atIndex(mRay.at(t)); }
+    /// The densities at K parameters, read together (BasicGridSampler::atIndices).
+    VDBM_HOSTDEV void operator()(const float (&t)[K], float (&out)[K]) const
+    {
+        Vec3 p[K];
+        VDBM_UNROLL
+        for (int k = 0; k < K; ++k) p[k] = mRay.at(t[k]);
+        mS.atIndices(p, out);
+    }
 
     /// The part of this ray with t in [tmin, tmax] inside the grid's index box: a slab test in
     /// float with the ray's own index-space form and inverse direction, for shadow rays, which
@@ -313,16 +398,17 @@ public:
     VDBM_HOSTDEV MajorantWalk majorants(float t) const { return MajorantWalk(*this, t); }
 
 private:
-    const GridSampler& mS;
+    const BasicGridSampler<K>& mS;
     Ray mRay;
     Vec3 mInv;
     float mCrossings = 0.0f;  ///< majorant cell faces crossed per unit t
     mutable float mOccupiedUntil = -kInf;
 };
 
-VDBM_HOSTDEV inline GridRaySampler alongRay(const GridSampler& s, const Ray& r)
+template <int K>
+VDBM_HOSTDEV inline GridRaySampler<K> alongRay(const BasicGridSampler<K>& s, const Ray& r)
 {
-    return GridRaySampler(s, r);
+    return GridRaySampler<K>(s, r);
 }
 
 VDBM_HOSTDEV inline GridSampler makeSampler(const GridField& f) { return GridSampler(f); }

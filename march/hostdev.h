@@ -5,10 +5,12 @@
 #define VDBM_HOSTDEV __host__ __device__
 #define VDBM_FORCEINLINE __forceinline__
 #define VDBM_ALWAYS_INLINE
+#define VDBM_UNROLL _Pragma("unroll")
 #else
 #define VDBM_HOSTDEV
 #define VDBM_FORCEINLINE inline
 // A function the host compiler must inline where its heuristics would not (the device compiler
 // inlines VDBM_FORCEINLINE functions by itself).
 #define VDBM_ALWAYS_INLINE __attribute__((always_inline))
+#define VDBM_UNROLL
 #endif

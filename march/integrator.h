@@ -57,6 +57,48 @@ VDBM_HOSTDEV VDBM_FORCEINLINE int nextSample(const RaySampler& density, float t0
     return i + 1;
 }
 
+/// Samples a ray sampler reads at once: its kReadAhead (grids: BasicGridSampler's K), else 1.
+template <class A, class = void>
+struct ReadAhead : std::integral_constant<int, 1> {
+};
+template <class A>
+struct ReadAhead<A, std::void_t<decltype(A::kReadAhead)>>
+    : std::integral_constant<int, A::kReadAhead> {
+};
+
+/// The samples of a march of n steps of length dt from t0 (at t0 + (i + u) dt), read K at a
+/// time where the ray sampler reads K at once: sample i reads i, ..., i + K - 1 unless they are
+/// held (indices past the last read the last again). The values are the ones along(t) gives;
+/// samples read ahead and then skipped (empty space, a cutoff) are read but not taken.
+template <int K>
+struct SampleWindow {
+    int base = -K;  ///< indices [base, base + K) are held
+    float rho[K];
+
+    template <class Along>
+    VDBM_HOSTDEV VDBM_FORCEINLINE float operator()(const Along& along, int i, int n, float t0,
+                                                   float dt, float u)
+    {
+        if constexpr (K == 1) {
+            return along(t0 + (float(i) + u) * dt);
+        } else {
+            if (unsigned(i - base) >= unsigned(K)) {
+                base = i;
+                float t[K];
+                VDBM_UNROLL
+                for (int k = 0; k < K; ++k) t[k] = t0 + (float(i + k < n ? i + k : n - 1) + u) * dt;
+                along(t, rho);
+            }
+            // Selects, not an indexed read: the values stay in registers on the GPU.
+            float r = rho[0];
+            VDBM_UNROLL
+            for (int k = 1; k < K; ++k)
+                if (i - base == k) r = rho[k];
+            return r;
+        }
+    }
+};
+
 /// Where a primary march goes after sample i, whose density was at most minDensity (`empty`)
 /// or not. `skipTo` is this lane's own next sample: after an empty sample nextSample's (found
 /// once per empty run), else i + 1; samples before it are known to be empty and are not taken.
@@ -194,8 +236,9 @@ VDBM_HOSTDEV inline Vec3 lightArriving(const Density& density, const SceneView& 
     const auto marchSteps = [&](float t0, float length, int n) {
         const float dt = length / float(n);
         tr.begin(s.medium.sigmaT(), dt);
+        SampleWindow<ReadAhead<std::decay_t<decltype(along)>>::value> read;
         for (int j = 0; j < n;) {
-            const float rho = along(t0 + (float(j) + u) * dt);
+            const float rho = read(along, j, n, t0, dt, u);
             ++taken;
             if (rho > minDensity) {
                 tr.add(rho);
@@ -289,6 +332,7 @@ VDBM_HOSTDEV inline RaySample marchRay(const Density& density, const SceneView& 
         if (n <= 0) return true;
         const float dt = length / float(n);
         tr.begin(sigmaT, dt);
+        [[maybe_unused]] SampleWindow<ReadAhead<std::decay_t<decltype(along)>>::value> read;
         int skipTo = 0;  // advance: samples before it are known to be empty
         for (int i = 0; i < n;) {
             const float ti = t0 + (float(i) + u) * dt;
@@ -298,7 +342,7 @@ VDBM_HOSTDEV inline RaySample marchRay(const Density& density, const SceneView& 
                 if constexpr (Lights::kDealsSteps)
                     rho = dealt.sample(along, i, n, t0, dt, u, ti);
                 else
-                    rho = along(ti);
+                    rho = read(along, i, n, t0, dt, u);
             }
             taken += known ? 0 : 1;
             const bool empty = known || !(rho > s.march.minDensity);

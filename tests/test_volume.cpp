@@ -440,6 +440,83 @@ TEST_F(Volume, BrickTableReadsWhatTheTreeHolds)
             if (k & (1 << a)) p[a] = std::floor(p[a] / 8.0f) * 8.0f + 7.0f + u(rng);
         ASSERT_EQ(viaTable.atIndex(p), viaTree.atIndex(p)) << p.x << " " << p.y << " " << p.z;
     }
+    // Read four at a time (BasicGridSampler::atIndices, a march's read-ahead): the same values,
+    // through the table and through the tree, in and outside the array, in tiles and bricks.
+    const BasicGridSampler<4> tableFour(field), treeFour(tree);
+    for (int k = 0; k < 50000; ++k) {
+        Vec3 p[4];
+        for (Vec3& q : p)
+            q = b.lo - Vec3(10.0f) + (b.hi - b.lo + Vec3(20.0f)) * Vec3(u(rng), u(rng), u(rng));
+        float table[4], viaTree4[4];
+        tableFour.atIndices(p, table);
+        treeFour.atIndices(p, viaTree4);
+        for (int i = 0; i < 4; ++i) {
+            ASSERT_EQ(table[i], viaTable.atIndex(p[i])) << p[i].x << " " << p[i].y << " " << p[i].z;
+            ASSERT_EQ(viaTree4[i], table[i]) << p[i].x << " " << p[i].y << " " << p[i].z;
+        }
+    }
+}
+
+/// A march that reads its grid samples 2 or 4 at a time (BasicGridSampler<K>, SampleWindow)
+/// takes the same samples and sums the same values as one that reads one at a time: radiance,
+/// transmittance and both sample counts equal, bit for bit, on the cloud grid with shadow rays
+/// toward a directional and a point light, with and without skipping, jitter, a cutoff and a
+/// density threshold, for the march and adaptive estimators.
+TEST_F(Volume, ReadingAheadTakesTheSameSamples)
+{
+    const auto grid = loadGrid(std::string(VDBMARCH_DATA) + "/grids/cloud.vdb");
+    const Light lights[2] = {
+        Light{LightType::Directional, normalize(Vec3(0.3f, 1.0f, 0.2f)), Vec3(), Vec3(1.0f), 2.0f},
+        Light{LightType::Point, Vec3(), Vec3(0.5f, 1.5f, 0.5f), Vec3(1.0f, 0.8f, 0.6f), 4.0f}};
+    std::mt19937 rng(21);
+    int lit = 0, compared = 0;
+    for (const bool skip : {true, false}) {
+        const GridField field = makeGridField(*grid, 1.0f, skip);
+        const BasicGridSampler<1> one(field);
+        const BasicGridSampler<2> two(field);
+        const BasicGridSampler<4> four(field);
+        const Bounds b = field.worldBox;
+        const Vec3 centre = (b.lo + b.hi) * 0.5f, size = b.hi - b.lo;
+        for (int c = 0; c < 8; ++c) {
+            SceneView s;
+            s.medium.sigmaS = Vec3(2.0f, 2.5f, 3.0f);
+            s.medium.sigmaA = Vec3(0.3f);
+            s.lights = lights;
+            s.lightCount = 2;
+            s.march.steps = (c & 1) ? 37 : 300;
+            s.march.shadowSteps = (c & 2) ? 10 : 101;
+            s.march.jitter = c & 4;
+            s.march.cutoff = (c & 3) == 3 ? 0.01f : 0.0f;
+            s.march.minDensity = c == 6 ? 0.05f : 0.0f;
+            s.march.estimator = c == 5 ? Estimator::Adaptive : Estimator::March;
+            for (int k = 0; k < 24; ++k) {
+                const Vec3 dir = test::randomUnit(rng);
+                const Vec3 through = centre + size * 0.3f * test::randomUnit(rng);
+                const Ray ray{through - dir * 2.0f * length(size), dir};
+                const uint32_t key = uint32_t(1000 * c + k);
+                const auto march = [&](const auto& sampler) {
+                    return s.march.estimator == Estimator::Adaptive
+                               ? marchRay<Attenuation::OpticalDepth, Estimator::Adaptive>(
+                                     sampler, s, ray, key)
+                               : marchRay<Attenuation::Incremental>(sampler, s, ray, key);
+                };
+                const RaySample r1 = march(one);
+                lit += r1.shadowSamples > 0;
+                for (const RaySample& r : {march(two), march(four)}) {
+                    ++compared;
+                    ASSERT_EQ(r.primarySamples, r1.primarySamples) << "case " << c << " ray " << k;
+                    ASSERT_EQ(r.shadowSamples, r1.shadowSamples) << "case " << c << " ray " << k;
+                    for (int a = 0; a < 3; ++a) {
+                        ASSERT_EQ(r.radiance[a], r1.radiance[a]) << "case " << c << " ray " << k;
+                        ASSERT_EQ(r.transmittance[a], r1.transmittance[a])
+                            << "case " << c << " ray " << k;
+                    }
+                }
+            }
+        }
+    }
+    EXPECT_EQ(compared, 2 * 8 * 24 * 2);
+    EXPECT_GT(lit, 2 * 8 * 24 / 2) << "most rays cross the cloud and send shadow rays";
 }
 
 /// Tiny and huge voxels (issue 6's extremes): a constant grid of 40 voxels a side at voxel sizes
