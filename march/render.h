@@ -66,8 +66,8 @@ SceneView makeSceneView(const RenderJob& job, const Light* lights);
 /// than the device holds threads, as planShadows says, else inline; `per-step`, a group of
 /// RenderJob::stepLanes lanes walks the same primary ray and deals its lit steps out among
 /// them, lane k taking the steps k, k + G, ..., so that G steps' shadow rays (toward every
-/// light) march at once, and the lanes' radiance is added at the ray's end. Per-light and per-step are built for the
-/// march estimator; the others run inline.
+/// light) march at once, and the lanes' radiance is added at the ray's end. Per-light and
+/// per-step are built for the march estimator; the others run inline.
 enum class ShadowStrategy : uint8_t { Inline, PerLight, PerStep, Auto };
 
 /// The strategy's name as the command line spells it (`per-light`, ...).
@@ -86,10 +86,10 @@ inline int perLightLanes(int lights)
 
 /// What the CUDA backend runs for a job and the strategy asked for: `strategy` as it resolves
 /// (auto to per-step, per-light or inline; per-light or per-step to inline for the other
-/// estimators, and per-step to inline without lights), `lanes` per pixel (the kernel's group size G: 1 inline,
-/// perLightLanes for per-light, RenderJob::stepLanes for per-step) and, where a strategy asked
-/// for by name could not run, `fallback` saying why. Decided here once, for renderCuda and for
-/// the benchmark's predictions of its time.
+/// estimators, and per-step to inline without lights), `lanes` per pixel (the kernel's group
+/// size G: 1 inline, perLightLanes for per-light, RenderJob::stepLanes for per-step) and, where
+/// a strategy asked for by name could not run, `fallback` saying why. Decided here once, for
+/// renderCuda and for the benchmark's predictions of its time.
 struct ShadowPlan {
     ShadowStrategy strategy = ShadowStrategy::Inline;
     int lanes = 1;
