@@ -118,8 +118,9 @@ struct FieldSum {
 };
 
 /// The per-thread view of a field that the integrator samples. Procedural fields are their own
-/// sampler; grid fields return one holding a per-thread accessor.
-template <class Field>
+/// sampler; grid fields return one holding a per-thread accessor, which reads K samples of a
+/// march at once (grid.h, BasicGridSampler; procedural fields ignore K).
+template <int K = 1, class Field>
 VDBM_HOSTDEV const Field& makeSampler(const Field& f)
 {
     return f;
@@ -162,9 +163,9 @@ struct MeshBounded {
 /// The per-thread view of a MeshBounded field: the inner field's sampler (a reference for
 /// procedural fields, a grid accessor for grids) and the mesh. It has no clip(): rays take the
 /// inner field's segment and the mesh's inside intervals within it (forEachSegment).
-template <class Field>
+template <class Field, int K = 1>
 struct MeshBoundedSampler {
-    using Inner = decltype(makeSampler(std::declval<const Field&>()));
+    using Inner = decltype(makeSampler<K>(std::declval<const Field&>()));
     Inner inner;
     const MeshBoundsView& mesh;
 
@@ -177,15 +178,15 @@ struct MeshBoundedSampler {
     }
 };
 
-template <class Field>
-VDBM_HOSTDEV MeshBoundedSampler<Field> makeSampler(const MeshBounded<Field>& f)
+template <int K = 1, class Field>
+VDBM_HOSTDEV MeshBoundedSampler<Field, K> makeSampler(const MeshBounded<Field>& f)
 {
-    return MeshBoundedSampler<Field>{makeSampler(f.field), f.mesh};
+    return MeshBoundedSampler<Field, K>{makeSampler<K>(f.field), f.mesh};
 }
 
 /// Along a ray, inside an interval, a bounded field is its inner field.
-template <class Field>
-VDBM_HOSTDEV auto alongRay(const MeshBoundedSampler<Field>& s, const Ray& r)
+template <class Field, int K>
+VDBM_HOSTDEV auto alongRay(const MeshBoundedSampler<Field, K>& s, const Ray& r)
 {
     return alongRay(s.inner, r);
 }
@@ -193,8 +194,8 @@ VDBM_HOSTDEV auto alongRay(const MeshBoundedSampler<Field>& s, const Ray& r)
 template <class D>
 struct IsMeshBounded : std::false_type {
 };
-template <class Field>
-struct IsMeshBounded<MeshBoundedSampler<Field>> : std::true_type {
+template <class Field, int K>
+struct IsMeshBounded<MeshBoundedSampler<Field, K>> : std::true_type {
 };
 
 /// The sum of 1 to 8 leaves; throws std::invalid_argument for none or more.

@@ -97,11 +97,6 @@ struct GridField {
     }
 };
 
-/// Samples a ray march reads at once by default (BasicGridSampler's K): a CMake cache option.
-#ifndef VDBM_READ_AHEAD
-#define VDBM_READ_AHEAD 1
-#endif
-
 /// A per-thread view of a GridField: trilinear samples through its brick table. K > 1: a ray
 /// march reads K samples at a time (atIndices; integrator.h, SampleWindow), so that a lane
 /// has K samples' reads in flight rather than one: the lane's reads are a chain of one block
@@ -233,7 +228,7 @@ private:
     const GridField& mField;
 };
 
-using GridSampler = BasicGridSampler<VDBM_READ_AHEAD>;
+using GridSampler = BasicGridSampler<1>;
 
 /// A grid sampled along one ray, in index space: the world-to-index map is applied once per
 /// ray, and the majorant cell a sample lies in is remembered until the ray leaves it.
@@ -411,6 +406,10 @@ VDBM_HOSTDEV inline GridRaySampler<K> alongRay(const BasicGridSampler<K>& s, con
     return GridRaySampler<K>(s, r);
 }
 
-VDBM_HOSTDEV inline GridSampler makeSampler(const GridField& f) { return GridSampler(f); }
+template <int K = 1>
+VDBM_HOSTDEV inline BasicGridSampler<K> makeSampler(const GridField& f)
+{
+    return BasicGridSampler<K>(f);
+}
 
 }  // namespace vdbm

@@ -12,6 +12,10 @@ if(VDBMARCH_CUDA)
   # Blocks per SM the compiler must leave registers for (caps registers; 0: its own choice).
   set(VDBMARCH_CUDA_MIN_BLOCKS 0 CACHE STRING "__launch_bounds__ min blocks per SM of the render kernel")
   target_compile_definitions(vdbmarch_march PRIVATE VDBM_CUDA_MIN_BLOCKS=${VDBMARCH_CUDA_MIN_BLOCKS})
+  # Grid samples the one-lane render kernels read at once (render_cuda.cu, kernelReadAhead).
+  set(VDBMARCH_CUDA_READ_AHEAD 1 CACHE STRING "grid samples a one-lane CUDA kernel's march reads at once (1, 2, 4)")
+  set_property(CACHE VDBMARCH_CUDA_READ_AHEAD PROPERTY STRINGS 1 2 4)
+  target_compile_definitions(vdbmarch_march PRIVATE VDBM_CUDA_READ_AHEAD=${VDBMARCH_CUDA_READ_AHEAD})
 else()
   add_library(vdbmarch_march STATIC render_cpu.cpp isolate.cpp attenuation_bench.cpp
     render_cuda_stub.cpp)

@@ -241,6 +241,15 @@ __device__ inline WarpClock& warpClock(WarpClock* clocks, size_t first, int G)
     return clocks[(first * G + blockIdx.x * blockDim.x + threadIdx.x) / 32];
 }
 
+/// Grid samples a kernel's march reads at once (density/grid.h, BasicGridSampler; integrator.h,
+/// SampleWindow): VDBMARCH_CUDA_READ_AHEAD, a CMake cache option, for the one-lane kernels; the
+/// G > 1 kernels, held to 128 registers by their launch bound, read one at a time (with four
+/// they spilled 80-240 bytes more: docs/results/read-ahead-2026-12-17.md).
+#ifndef VDBM_CUDA_READ_AHEAD
+#define VDBM_CUDA_READ_AHEAD 1
+#endif
+constexpr int kernelReadAhead(int G) { return G == 1 ? VDBM_CUDA_READ_AHEAD : 1; }
+
 template <Attenuation A, Estimator E, class Field, class Lights, int G, bool Steps>
 __global__ void VDBM_LAUNCH_BOUNDS(G) renderKernel(const Field field, const SceneView view, size_t first, int count, float4* out,
                  unsigned long long* counters, WarpClock* clocks, bool sharedReads)
@@ -257,7 +266,7 @@ __global__ void VDBM_LAUNCH_BOUNDS(G) renderKernel(const Field field, const Scen
     uint64_t primary = 0, shadow = 0;
     int x = 0, y = 0;
     if (tid / G < count && tiledPixel(first + tid / G, view.width, view.height, x, y)) {
-        const auto& density = makeSampler(field);
+        const auto& density = makeSampler<kernelReadAhead(G)>(field);
         const PolicyFor<G, Steps, Lights> lights = lanePolicy<G, Steps, Lights>(lane, sharedReads);
         const PixelSample p = shadePixel<A, E>(density, view, x, y, lights);
         if (lane == 0) {
