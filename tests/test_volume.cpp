@@ -2,6 +2,7 @@
 // conversion, and every kind of bad input (each with its own message, no crash, no output).
 #include "cli/scene.h"
 #include "march/render.h"
+#include "mesh/mesh.h"
 #include "test_util.h"
 #include "volume/volume.h"
 
@@ -15,6 +16,7 @@
 #include <filesystem>
 #include <fstream>
 #include <random>
+#include <type_traits>
 
 namespace vdbm {
 namespace {
@@ -517,6 +519,63 @@ TEST_F(Volume, ReadingAheadTakesTheSameSamples)
     }
     EXPECT_EQ(compared, 2 * 8 * 24 * 2);
     EXPECT_GT(lit, 2 * 8 * 24 / 2) << "most rays cross the cloud and send shadow rays";
+}
+
+/// makeSampler<K> (what the CUDA render kernel asks for, render_cuda.cu, kernelReadAhead):
+/// a grid gets a sampler reading K at a time, also inside a mesh's bounds; procedural fields
+/// are their own sampler whatever K is; K defaults to 1 (the CPU's). A mesh-bounded grid
+/// marched with K = 4 takes the same samples and sums the same values as with K = 1.
+TEST_F(Volume, SamplersReadAheadAsTheKernelAsks)
+{
+    static_assert(std::is_same_v<decltype(makeSampler(std::declval<const GridField&>())),
+                                 BasicGridSampler<1>>);
+    static_assert(std::is_same_v<decltype(makeSampler<4>(std::declval<const GridField&>())),
+                                 BasicGridSampler<4>>);
+    using BoundedGrid = MeshBounded<GridField>;
+    static_assert(std::is_same_v<
+                  decltype(makeSampler<4>(std::declval<const BoundedGrid&>()).inner),
+                  BasicGridSampler<4>>);
+    static_assert(std::is_same_v<decltype(makeSampler(std::declval<const BoundedGrid&>()).inner),
+                                 BasicGridSampler<1>>);
+    static_assert(std::is_same_v<decltype(makeSampler<4>(std::declval<const FieldLeaf&>())),
+                                 const FieldLeaf&>);
+    static_assert(IsMeshBounded<MeshBoundedSampler<GridField, 4>>::value);
+
+    const auto grid = loadGrid(std::string(VDBMARCH_DATA) + "/grids/cloud.vdb");
+    const GridField field = makeGridField(*grid, 1.0f, true);
+    const Bounds b = field.worldBox;
+    const Vec3 centre = (b.lo + b.hi) * 0.5f, size = b.hi - b.lo;
+    // A cube over the cloud's middle: rays enter and leave it inside the grid's box.
+    const MeshBvh cube = buildBvh(makeCube(centre - size * 0.3f, centre + size * 0.3f));
+    const BoundedGrid bounded{field, cube.view()};
+    const auto one = makeSampler(bounded);
+    const auto four = makeSampler<4>(bounded);
+    const Light light{LightType::Directional, normalize(Vec3(0.3f, 1.0f, 0.2f)), Vec3(),
+                      Vec3(1.0f), 2.0f};
+    SceneView s;
+    s.medium.sigmaS = Vec3(2.0f, 2.5f, 3.0f);
+    s.medium.sigmaA = Vec3(0.3f);
+    s.lights = &light;
+    s.lightCount = 1;
+    s.march.steps = 211;
+    s.march.shadowSteps = 23;
+    std::mt19937 rng(5);
+    int inside = 0;
+    for (int k = 0; k < 96; ++k) {
+        const Vec3 dir = test::randomUnit(rng);
+        const Ray ray{centre + size * 0.2f * test::randomUnit(rng) - dir * 2.0f * length(size),
+                      dir};
+        const RaySample r1 = marchRay<Attenuation::Incremental>(one, s, ray, uint32_t(k));
+        const RaySample r4 = marchRay<Attenuation::Incremental>(four, s, ray, uint32_t(k));
+        inside += r1.primarySamples > 0;
+        ASSERT_EQ(r4.primarySamples, r1.primarySamples) << "ray " << k;
+        ASSERT_EQ(r4.shadowSamples, r1.shadowSamples) << "ray " << k;
+        for (int a = 0; a < 3; ++a) {
+            ASSERT_EQ(r4.radiance[a], r1.radiance[a]) << "ray " << k;
+            ASSERT_EQ(r4.transmittance[a], r1.transmittance[a]) << "ray " << k;
+        }
+    }
+    EXPECT_GT(inside, 48) << "most rays cross the cube and take samples";
 }
 
 /// Tiny and huge voxels (issue 6's extremes): a constant grid of 40 voxels a side at voxel sizes
