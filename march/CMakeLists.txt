@@ -15,6 +15,9 @@ if(VDBMARCH_CUDA)
   # Grid samples the one-lane render kernels read at once (render_cuda.cu, kernelReadAhead).
   set(VDBMARCH_CUDA_READ_AHEAD 1 CACHE STRING "grid samples a one-lane CUDA kernel's march reads at once (1, 2, 4)")
   set_property(CACHE VDBMARCH_CUDA_READ_AHEAD PROPERTY STRINGS 1 2 4)
+  if(NOT VDBMARCH_CUDA_READ_AHEAD MATCHES "^(1|2|4)$")
+    message(FATAL_ERROR "VDBMARCH_CUDA_READ_AHEAD is '${VDBMARCH_CUDA_READ_AHEAD}': it must be 1, 2 or 4")
+  endif()
   target_compile_definitions(vdbmarch_march PRIVATE VDBM_CUDA_READ_AHEAD=${VDBMARCH_CUDA_READ_AHEAD})
 else()
   add_library(vdbmarch_march STATIC render_cpu.cpp isolate.cpp attenuation_bench.cpp
