@@ -23,6 +23,28 @@ namespace {
 
 namespace fs = std::filesystem;
 
+/// Whether two marches took the same samples, primary and shadow, and summed the same
+/// radiance and transmittance, bit for bit (reading ahead must change neither).
+::testing::AssertionResult sameMarch(const RaySample& a, const RaySample& b)
+{
+    if (a.primarySamples != b.primarySamples)
+        return ::testing::AssertionFailure()
+               << "primary samples " << a.primarySamples << " vs " << b.primarySamples;
+    if (a.shadowSamples != b.shadowSamples)
+        return ::testing::AssertionFailure()
+               << "shadow samples " << a.shadowSamples << " vs " << b.shadowSamples;
+    for (int c = 0; c < 3; ++c) {
+        if (a.radiance[c] != b.radiance[c])
+            return ::testing::AssertionFailure()
+                   << "radiance[" << c << "] " << a.radiance[c] << " vs " << b.radiance[c];
+        if (a.transmittance[c] != b.transmittance[c])
+            return ::testing::AssertionFailure() << "transmittance[" << c << "] "
+                                                 << a.transmittance[c] << " vs "
+                                                 << b.transmittance[c];
+    }
+    return ::testing::AssertionSuccess();
+}
+
 class Volume : public ::testing::Test {
 protected:
     static void SetUpTestSuite() { openvdb::initialize(); }
@@ -506,13 +528,7 @@ TEST_F(Volume, ReadingAheadTakesTheSameSamples)
                 lit += r1.shadowSamples > 0;
                 for (const RaySample& r : {march(two), march(four)}) {
                     ++compared;
-                    ASSERT_EQ(r.primarySamples, r1.primarySamples) << "case " << c << " ray " << k;
-                    ASSERT_EQ(r.shadowSamples, r1.shadowSamples) << "case " << c << " ray " << k;
-                    for (int a = 0; a < 3; ++a) {
-                        ASSERT_EQ(r.radiance[a], r1.radiance[a]) << "case " << c << " ray " << k;
-                        ASSERT_EQ(r.transmittance[a], r1.transmittance[a])
-                            << "case " << c << " ray " << k;
-                    }
+                    ASSERT_TRUE(sameMarch(r, r1)) << "case " << c << " ray " << k;
                 }
             }
         }
@@ -568,12 +584,7 @@ TEST_F(Volume, SamplersReadAheadAsTheKernelAsks)
         const RaySample r1 = marchRay<Attenuation::Incremental>(one, s, ray, uint32_t(k));
         const RaySample r4 = marchRay<Attenuation::Incremental>(four, s, ray, uint32_t(k));
         inside += r1.primarySamples > 0;
-        ASSERT_EQ(r4.primarySamples, r1.primarySamples) << "ray " << k;
-        ASSERT_EQ(r4.shadowSamples, r1.shadowSamples) << "ray " << k;
-        for (int a = 0; a < 3; ++a) {
-            ASSERT_EQ(r4.radiance[a], r1.radiance[a]) << "ray " << k;
-            ASSERT_EQ(r4.transmittance[a], r1.transmittance[a]) << "ray " << k;
-        }
+        ASSERT_TRUE(sameMarch(r4, r1)) << "ray " << k;
     }
     EXPECT_GT(inside, 48) << "most rays cross the cube and take samples";
 }
