@@ -3,7 +3,8 @@
 // suspected losses apart before any device time is spent on them (bench/NOTES.md).
 //
 //   vdbmarch_warp_model [--grid FILE] [--steps N] [--shadow N] [--lights N] [--sms N]
-//                       [--warps-per-sm N] [--lanes G] [WxH ...]
+//                       [--warps-per-sm N] [--lanes G | --segments G [--split equal|balanced]]
+//                       [WxH ...]
 //
 // Each pixel's cost is the density samples its ray takes on the CPU (primary + shadow, the
 // integrator the kernels run), plus one. Pixels are grouped as the inline kernel launch groups
@@ -23,6 +24,16 @@
 // reverted): it predicted 1.4-2.2x at 480x270, and the device gave 0.56-1.07x; what a lane does
 // not share (the primary walk, each shadow ray's set-up and majorant walk), left out here, must
 // then be most of its time. The model says where samples wait; a warp's clock on the device says where time does.
+//
+// --segments G models the split of a pixel's primary ray over G lanes (bench/NOTES.md,
+// fourteenth session; not built): a first pass in which each lane reads 1/G of the ray's
+// primary samples, then each lane marches a part of the ray with its lit steps' shadow rays.
+// --split equal (default) gives lane g the g-th equal part of the ray's marched span; --split
+// balanced gives each lane an equal share of the ray's lit steps, in order (what a first pass
+// can count: it knows where the lit steps are, not what their shadow rays will cost). A
+// lane's primary samples in a part are its lit steps
+// and an equal share of the ray's empty samples (where the skipped samples lie is not known
+// here). No cutoff (the benchmark's scene has none).
 #include "bench/bench_scene.h"
 #include "density/field.h"
 #include "march/integrator.h"
@@ -73,6 +84,74 @@ std::vector<double> laneCosts(const DensitySpec& spec, const RenderJob& job, int
                     }
                 });
             });
+        });
+    });
+    return cost;
+}
+
+/// The inline light policy, recording each lit step's distance along the ray (from its origin)
+/// and the shadow samples it took.
+struct RecordingLights : AllLights {
+    struct Step {
+        float t;
+        double shadow;
+    };
+    std::vector<Step>* steps = nullptr;
+    Vec3 origin{0.0f};
+    template <Attenuation A, Estimator E = Estimator::March, class Density>
+    Vec3 operator()(const Density& density, const SceneView& s, Vec3 x, Vec3 rayDir, uint32_t key,
+                    uint64_t& samples) const
+    {
+        const uint64_t before = samples;
+        const Vec3 sum = AllLights::operator()<A, E>(density, s, x, rayDir, key, samples);
+        steps->push_back({dot(x - origin, rayDir), double(samples - before)});
+        return sum;
+    }
+};
+
+/// Each lane's cost (samples + 1) with a pixel's primary ray split over `lanes` lanes (the
+/// --segments model above); the lanes of a pixel are consecutive, as laneCosts lays them out.
+std::vector<double> segmentCosts(const DensitySpec& spec, const RenderJob& job, int lanes,
+                                 bool balanced)
+{
+    const int tilesX = (job.width + kTileW - 1) / kTileW, tilesY = (job.height + kTileH - 1) / kTileH;
+    std::vector<double> cost(size_t(tilesX) * tilesY * kWarp * lanes, 0.0);
+    dispatchField(spec, [&](const auto& field) {
+        const SceneView view = makeSceneView(job, job.lights.data());
+        tbb::parallel_for(0, tilesX * tilesY, [&](int tile) {
+            const auto& density = makeSampler(field);
+            std::vector<RecordingLights::Step> steps;
+            for (int within = 0; within < kWarp; ++within) {
+                const int x = (tile % tilesX) * kTileW + within % kTileW;
+                const int y = (tile / tilesX) * kTileH + within / kTileW;
+                if (x >= job.width || y >= job.height) continue;
+                const Ray ray = view.camera.ray(float(x) + 0.5f, float(y) + 0.5f, view.width,
+                                                view.height);
+                float t0 = kInf, t1 = -kInf;  // the marched span: its segments' hull
+                forEachSegment(density, ray, 0.0f, kInf, [&](const Interval& seg) {
+                    t0 = std::min(t0, seg.t0);
+                    t1 = std::max(t1, seg.t0 + seg.length);
+                    return true;
+                });
+                if (!(t1 > t0)) continue;
+                steps.clear();
+                RecordingLights rec;
+                rec.steps = &steps;
+                rec.origin = ray.origin;
+                const RaySample r = marchRay<Attenuation::Incremental>(density, view, ray,
+                                                                      pixelKey(x, y, 0, view.march.seed), rec);
+                const double lit = double(steps.size());
+                const double emptyShare = (double(r.primarySamples) - lit) / lanes;
+                const double firstPass = double(r.primarySamples) / lanes;
+                double* lane = &cost[(size_t(tile) * kWarp + within) * lanes];
+                for (int g = 0; g < lanes; ++g) lane[g] = firstPass + emptyShare + 1.0;
+                for (size_t k = 0; k < steps.size(); ++k) {
+                    const float f = balanced ? float(k) / float(steps.size())
+                                             : (steps[k].t - t0) / (t1 - t0);
+                    const int g = std::min(lanes - 1, std::max(0, int(f * float(lanes))));
+                    lane[g] += 1.0 + steps[k].shadow;
+                }
+            }
         });
     });
     return cost;
@@ -140,7 +219,8 @@ bool parseInt(const char* s, int& v)
 int main(int argc, char** argv)
 {
     std::string gridPath = "data/grids/cloud.vdb";
-    int steps = 100, shadow = 10, lights = 1, sms = 132, warpsPerSm = 12, lanes = 1;
+    int steps = 100, shadow = 10, lights = 1, sms = 132, warpsPerSm = 12, lanes = 1, segments = 0;
+    bool balanced = false;
     std::vector<std::pair<int, int>> sizes;
     for (int i = 1; i < argc; ++i) {
         int* target = !std::strcmp(argv[i], "--steps")          ? &steps
@@ -149,6 +229,7 @@ int main(int argc, char** argv)
                       : !std::strcmp(argv[i], "--sms")          ? &sms
                       : !std::strcmp(argv[i], "--warps-per-sm") ? &warpsPerSm
                       : !std::strcmp(argv[i], "--lanes")        ? &lanes
+                      : !std::strcmp(argv[i], "--segments")     ? &segments
                                                                 : nullptr;
         int w = 0, h = 0;
         if (target && i + 1 < argc) {
@@ -157,6 +238,9 @@ int main(int argc, char** argv)
                              argv[i - 1], argv[i]);
                 return 2;
             }
+        } else if (!std::strcmp(argv[i], "--split") && i + 1 < argc &&
+                   (!std::strcmp(argv[i + 1], "equal") || !std::strcmp(argv[i + 1], "balanced"))) {
+            balanced = !std::strcmp(argv[++i], "balanced");
         } else if (!std::strcmp(argv[i], "--grid") && i + 1 < argc) {
             gridPath = argv[++i];
         } else if (std::sscanf(argv[i], "%dx%d", &w, &h) == 2 && w > 0 && h > 0) {
@@ -164,14 +248,16 @@ int main(int argc, char** argv)
         } else {
             std::fprintf(stderr,
                          "usage: vdbmarch_warp_model [--grid FILE] [--steps N] [--shadow N] "
-                         "[--lights N] [--sms N] [--warps-per-sm N] [--lanes G] [WxH ...]\n");
+                         "[--lights N] [--sms N] [--warps-per-sm N] [--lanes G | --segments G "
+                         "[--split equal|balanced]] [WxH ...]\n");
             return 2;
         }
     }
     if (sizes.empty()) sizes = {{480, 270}, {1920, 1080}};
-    if (sms < 1 || warpsPerSm < 4 || warpsPerSm % 4 || lanes < 1 || lanes > 32 || 32 % lanes) {
+    if (sms < 1 || warpsPerSm < 4 || warpsPerSm % 4 || lanes < 1 || lanes > 32 || 32 % lanes ||
+        segments > 32 || (segments > 0 && (32 % segments || lanes > 1))) {
         std::fprintf(stderr, "vdbmarch_warp_model: --sms >= 1, --warps-per-sm a multiple of 4, "
-                             "--lanes a power of two up to 32\n");
+                             "--lanes or --segments (not both) a power of two up to 32\n");
         return 2;
     }
     DensitySpec spec;
@@ -184,16 +270,21 @@ int main(int argc, char** argv)
         std::fprintf(stderr, "vdbmarch_warp_model: %s\n", e.what());
         return 1;
     }
-    std::printf("grid %s, %d steps, %d shadow steps, %d lights; %d SMs x %d warps; %d lane%s a "
-                "pixel\n",
-                gridPath.c_str(), steps, shadow, lights, sms, warpsPerSm, lanes, lanes > 1 ? "s" : "");
-    std::printf("%-10s %7s %7s %7s %7s %7s %8s %9s %9s %12s\n", "res", "waves", "lanes", "blocks",
-                "drain", "product", "drain 1w", "drain LPT", "critical", "span (M)");
+    std::printf("grid %s, %d steps, %d shadow steps, %d lights; %d SMs x %d warps; ", gridPath.c_str(),
+                steps, shadow, lights, sms, warpsPerSm);
+    if (segments > 0)
+        std::printf("the primary ray split over %d lanes (%s parts)\n", segments,
+                    balanced ? "balanced" : "equal");
+    else
+        std::printf("%d lane%s a pixel\n", lanes, lanes > 1 ? "s" : "");
+    std::printf("%-10s %7s %7s %7s %7s %7s %8s %9s %9s %12s %12s\n", "res", "waves", "lanes", "blocks",
+                "drain", "product", "drain 1w", "drain LPT", "critical", "span (M)", "longest (M)");
     for (auto [w, h] : sizes) {
         RenderJob job = benchJob(w, h, lights);
         job.march.steps = steps;
         job.march.shadowSteps = shadow;
-        const std::vector<double> lane = laneCosts(spec, job, lanes);
+        const std::vector<double> lane = segments > 0 ? segmentCosts(spec, job, segments, balanced)
+                                                      : laneCosts(spec, job, lanes);
         std::vector<double> warp(lane.size() / kWarp, 0.0);
         for (size_t i = 0; i < warp.size(); ++i)
             warp[i] = *std::max_element(lane.begin() + i * kWarp, lane.begin() + (i + 1) * kWarp);
@@ -210,10 +301,11 @@ int main(int argc, char** argv)
         const double critical = *std::max_element(warp.begin(), warp.end()) / ideal;
         // The modelled span in lane-cost units (millions), comparable across --lanes.
         const double span = four.span / 1e6;
-        std::printf("%-10s %7.2f %7.3f %7.3f %7.3f %7.3f %8.3f %9.3f %9.3f %12.4f\n",
+        std::printf("%-10s %7.2f %7.3f %7.3f %7.3f %7.3f %8.3f %9.3f %9.3f %12.4f %12.4f\n",
                     (std::to_string(w) + "x" + std::to_string(h)).c_str(),
                     double(warp.size()) / (sms * warpsPerSm), eLanes, eBlocks, d4,
-                    eLanes * eBlocks * d4, d1, dl, critical, span);
+                    eLanes * eBlocks * d4, d1, dl, critical, span,
+                    *std::max_element(warp.begin(), warp.end()) / 1e6);
     }
     return 0;
 }
