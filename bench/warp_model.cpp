@@ -23,17 +23,18 @@
 // a lane's time. --lanes models lanes sharing a pixel's shadow samples (a split built, timed and
 // reverted): it predicted 1.4-2.2x at 480x270, and the device gave 0.56-1.07x; what a lane does
 // not share (the primary walk, each shadow ray's set-up and majorant walk), left out here, must
-// then be most of its time. The model says where samples wait; a warp's clock on the device says where time does.
+// then be most of its time. The model says where samples wait; a warp's clock on the device says
+// where time does.
 //
 // --segments G models the split of a pixel's primary ray over G lanes (bench/NOTES.md,
 // fourteenth session; not built): a first pass in which each lane reads 1/G of the ray's
 // primary samples, then each lane marches a part of the ray with its lit steps' shadow rays.
 // --split equal (default) gives lane g the g-th equal part of the ray's marched span; --split
 // balanced gives each lane an equal share of the ray's lit steps, in order (what a first pass
-// can count: it knows where the lit steps are, not what their shadow rays will cost). A
-// lane's primary samples in a part are its lit steps
-// and an equal share of the ray's empty samples (where the skipped samples lie is not known
-// here). No cutoff (the benchmark's scene has none).
+// can count: it knows where the lit steps are, not what their shadow rays will cost). A lane's
+// primary samples in a part are its lit steps and an equal share of the ray's empty samples
+// (where the skipped samples lie is not known here). No cutoff (the benchmark's scene has
+// none), so the counts are the same for every attenuation variant: the incremental one runs.
 #include "bench/bench_scene.h"
 #include "density/field.h"
 #include "march/integrator.h"
@@ -63,7 +64,8 @@ constexpr int kTileW = 8, kTileH = 4, kWarp = 32;
 /// by --lanes, built and reverted after run 15; 1: the inline kernel, a lane a pixel).
 std::vector<double> laneCosts(const DensitySpec& spec, const RenderJob& job, int lanes)
 {
-    const int tilesX = (job.width + kTileW - 1) / kTileW, tilesY = (job.height + kTileH - 1) / kTileH;
+    const int tilesX = (job.width + kTileW - 1) / kTileW,
+              tilesY = (job.height + kTileH - 1) / kTileH;
     std::vector<double> cost(size_t(tilesX) * tilesY * kWarp * lanes, 0.0);
     dispatchField(spec, [&](const auto& field) {
         const SceneView view = makeSceneView(job, job.lights.data());
@@ -114,7 +116,8 @@ struct RecordingLights : AllLights {
 std::vector<double> segmentCosts(const DensitySpec& spec, const RenderJob& job, int lanes,
                                  bool balanced)
 {
-    const int tilesX = (job.width + kTileW - 1) / kTileW, tilesY = (job.height + kTileH - 1) / kTileH;
+    const int tilesX = (job.width + kTileW - 1) / kTileW,
+              tilesY = (job.height + kTileH - 1) / kTileH;
     std::vector<double> cost(size_t(tilesX) * tilesY * kWarp * lanes, 0.0);
     dispatchField(spec, [&](const auto& field) {
         const SceneView view = makeSceneView(job, job.lights.data());
@@ -125,8 +128,8 @@ std::vector<double> segmentCosts(const DensitySpec& spec, const RenderJob& job, 
                 const int x = (tile % tilesX) * kTileW + within % kTileW;
                 const int y = (tile / tilesX) * kTileH + within / kTileW;
                 if (x >= job.width || y >= job.height) continue;
-                const Ray ray = view.camera.ray(float(x) + 0.5f, float(y) + 0.5f, view.width,
-                                                view.height);
+                const Ray ray =
+                    view.camera.ray(float(x) + 0.5f, float(y) + 0.5f, view.width, view.height);
                 float t0 = kInf, t1 = -kInf;  // the marched span: its segments' hull
                 forEachSegment(density, ray, 0.0f, kInf, [&](const Interval& seg) {
                     t0 = std::min(t0, seg.t0);
@@ -138,16 +141,16 @@ std::vector<double> segmentCosts(const DensitySpec& spec, const RenderJob& job, 
                 RecordingLights rec;
                 rec.steps = &steps;
                 rec.origin = ray.origin;
-                const RaySample r = marchRay<Attenuation::Incremental>(density, view, ray,
-                                                                      pixelKey(x, y, 0, view.march.seed), rec);
+                const RaySample r = marchRay<Attenuation::Incremental>(
+                    density, view, ray, pixelKey(x, y, 0, view.march.seed), rec);
                 const double lit = double(steps.size());
                 const double emptyShare = (double(r.primarySamples) - lit) / lanes;
                 const double firstPass = double(r.primarySamples) / lanes;
                 double* lane = &cost[(size_t(tile) * kWarp + within) * lanes];
                 for (int g = 0; g < lanes; ++g) lane[g] = firstPass + emptyShare + 1.0;
                 for (size_t k = 0; k < steps.size(); ++k) {
-                    const float f = balanced ? float(k) / float(steps.size())
-                                             : (steps[k].t - t0) / (t1 - t0);
+                    const float f =
+                        balanced ? float(k) / float(steps.size()) : (steps[k].t - t0) / (t1 - t0);
                     const int g = std::min(lanes - 1, std::max(0, int(f * float(lanes))));
                     lane[g] += 1.0 + steps[k].shadow;
                 }
@@ -195,7 +198,8 @@ Schedule schedule(const std::vector<double>& warpCost, int warpsPerBlock, int sl
         std::vector<double> blocks;
         for (size_t w = first; w < last; w += warpsPerBlock) {
             double m = 0.0;
-            for (size_t k = w; k < std::min(last, w + warpsPerBlock); ++k) m = std::max(m, warpCost[k]);
+            for (size_t k = w; k < std::min(last, w + warpsPerBlock); ++k)
+                m = std::max(m, warpCost[k]);
             blocks.push_back(m);
             out.blockWork += m * warpsPerBlock;
         }
@@ -234,7 +238,8 @@ int main(int argc, char** argv)
         int w = 0, h = 0;
         if (target && i + 1 < argc) {
             if (!parseInt(argv[++i], *target)) {
-                std::fprintf(stderr, "vdbmarch_warp_model: %s wants a whole number >= 0, not '%s'\n",
+                std::fprintf(stderr,
+                             "vdbmarch_warp_model: %s wants a whole number >= 0, not '%s'\n",
                              argv[i - 1], argv[i]);
                 return 2;
             }
@@ -256,8 +261,9 @@ int main(int argc, char** argv)
     if (sizes.empty()) sizes = {{480, 270}, {1920, 1080}};
     if (sms < 1 || warpsPerSm < 4 || warpsPerSm % 4 || lanes < 1 || lanes > 32 || 32 % lanes ||
         segments > 32 || (segments > 0 && (32 % segments || lanes > 1))) {
-        std::fprintf(stderr, "vdbmarch_warp_model: --sms >= 1, --warps-per-sm a multiple of 4, "
-                             "--lanes or --segments (not both) a power of two up to 32\n");
+        std::fprintf(stderr,
+                     "vdbmarch_warp_model: --sms >= 1, --warps-per-sm a multiple of 4, "
+                     "--lanes or --segments (not both) a power of two up to 32\n");
         return 2;
     }
     DensitySpec spec;
@@ -270,15 +276,16 @@ int main(int argc, char** argv)
         std::fprintf(stderr, "vdbmarch_warp_model: %s\n", e.what());
         return 1;
     }
-    std::printf("grid %s, %d steps, %d shadow steps, %d lights; %d SMs x %d warps; ", gridPath.c_str(),
-                steps, shadow, lights, sms, warpsPerSm);
+    std::printf("grid %s, %d steps, %d shadow steps, %d lights; %d SMs x %d warps; ",
+                gridPath.c_str(), steps, shadow, lights, sms, warpsPerSm);
     if (segments > 0)
         std::printf("the primary ray split over %d lanes (%s parts)\n", segments,
                     balanced ? "balanced" : "equal");
     else
         std::printf("%d lane%s a pixel\n", lanes, lanes > 1 ? "s" : "");
-    std::printf("%-10s %7s %7s %7s %7s %7s %8s %9s %9s %12s %12s\n", "res", "waves", "lanes", "blocks",
-                "drain", "product", "drain 1w", "drain LPT", "critical", "span (M)", "longest (M)");
+    std::printf("%-10s %7s %7s %7s %7s %7s %8s %9s %9s %12s %12s\n", "res", "waves", "lanes",
+                "blocks", "drain", "product", "drain 1w", "drain LPT", "critical", "span (M)",
+                "longest (M)");
     for (auto [w, h] : sizes) {
         RenderJob job = benchJob(w, h, lights);
         job.march.steps = steps;
