@@ -59,36 +59,46 @@ namespace {
 
 constexpr int kTileW = 8, kTileH = 4, kWarp = 32;
 
-/// Each lane's samples + 1 in the kernels' order (padding pixels cost 0), with `lanes` lanes a
-/// pixel that all walk its primary ray and share its shadow samples evenly (the split modelled
-/// by --lanes, built and reverted after run 15; 1: the inline kernel, a lane a pixel).
-std::vector<double> laneCosts(const DensitySpec& spec, const RenderJob& job, int lanes)
+/// Each lane's cost in the kernels' order, `lanes` lanes a pixel (padding pixels cost 0):
+/// f(density, view, x, y, cost) fills pixel (x, y)'s `lanes` costs.
+template <class F>
+std::vector<double> tiledCosts(const DensitySpec& spec, const RenderJob& job, int lanes, F&& f)
 {
     const int tilesX = (job.width + kTileW - 1) / kTileW,
               tilesY = (job.height + kTileH - 1) / kTileH;
     std::vector<double> cost(size_t(tilesX) * tilesY * kWarp * lanes, 0.0);
     dispatchField(spec, [&](const auto& field) {
         const SceneView view = makeSceneView(job, job.lights.data());
-        dispatchEstimator(job.march, [&](auto a, auto e) {
-            dispatchLights(view.lightCount, [&](auto lights) {
-                tbb::parallel_for(0, tilesX * tilesY, [&](int tile) {
-                    const auto& density = makeSampler(field);
-                    for (int within = 0; within < kWarp; ++within) {
-                        const int x = (tile % tilesX) * kTileW + within % kTileW;
-                        const int y = (tile / tilesX) * kTileH + within / kTileW;
-                        if (x >= job.width || y >= job.height) continue;
-                        const PixelSample p = shadePixel<decltype(a)::value, decltype(e)::value>(
-                            density, view, x, y, lights);
-                        const double lane =
-                            double(p.primarySamples) + double(p.shadowSamples) / lanes + 1.0;
-                        for (int g = 0; g < lanes; ++g)
-                            cost[(size_t(tile) * kWarp + within) * lanes + g] = lane;
-                    }
-                });
-            });
+        tbb::parallel_for(0, tilesX * tilesY, [&](int tile) {
+            const auto& density = makeSampler(field);
+            for (int within = 0; within < kWarp; ++within) {
+                const int x = (tile % tilesX) * kTileW + within % kTileW;
+                const int y = (tile / tilesX) * kTileH + within / kTileW;
+                if (x >= job.width || y >= job.height) continue;
+                f(density, view, x, y, &cost[(size_t(tile) * kWarp + within) * lanes]);
+            }
         });
     });
     return cost;
+}
+
+/// Each lane's samples + 1, with `lanes` lanes a pixel that all walk its primary ray and share
+/// its shadow samples evenly (the split modelled by --lanes, built and reverted after run 15;
+/// 1: the inline kernel, a lane a pixel).
+std::vector<double> laneCosts(const DensitySpec& spec, const RenderJob& job, int lanes)
+{
+    return tiledCosts(
+        spec, job, lanes,
+        [&](const auto& density, const SceneView& view, int x, int y, double* lane) {
+            dispatchEstimator(job.march, [&](auto a, auto e) {
+                dispatchLights(view.lightCount, [&](auto lights) {
+                    const PixelSample p = shadePixel<decltype(a)::value, decltype(e)::value>(
+                        density, view, x, y, lights);
+                    for (int g = 0; g < lanes; ++g)
+                        lane[g] = double(p.primarySamples) + double(p.shadowSamples) / lanes + 1.0;
+                });
+            });
+        });
 }
 
 /// The inline light policy, recording each lit step's distance along the ray (from its origin)
@@ -112,52 +122,38 @@ struct RecordingLights : AllLights {
 };
 
 /// Each lane's cost (samples + 1) with a pixel's primary ray split over `lanes` lanes (the
-/// --segments model above); the lanes of a pixel are consecutive, as laneCosts lays them out.
+/// --segments model above).
 std::vector<double> segmentCosts(const DensitySpec& spec, const RenderJob& job, int lanes,
                                  bool balanced)
 {
-    const int tilesX = (job.width + kTileW - 1) / kTileW,
-              tilesY = (job.height + kTileH - 1) / kTileH;
-    std::vector<double> cost(size_t(tilesX) * tilesY * kWarp * lanes, 0.0);
-    dispatchField(spec, [&](const auto& field) {
-        const SceneView view = makeSceneView(job, job.lights.data());
-        tbb::parallel_for(0, tilesX * tilesY, [&](int tile) {
-            const auto& density = makeSampler(field);
-            std::vector<RecordingLights::Step> steps;
-            for (int within = 0; within < kWarp; ++within) {
-                const int x = (tile % tilesX) * kTileW + within % kTileW;
-                const int y = (tile / tilesX) * kTileH + within / kTileW;
-                if (x >= job.width || y >= job.height) continue;
-                const Ray ray =
-                    view.camera.ray(float(x) + 0.5f, float(y) + 0.5f, view.width, view.height);
-                float t0 = kInf, t1 = -kInf;  // the marched span: its segments' hull
-                forEachSegment(density, ray, 0.0f, kInf, [&](const Interval& seg) {
-                    t0 = std::min(t0, seg.t0);
-                    t1 = std::max(t1, seg.t0 + seg.length);
-                    return true;
-                });
-                if (!(t1 > t0)) continue;
-                steps.clear();
-                RecordingLights rec;
-                rec.steps = &steps;
-                rec.origin = ray.origin;
-                const RaySample r = marchRay<Attenuation::Incremental>(
-                    density, view, ray, pixelKey(x, y, 0, view.march.seed), rec);
-                const double lit = double(steps.size());
-                const double emptyShare = (double(r.primarySamples) - lit) / lanes;
-                const double firstPass = double(r.primarySamples) / lanes;
-                double* lane = &cost[(size_t(tile) * kWarp + within) * lanes];
-                for (int g = 0; g < lanes; ++g) lane[g] = firstPass + emptyShare + 1.0;
-                for (size_t k = 0; k < steps.size(); ++k) {
-                    const float f =
-                        balanced ? float(k) / float(steps.size()) : (steps[k].t - t0) / (t1 - t0);
-                    const int g = std::min(lanes - 1, std::max(0, int(f * float(lanes))));
-                    lane[g] += 1.0 + steps[k].shadow;
-                }
-            }
-        });
-    });
-    return cost;
+    return tiledCosts(spec, job, lanes,
+                      [&](const auto& density, const SceneView& view, int x, int y, double* lane) {
+                          const Ray ray = view.camera.ray(float(x) + 0.5f, float(y) + 0.5f,
+                                                          view.width, view.height);
+                          float t0 = kInf, t1 = -kInf;  // the marched span: its segments' hull
+                          forEachSegment(density, ray, 0.0f, kInf, [&](const Interval& seg) {
+                              t0 = std::min(t0, seg.t0);
+                              t1 = std::max(t1, seg.t0 + seg.length);
+                              return true;
+                          });
+                          if (!(t1 > t0)) return;
+                          std::vector<RecordingLights::Step> steps;
+                          RecordingLights rec;
+                          rec.steps = &steps;
+                          rec.origin = ray.origin;
+                          const RaySample r = marchRay<Attenuation::Incremental>(
+                              density, view, ray, pixelKey(x, y, 0, view.march.seed), rec);
+                          const double lit = double(steps.size());
+                          const double emptyShare = (double(r.primarySamples) - lit) / lanes;
+                          const double firstPass = double(r.primarySamples) / lanes;
+                          for (int g = 0; g < lanes; ++g) lane[g] = firstPass + emptyShare + 1.0;
+                          for (size_t k = 0; k < steps.size(); ++k) {
+                              const float f = balanced ? float(k) / float(steps.size())
+                                                       : (steps[k].t - t0) / (t1 - t0);
+                              const int g = std::min(lanes - 1, std::max(0, int(f * float(lanes))));
+                              lane[g] += 1.0 + steps[k].shadow;
+                          }
+                      });
 }
 
 /// Greedy list scheduling of `jobs` (in order) onto `slots` equal slots: the makespan.
