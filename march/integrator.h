@@ -264,6 +264,145 @@ VDBM_HOSTDEV inline Vec3 lightArriving(const Density& density, const SceneView& 
     return e * tr.value();
 }
 
+/// The `split` shadow strategy (CUDA, render_cuda.cu): the G lanes of a group share a pixel's
+/// primary ray by index ranges, cut where its lit samples' work is shared evenly. A first pass
+/// reads the march in kSplitChunks chunks of equal index length, kSplitChunks / G a lane, in
+/// order, and sums for each its cost, its lit samples' densities and where its first lit sample
+/// lies. Lane j then marches from a chunk's first lit sample (inline visits every lit sample, so
+/// from there it takes the samples inline takes) with the transmittance of the densities before
+/// it, to where lane j + 1 begins: shadow rays, cutoff and keys as inline. joinSplit adds the
+/// lanes' results up to the first lane that met the cutoff, whose transmittance the ray ends with.
+constexpr int kSplitChunksPerLane = 4;
+
+/// One chunk of the split's first pass.
+struct SplitChunk {
+    float cost = 0.0f;  ///< samples taken + lit samples x litCost (their shadow rays, guessed)
+    float rho = 0.0f;   ///< the lit samples' densities, summed
+    int firstLit = -1;  ///< index of the first lit sample, -1 if none
+};
+
+/// A lane's share of the march: indices [from, to), and the lit densities summed before `from`.
+struct SplitRange {
+    int from = 0, to = 0;
+    float rhoBefore = 0.0f;
+};
+
+/// What a lane's march of its range gave (marchRay's radiance, transmittance, counts) and
+/// whether it ended at the cutoff.
+struct SplitLane {
+    Vec3 radiance{0.0f}, transmittance{1.0f};
+    bool cut = false;
+    uint64_t primary = 0, shadow = 0;
+};
+
+/// Chunk c of C over a march of n steps: indices [chunkStart(c), chunkStart(c + 1)).
+VDBM_HOSTDEV VDBM_FORCEINLINE int splitChunkStart(int c, int chunks, int n)
+{
+    return int(int64_t(c) * n / chunks);
+}
+
+/// The guessed cost of a lit sample's shadow rays, in samples: a step a light.
+VDBM_HOSTDEV VDBM_FORCEINLINE float splitLitCost(const SceneView& s)
+{
+    const int steps = s.march.shadowSteps > 0 ? s.march.shadowSteps : 16;
+    return float(s.lightCount) * float(s.march.marchesShadowRays() ? steps : 0);
+}
+
+/// First pass of lane `lane` of G over a march of n steps of length dt from t0: its
+/// kSplitChunksPerLane chunks, read in order and skipping empty space as marchRay does, into
+/// chunks[lane * kSplitChunksPerLane ...]. `along` is a copy: a grid's ray sampler remembers
+/// how far its last occupied cell reaches, for a march that goes forward, and the lane's march
+/// may begin before where this pass ends.
+template <class Along>
+VDBM_HOSTDEV inline void readSplitChunks(Along along, float t0, float dt, float u, int n,
+                                         float minDensity, float litCost, int lane, int G,
+                                         SplitChunk* chunks)
+{
+    const int count = G * kSplitChunksPerLane;
+    int i = splitChunkStart(lane * kSplitChunksPerLane, count, n);
+    for (int k = 0; k < kSplitChunksPerLane; ++k) {
+        const int c = lane * kSplitChunksPerLane + k;
+        const int end = splitChunkStart(c + 1, count, n);
+        SplitChunk chunk;
+        CompensatedSum rho;
+        for (; i < end;) {
+            const float v = along(t0 + (float(i) + u) * dt);
+            chunk.cost += 1.0f;
+            if (v > minDensity) {
+                if (chunk.firstLit < 0) chunk.firstLit = i;
+                chunk.cost += litCost;
+                rho.add(v);
+                ++i;
+            } else {
+                i = nextSample(along, t0, dt, u, i, minDensity);
+            }
+        }
+        chunk.rho = rho.value();
+        chunks[c] = chunk;
+    }
+}
+
+/// Where lane j of G begins, from the first pass's chunks: lane 0 at index 0; lane j > 0 at the
+/// first lit sample of the first chunk holding one whose middle lies past j / G of the total
+/// cost (n, after every lit density, if none does).
+VDBM_HOSTDEV inline SplitRange splitStart(const SplitChunk* chunks, int G, int n, int j)
+{
+    SplitRange r;
+    if (j == 0) return r;
+    const int count = G * kSplitChunksPerLane;
+    float total = 0.0f;
+    for (int c = 0; c < count; ++c) total += chunks[c].cost;
+    const float target = total * float(j) / float(G);
+    float before = 0.0f;
+    CompensatedSum rho;
+    for (int c = 0; c < count; ++c) {
+        if (chunks[c].firstLit >= 0 && before + 0.5f * chunks[c].cost >= target) {
+            r.from = chunks[c].firstLit;
+            r.rhoBefore = rho.value();
+            return r;
+        }
+        before += chunks[c].cost;
+        rho.add(chunks[c].rho);
+    }
+    r.from = n;
+    r.rhoBefore = rho.value();
+    return r;
+}
+
+/// Lane `lane`'s range: from its start to the next lane's (n for the last).
+VDBM_HOSTDEV inline SplitRange planSplit(const SplitChunk* chunks, int G, int n, int lane)
+{
+    SplitRange r = splitStart(chunks, G, n, lane);
+    r.to = lane + 1 < G ? splitStart(chunks, G, n, lane + 1).from : n;
+    if (r.to < r.from) r.to = r.from;
+    return r;
+}
+
+/// The lanes of G whose parts the ray holds, in order: up to the first that met the cutoff
+/// (inline stops there; the lanes after it begin below the cutoff), else all.
+VDBM_HOSTDEV inline int splitLanesCounted(const SplitLane* lanes, int G)
+{
+    for (int k = 0; k < G; ++k)
+        if (lanes[k].cut) return k + 1;
+    return G;
+}
+
+/// The ray's result from its G lanes' parts: radiance and counts added over the lanes counted,
+/// the last one's transmittance.
+VDBM_HOSTDEV inline SplitLane joinSplit(const SplitLane* lanes, int G)
+{
+    const int counted = splitLanesCounted(lanes, G);
+    SplitLane ray;
+    for (int k = 0; k < counted; ++k) {
+        ray.radiance += lanes[k].radiance;
+        ray.primary += lanes[k].primary;
+        ray.shadow += lanes[k].shadow;
+    }
+    ray.transmittance = lanes[counted - 1].transmittance;
+    ray.cut = lanes[counted - 1].cut;
+    return ray;
+}
+
 /// Sums the in-scattered contribution at x of lights first, first + stride, ...: all of them
 /// one after another by default (the `inline` shadow strategy); the CUDA `per-light` strategy
 /// gives each lane of a group its own subset and adds the lanes' sums.
@@ -275,9 +414,14 @@ VDBM_HOSTDEV inline Vec3 lightArriving(const Density& density, const SceneView& 
 /// so long as every step's weight * in-scattered light ends up in the radiance once. It also
 /// reads the primary ray's samples (sample: the density at index i of n steps from t0; it may
 /// read several indices at once, on several lanes), which must be the values inline reads.
+///
+/// A policy with kSplitsRay (the CUDA `split` strategy) marches a part of the ray: split gives
+/// the range of the march's indices it takes (and the lit densities before it), and joinLanes
+/// turns its part's radiance, transmittance and counts into the ray's (joinSplit).
 struct AllLights {
     static constexpr bool kAny = true;
     static constexpr bool kDealsSteps = false;
+    static constexpr bool kSplitsRay = false;
     int first = 0, stride = 1;
     template <Attenuation A, Estimator E = Estimator::March, class Density>
     VDBM_HOSTDEV Vec3 operator()(const Density& density, const SceneView& s, Vec3 x, Vec3 rayDir,
@@ -298,6 +442,7 @@ struct AllLights {
 struct NoLights {
     static constexpr bool kAny = false;
     static constexpr bool kDealsSteps = false;
+    static constexpr bool kSplitsRay = false;
     template <Attenuation A, Estimator E = Estimator::March, class Density>
     VDBM_HOSTDEV Vec3 operator()(const Density&, const SceneView&, Vec3, Vec3, uint32_t,
                                  uint64_t&) const
@@ -327,14 +472,22 @@ VDBM_HOSTDEV inline RaySample marchRay(const Density& density, const SceneView& 
     const bool lit = Lights::kAny && s.lightCount > 0;
     const bool together = lit && s.march.marchesShadowRays();  // advance: lanes in step
     [[maybe_unused]] Lights dealt = lights;  // a policy that deals out steps keeps them here
+    [[maybe_unused]] bool cut = false;       // the march ended at the cutoff
     // n steps over [t0, t0 + length]: a segment (march) or a majorant span (adaptive).
     const auto marchSteps = [&](float t0, float length, int n) {
         if (n <= 0) return true;
         const float dt = length / float(n);
         tr.begin(sigmaT, dt);
+        int from = 0, to = n;  // a split lane marches its range, from the densities before it
+        if constexpr (Lights::kSplitsRay) {
+            const SplitRange r = dealt.split(along, s, t0, dt, u, n);
+            from = r.from;
+            to = r.to;
+            if (r.rhoBefore > 0.0f) tr.add(r.rhoBefore);
+        }
         [[maybe_unused]] SampleWindow<ReadAhead<std::decay_t<decltype(along)>>::value> read;
         int skipTo = 0;  // advance: samples before it are known to be empty
-        for (int i = 0; i < n;) {
+        for (int i = from; i < to;) {
             const float ti = t0 + (float(i) + u) * dt;
             const bool known = i < skipTo;  // known empty: only when lanes advance together
             float rho = 0.0f;
@@ -351,7 +504,10 @@ VDBM_HOSTDEV inline RaySample marchRay(const Density& density, const SceneView& 
                 i = next;
                 continue;
             }
-            if (cutoff && transmittanceBelow(tr, s.march.cutoff, logInverseCutoff)) return false;
+            if (cutoff && transmittanceBelow(tr, s.march.cutoff, logInverseCutoff)) {
+                cut = true;
+                return false;
+            }
             if (lit) {
                 const Vec3 stepAlpha =
                     grey ? Vec3(-expm1f(-sigmaT.x * rho * dt))
@@ -387,9 +543,11 @@ VDBM_HOSTDEV inline RaySample marchRay(const Density& density, const SceneView& 
     });
     if constexpr (Lights::kDealsSteps)
         dealt.template endRay<A, E>(density, s, ray.dir, radiance, out.shadowSamples);
+    out.transmittance = tr.value();
+    if constexpr (Lights::kSplitsRay)
+        dealt.joinLanes(radiance, out.transmittance, cut, taken, out.shadowSamples);
     out.primarySamples += taken;
     out.radiance = radiance;
-    out.transmittance = tr.value();
     return out;
 }
 

@@ -481,6 +481,38 @@ TEST_F(Volume, BrickTableReadsWhatTheTreeHolds)
     }
 }
 
+/// The march tests' lights on the cloud grid: a directional and a point light.
+const Light kCloudLights[2] = {
+    Light{LightType::Directional, normalize(Vec3(0.3f, 1.0f, 0.2f)), Vec3(), Vec3(1.0f), 2.0f},
+    Light{LightType::Point, Vec3(), Vec3(0.5f, 1.5f, 0.5f), Vec3(1.0f, 0.8f, 0.6f), 4.0f}};
+
+/// Case c (0 to 7) of the march tests on the cloud grid: 37 or 300 steps (bit 0), 10 or
+/// `longShadow` shadow steps (bit 1), jitter (bit 2), `cutoff` where bits 0 and 1 are set, a
+/// density threshold in case 6; both kCloudLights.
+SceneView cloudMarchCase(int c, int longShadow, float cutoff)
+{
+    SceneView s;
+    s.medium.sigmaS = Vec3(2.0f, 2.5f, 3.0f);
+    s.medium.sigmaA = Vec3(0.3f);
+    s.lights = kCloudLights;
+    s.lightCount = 2;
+    s.march.steps = (c & 1) ? 37 : 300;
+    s.march.shadowSteps = (c & 2) ? 10 : longShadow;
+    s.march.jitter = c & 4;
+    s.march.cutoff = (c & 3) == 3 ? cutoff : 0.0f;
+    s.march.minDensity = c == 6 ? 0.05f : 0.0f;
+    return s;
+}
+
+/// A ray from outside the box b in a random direction through a random point of its middle.
+Ray rayThroughMiddle(const Bounds& b, std::mt19937& rng)
+{
+    const Vec3 centre = (b.lo + b.hi) * 0.5f, size = b.hi - b.lo;
+    const Vec3 dir = test::randomUnit(rng);
+    const Vec3 through = centre + size * 0.3f * test::randomUnit(rng);
+    return Ray{through - dir * 2.0f * length(size), dir};
+}
+
 /// A march that reads its grid samples 2 or 4 at a time (BasicGridSampler<K>, SampleWindow)
 /// takes the same samples and sums the same values as one that reads one at a time: radiance,
 /// transmittance and both sample counts equal, bit for bit, on the cloud grid with shadow rays
@@ -489,9 +521,6 @@ TEST_F(Volume, BrickTableReadsWhatTheTreeHolds)
 TEST_F(Volume, ReadingAheadTakesTheSameSamples)
 {
     const auto grid = loadGrid(std::string(VDBMARCH_DATA) + "/grids/cloud.vdb");
-    const Light lights[2] = {
-        Light{LightType::Directional, normalize(Vec3(0.3f, 1.0f, 0.2f)), Vec3(), Vec3(1.0f), 2.0f},
-        Light{LightType::Point, Vec3(), Vec3(0.5f, 1.5f, 0.5f), Vec3(1.0f, 0.8f, 0.6f), 4.0f}};
     std::mt19937 rng(21);
     int lit = 0, compared = 0;
     for (const bool skip : {true, false}) {
@@ -499,24 +528,11 @@ TEST_F(Volume, ReadingAheadTakesTheSameSamples)
         const BasicGridSampler<1> one(field);
         const BasicGridSampler<2> two(field);
         const BasicGridSampler<4> four(field);
-        const Bounds b = field.worldBox;
-        const Vec3 centre = (b.lo + b.hi) * 0.5f, size = b.hi - b.lo;
         for (int c = 0; c < 8; ++c) {
-            SceneView s;
-            s.medium.sigmaS = Vec3(2.0f, 2.5f, 3.0f);
-            s.medium.sigmaA = Vec3(0.3f);
-            s.lights = lights;
-            s.lightCount = 2;
-            s.march.steps = (c & 1) ? 37 : 300;
-            s.march.shadowSteps = (c & 2) ? 10 : 101;
-            s.march.jitter = c & 4;
-            s.march.cutoff = (c & 3) == 3 ? 0.01f : 0.0f;
-            s.march.minDensity = c == 6 ? 0.05f : 0.0f;
+            SceneView s = cloudMarchCase(c, 101, 0.01f);
             s.march.estimator = c == 5 ? Estimator::Adaptive : Estimator::March;
             for (int k = 0; k < 24; ++k) {
-                const Vec3 dir = test::randomUnit(rng);
-                const Vec3 through = centre + size * 0.3f * test::randomUnit(rng);
-                const Ray ray{through - dir * 2.0f * length(size), dir};
+                const Ray ray = rayThroughMiddle(field.worldBox, rng);
                 const uint32_t key = uint32_t(1000 * c + k);
                 const auto march = [&](const auto& sampler) {
                     return s.march.estimator == Estimator::Adaptive
@@ -535,6 +551,95 @@ TEST_F(Volume, ReadingAheadTakesTheSameSamples)
     }
     EXPECT_EQ(compared, 2 * 8 * 24 * 2);
     EXPECT_GT(lit, 2 * 8 * 24 / 2) << "most rays cross the cloud and send shadow rays";
+}
+
+/// The split strategy's lanes on one thread (render_cuda.cu's SplitLanes on the device): lane
+/// `lane` of G reads every lane's first-pass chunks, as the group does together, marches its
+/// range and leaves its part's result in `part` for joinSplit.
+template <int G>
+struct SplitOnOneThread : AllLights {
+    static constexpr bool kSplitsRay = true;
+    int lane = 0;
+    SplitLane* part = nullptr;
+    template <class Along>
+    SplitRange split(const Along& along, const SceneView& s, float t0, float dt, float u,
+                     int n) const
+    {
+        SplitChunk chunks[G * kSplitChunksPerLane];
+        for (int k = 0; k < G; ++k)
+            readSplitChunks(along, t0, dt, u, n, s.march.minDensity, splitLitCost(s), k, G, chunks);
+        return planSplit(chunks, G, n, lane);
+    }
+    void joinLanes(Vec3& radiance, Vec3& transmittance, bool cut, uint64_t& primary,
+                   uint64_t& shadow) const
+    {
+        *part = SplitLane{radiance, transmittance, cut, primary, shadow};
+    }
+};
+
+/// A ray marched in parts over G lanes (the split strategy) takes the samples inline takes,
+/// primary and shadow, and its radiance and transmittance are inline's up to the order of the
+/// sums (relative 2e-6): the cloud grid, shadow rays toward two lights, skipping on and off,
+/// jitter, a cutoff, a density threshold, every attenuation variant, 4 and 8 lanes. The work is
+/// shared: on rays with many lit samples no lane marches more than half of them.
+TEST_F(Volume, SplitLanesTakeInlineSamples)
+{
+    const auto grid = loadGrid(std::string(VDBMARCH_DATA) + "/grids/cloud.vdb");
+    std::mt19937 rng(33);
+    int compared = 0, cut = 0, shared = 0, long_ = 0;
+    const auto close = [](Vec3 a, Vec3 b) {
+        for (int c = 0; c < 3; ++c)
+            if (!(std::fabs(a[c] - b[c]) <= 2e-6f * std::max(std::fabs(b[c]), 1e-6f))) return false;
+        return true;
+    };
+    for (const bool skip : {true, false}) {
+        const GridField field = makeGridField(*grid, 1.0f, skip);
+        const BasicGridSampler<1> sampler(field);
+        for (int c = 0; c < 8; ++c) {
+            const SceneView s = cloudMarchCase(c, 31, 0.5f);
+            for (int k = 0; k < 16; ++k) {
+                const Ray ray = rayThroughMiddle(field.worldBox, rng);
+                const uint32_t key = uint32_t(1000 * c + k);
+                dispatchAttenuation(kAttenuations[(c + k) % 4], [&](auto a) {
+                    constexpr Attenuation A = decltype(a)::value;
+                    const RaySample inl = marchRay<A>(sampler, s, ray, key);
+                    const auto lanes = [&](auto g) {
+                        constexpr int G = decltype(g)::value;
+                        SplitLane parts[G];
+                        uint64_t most = 0;
+                        for (int lane = 0; lane < G; ++lane) {
+                            SplitOnOneThread<G> policy;
+                            policy.lane = lane;
+                            policy.part = &parts[lane];
+                            const RaySample r = marchRay<A>(sampler, s, ray, key, policy);
+                            most = std::max(most, r.shadowSamples);
+                        }
+                        const SplitLane ray = joinSplit(parts, G);
+                        ++compared;
+                        cut += ray.cut;
+                        EXPECT_EQ(ray.primary, inl.primarySamples) << "case " << c << " ray " << k;
+                        EXPECT_EQ(ray.shadow, inl.shadowSamples) << "case " << c << " ray " << k;
+                        EXPECT_TRUE(close(ray.radiance, inl.radiance))
+                            << "case " << c << " ray " << k << " G " << G << ": "
+                            << ray.radiance.x << " vs " << inl.radiance.x;
+                        EXPECT_TRUE(close(ray.transmittance, inl.transmittance))
+                            << "case " << c << " ray " << k << " G " << G << ": "
+                            << ray.transmittance.x << " vs " << inl.transmittance.x;
+                        if (!ray.cut && inl.shadowSamples > 100 * 2 * 10) {
+                            ++long_;
+                            shared += 2 * most <= inl.shadowSamples;
+                        }
+                    };
+                    lanes(std::integral_constant<int, 4>{});
+                    lanes(std::integral_constant<int, 8>{});
+                });
+            }
+        }
+    }
+    EXPECT_EQ(compared, 2 * 8 * 16 * 2);
+    EXPECT_GT(cut, 10) << "rays end at the cutoff";
+    EXPECT_GT(long_, 40) << "rays with many lit samples";
+    EXPECT_EQ(shared, long_) << "no lane marches more than half of a long ray's shadow rays";
 }
 
 /// makeSampler<K> (what the CUDA render kernel asks for, render_cuda.cu, kernelReadAhead):
