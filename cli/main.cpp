@@ -254,7 +254,8 @@ int runRender(const RenderOptions& o)
         // The flag's values are the strategies' names (checked by CLI11 below).
         ShadowStrategy strategy = ShadowStrategy::Auto;
         for (ShadowStrategy s :
-             {ShadowStrategy::Inline, ShadowStrategy::PerLight, ShadowStrategy::PerStep})
+             {ShadowStrategy::Inline, ShadowStrategy::PerLight, ShadowStrategy::PerStep,
+              ShadowStrategy::Split})
             if (o.shadowStrategy == strategyName(s)) strategy = s;
         stats = cuda ? renderCuda(scene.density, scene.job, image, strategy, progress)
                      : renderCpu(scene.density, scene.job, image, progress, o.threads);
@@ -375,11 +376,13 @@ int main(int argc, char** argv)
             "--shadow-strategy", ro.shadowStrategy,
             "CUDA shadow rays: auto (small images: per-step for a grid with 1000+ steps and "
             "100+ shadow steps, per-light with 4+ lights; else inline) | inline (one thread per "
-            "pixel) | per-light (a lane per light) | per-step (lanes share a pixel's lit steps)")
-        ->check(CLI::IsMember({"auto", "inline", "per-light", "per-step"}));
+            "pixel) | per-light (a lane per light) | per-step (lanes share a pixel's lit steps) "
+            "| split (lanes march parts of a grid's primary ray)")
+        ->check(CLI::IsMember({"auto", "inline", "per-light", "per-step", "split"}));
     render
         ->add_option("--step-lanes", ro.stepLanes,
-                     "lanes per pixel of the per-step shadow strategy: 4 or 8 (default 8)")
+                     "lanes per pixel of the per-step and split shadow strategies: 4 or 8 "
+                     "(default 8)")
         ->check(CLI::IsMember({4, 8}));
     render->add_flag("-q,--quiet", ro.quiet, "print nothing but errors");
 

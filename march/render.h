@@ -22,8 +22,8 @@ struct RenderJob {
     /// CUDA: specialize the kernel by what the scene holds (field kind, lights or none). Off
     /// only to measure what specialization buys: one generic kernel for every scene.
     bool specializeKernels = true;
-    /// CUDA, `per-step` shadow strategy: lanes per pixel, 4 or 8, and whether they share the
-    /// primary ray's reads (off only to measure what sharing buys).
+    /// CUDA, `per-step` and `split` shadow strategies: lanes per pixel, 4 or 8; per-step: whether
+    /// they share the primary ray's reads (off only to measure what sharing buys).
     int stepLanes = 8;
     bool stepSharedReads = true;
 };
@@ -66,9 +66,13 @@ SceneView makeSceneView(const RenderJob& job, const Light* lights);
 /// than the device holds threads, as planShadows says, else inline; `per-step`, a group of
 /// RenderJob::stepLanes lanes walks the same primary ray and deals its lit steps out among
 /// them, lane k taking the steps k, k + G, ..., so that G steps' shadow rays (toward every
-/// light) march at once, and the lanes' radiance is added at the ray's end. Per-light and
-/// per-step are built for the march estimator; the others run inline.
-enum class ShadowStrategy : uint8_t { Inline, PerLight, PerStep, Auto };
+/// light) march at once, and the lanes' radiance is added at the ray's end; `split`, the
+/// RenderJob::stepLanes lanes of a group march consecutive parts of the pixel's primary ray,
+/// cut by a first pass where its lit samples' work is shared evenly (integrator.h, planSplit),
+/// each from the transmittance before its part, and add their parts at the ray's end.
+/// Per-light and per-step are built for the march estimator, split for the march estimator
+/// on a grid without a bounding mesh; the others run inline.
+enum class ShadowStrategy : uint8_t { Inline, PerLight, PerStep, Split, Auto };
 
 /// The strategy's name as the command line spells it (`per-light`, ...).
 const char* strategyName(ShadowStrategy strategy);
@@ -85,9 +89,10 @@ inline int perLightLanes(int lights)
 }
 
 /// What the CUDA backend runs for a job and the strategy asked for: `strategy` as it resolves
-/// (auto to per-step, per-light or inline; per-light or per-step to inline for the other
-/// estimators, and per-step to inline without lights), `lanes` per pixel (the kernel's group
-/// size G: 1 inline, perLightLanes for per-light, RenderJob::stepLanes for per-step) and, where
+/// (auto to per-step, per-light or inline; per-light, per-step or split to inline for the other
+/// estimators, split also for other fields, and per-step and split to inline without lights),
+/// `lanes` per pixel (the kernel's group size G: 1 inline, perLightLanes for per-light,
+/// RenderJob::stepLanes for per-step and split) and, where
 /// a strategy asked for by name could not run, `fallback` saying why. Decided here once, for
 /// renderCuda and for the benchmark's predictions of its time.
 struct ShadowPlan {

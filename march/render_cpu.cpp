@@ -54,7 +54,7 @@ void validateJob(const RenderJob& job)
     if (minComponent(job.medium.sigmaA) < 0.0f || minComponent(job.medium.sigmaS) < 0.0f)
         fail("sigma_a and sigma_s must be >= 0");
     if (job.stepLanes != 4 && job.stepLanes != 8)
-        fail("step lanes (per-step shadow strategy) must be 4 or 8");
+        fail("step lanes (per-step and split shadow strategies) must be 4 or 8");
 }
 
 const char* strategyName(ShadowStrategy strategy)
@@ -66,6 +66,8 @@ const char* strategyName(ShadowStrategy strategy)
             return "per-light";
         case ShadowStrategy::PerStep:
             return "per-step";
+        case ShadowStrategy::Split:
+            return "split";
         case ShadowStrategy::Auto:
             break;
     }
@@ -105,6 +107,15 @@ ShadowPlan planShadows(const DensitySpec& density, const RenderJob& job, ShadowS
             plan.lanes = job.stepLanes;
         } else {
             plan.fallback = "per-step is built for the march estimator only";
+        }
+    } else if (asked == ShadowStrategy::Split && lights > 0) {
+        if (!march) {
+            plan.fallback = "split is built for the march estimator only";
+        } else if (!density.hasGrid || density.hasBounds) {
+            plan.fallback = "split is built for grids without a bounding mesh only";
+        } else {
+            plan.strategy = ShadowStrategy::Split;
+            plan.lanes = job.stepLanes;
         }
     }
     return plan;

@@ -142,6 +142,48 @@ struct StepLanes : AllLights {
     }
 };
 
+/// The split strategy's light policy: lane `lane` of a group of G marches its part of the
+/// pixel's primary ray (integrator.h, planSplit), after the group's first pass has written its
+/// chunks to shared memory; at the ray's end the lanes' parts meet in shared memory and every
+/// lane takes the ray's radiance and transmittance (joinSplit). Each lane keeps its own part's
+/// sample counts where the ray holds its part (the kernel adds the lanes' counts), so a timed
+/// warp's busiest lane is a lane's part, as for the other strategies.
+template <int G>
+struct SplitLanes : AllLights {
+    static constexpr bool kSplitsRay = true;
+    unsigned mask = 0xffffffffu;
+    int lane = 0;
+    SplitChunk* chunks = nullptr;  ///< the group's G * kSplitChunksPerLane, in shared memory
+    SplitLane* parts = nullptr;    ///< the group's G parts of the ray, in shared memory
+
+    template <class Along>
+    __device__ SplitRange split(const Along& along, const SceneView& s, float t0, float dt, float u,
+                                int n) const
+    {
+        readSplitChunks(along, t0, dt, u, n, s.march.minDensity, splitLitCost(s), lane, G, chunks);
+        __syncwarp(mask);
+        return planSplit(chunks, G, n, lane);
+    }
+
+    __device__ void joinLanes(Vec3& radiance, Vec3& transmittance, bool cut, uint64_t& primary,
+                              uint64_t& shadow) const
+    {
+        parts[lane] = SplitLane{radiance, transmittance, cut, primary, shadow};
+        __syncwarp(mask);
+        const SplitLane ray = joinSplit(parts, G);
+        const bool counted = lane < splitLanesCounted(parts, G);
+        // Every lane has read the parts (and the chunks) before the next ray writes them.
+        __syncwarp(mask);
+        radiance = ray.radiance;
+        transmittance = ray.transmittance;
+        if (!counted) primary = shadow = 0;
+    }
+};
+
+/// What the G lanes of a pixel share: its lights (per-light), its lit steps (per-step) or its
+/// primary ray's parts (split).
+enum class LaneWork : uint8_t { Lights, Steps, Split };
+
 /// The shuffle mask of the group of G lanes that this thread belongs to.
 template <int G>
 __device__ unsigned groupMask()
@@ -150,21 +192,25 @@ __device__ unsigned groupMask()
     return (G == 32 ? 0xffffffffu : ((1u << G) - 1u)) << (warpLane & ~unsigned(G - 1));
 }
 
-/// The light policy of lane `lane` of its group: per-light's or per-step's with G > 1 lanes a
-/// pixel, else the scene's own (Lights: all lights inline, or none).
-template <int G, bool Steps, class Lights>
-using PolicyFor = std::conditional_t<(G == 1), Lights,
-                                     std::conditional_t<Steps, StepLanes<G>, LaneLights<G>>>;
+/// The light policy of lane `lane` of its group: per-light's, per-step's or split's with G > 1
+/// lanes a pixel, else the scene's own (Lights: all lights inline, or none).
+template <int G, LaneWork W, class Lights>
+using PolicyFor = std::conditional_t<
+    (G == 1), Lights,
+    std::conditional_t<W == LaneWork::Steps, StepLanes<G>,
+                       std::conditional_t<W == LaneWork::Split, SplitLanes<G>, LaneLights<G>>>>;
 
-template <int G, bool Steps, class Lights>
-__device__ PolicyFor<G, Steps, Lights> lanePolicy(int lane, bool sharedReads)
+template <int G, LaneWork W, class Lights>
+__device__ PolicyFor<G, W, Lights> lanePolicy(int lane, bool sharedReads)
 {
-    PolicyFor<G, Steps, Lights> l{};
+    PolicyFor<G, W, Lights> l{};
     if constexpr (G > 1) {
         l.mask = groupMask<G>();
-        if constexpr (Steps) {
+        if constexpr (W == LaneWork::Steps) {
             l.lane = lane;
             l.sharedReads = sharedReads;
+        } else if constexpr (W == LaneWork::Split) {
+            l.lane = lane;
         } else {
             l.first = lane;
             l.stride = G;
@@ -250,7 +296,7 @@ __device__ inline WarpClock& warpClock(WarpClock* clocks, size_t first, int G)
 #endif
 constexpr int kernelReadAhead(int G) { return G == 1 ? VDBM_CUDA_READ_AHEAD : 1; }
 
-template <Attenuation A, Estimator E, class Field, class Lights, int G, bool Steps>
+template <Attenuation A, Estimator E, class Field, class Lights, int G, LaneWork W>
 __global__ void VDBM_LAUNCH_BOUNDS(G) renderKernel(const Field field, const SceneView view, size_t first, int count, float4* out,
                  unsigned long long* counters, WarpClock* clocks, bool sharedReads)
 {
@@ -267,12 +313,23 @@ __global__ void VDBM_LAUNCH_BOUNDS(G) renderKernel(const Field field, const Scen
     int x = 0, y = 0;
     if (tid / G < count && tiledPixel(first + tid / G, view.width, view.height, x, y)) {
         const auto& density = makeSampler<kernelReadAhead(G)>(field);
-        const PolicyFor<G, Steps, Lights> lights = lanePolicy<G, Steps, Lights>(lane, sharedReads);
-        const PixelSample p = shadePixel<A, E>(density, view, x, y, lights);
-        if (lane == 0) {
-            out[size_t(y) * view.width + x] = make_float4(p.rgba[0], p.rgba[1], p.rgba[2], p.rgba[3]);
-            primary = p.primarySamples;
+        PolicyFor<G, W, Lights> lights = lanePolicy<G, W, Lights>(lane, sharedReads);
+        if constexpr (G > 1 && W == LaneWork::Split) {
+            // Raw words: shared memory takes no constructors. 12 KiB a block.
+            __shared__ uint4
+                chunkWords[(kBlock * kSplitChunksPerLane * sizeof(SplitChunk) + 15) / 16];
+            __shared__ uint4 partWords[(kBlock * sizeof(SplitLane) + 15) / 16];
+            const unsigned group = threadIdx.x / G * G;
+            lights.chunks = reinterpret_cast<SplitChunk*>(chunkWords) + group * kSplitChunksPerLane;
+            lights.parts = reinterpret_cast<SplitLane*>(partWords) + group;
         }
+        const PixelSample p = shadePixel<A, E>(density, view, x, y, lights);
+        if (lane == 0)
+            out[size_t(y) * view.width + x] =
+                make_float4(p.rgba[0], p.rgba[1], p.rgba[2], p.rgba[3]);
+        // Lanes that walk the same primary ray count it once (lane 0); split's lanes each count
+        // their own part.
+        if (lane == 0 || W == LaneWork::Split) primary = p.primarySamples;
         shadow = p.shadowSamples;
     }
     const unsigned busiest =
@@ -357,11 +414,11 @@ KernelInfo queryKernel(const void* kernel)
 }
 
 /// Asked once per kernel and process: the queries cost more than a small frame's kernels.
-template <Attenuation A, Estimator E, class Field, class Lights, int G, bool Steps>
+template <Attenuation A, Estimator E, class Field, class Lights, int G, LaneWork W>
 const KernelInfo& kernelInfo()
 {
     static const KernelInfo info =
-        queryKernel(reinterpret_cast<const void*>(renderKernel<A, E, Field, Lights, G, Steps>));
+        queryKernel(reinterpret_cast<const void*>(renderKernel<A, E, Field, Lights, G, W>));
     return info;
 }
 
@@ -511,6 +568,7 @@ RenderStats renderCuda(const DensitySpec& density, const RenderJob& job, Image& 
     SceneView view = makeSceneView(job, lights.ptr);
     const ShadowPlan plan = planShadows(density, job, strategy, dev.multiprocessors);
     const bool perStep = plan.strategy == ShadowStrategy::PerStep;
+    const bool split = plan.strategy == ShadowStrategy::Split;
     const int lanes = plan.lanes;
     // Warp clocks: every band's blocks, four warps each (lanes is the kernel's G: planShadows
     // gives 1 without lights and for the other estimators, whose kernels are built with G = 1).
@@ -533,12 +591,12 @@ RenderStats renderCuda(const DensitySpec& density, const RenderJob& job, Image& 
                 constexpr Estimator E = decltype(e)::value;
                 dispatchLights(specialize ? view.lightCount : 1, [&](auto l) {
                     using Lights = decltype(l);
-                    const auto launch = [&](auto g, auto steps) {
+                    const auto launch = [&](auto g, auto work) {
                         constexpr int G = decltype(g)::value;
-                        constexpr bool Steps = decltype(steps)::value;
+                        constexpr LaneWork W = decltype(work)::value;
                         constexpr Attenuation A = decltype(a)::value;
-                        const auto kernel = renderKernel<A, E, Field, Lights, G, Steps>;
-                        const KernelInfo& info = kernelInfo<A, E, Field, Lights, G, Steps>();
+                        const auto kernel = renderKernel<A, E, Field, Lights, G, W>;
+                        const KernelInfo& info = kernelInfo<A, E, Field, Lights, G, W>();
                         stats.registers = info.registers;
                         stats.localBytes = info.localBytes;
                         stats.occupancy = info.occupancy;
@@ -562,18 +620,30 @@ RenderStats renderCuda(const DensitySpec& density, const RenderJob& job, Image& 
                         }
                         return 0;
                     };
+                    using Work = LaneWork;
                     // Without lights there is one lane per pixel: no other kernel is built.
-                    // Per-step is built for 4 and 8 lanes (validateJob).
+                    // Per-step and split are built for 4 and 8 lanes (validateJob), split for
+                    // a grid without a bounding mesh only (planShadows).
                     if constexpr (Lights::kAny && E == Estimator::March) {
+                        const auto fourOrEight = [&](auto work) {
+                            return lanes == 4 ? launch(std::integral_constant<int, 4>{}, work)
+                                              : launch(std::integral_constant<int, 8>{}, work);
+                        };
+                        if (split) {
+                            if constexpr (std::is_same_v<Field, GridField>)
+                                return fourOrEight(std::integral_constant<Work, Work::Split>{});
+                            else
+                                throw std::logic_error("CUDA backend: split is built for grids "
+                                                       "without a bounding mesh only");
+                        }
                         if (perStep)
-                            return lanes == 4 ? launch(std::integral_constant<int, 4>{},
-                                                       std::true_type{})
-                                              : launch(std::integral_constant<int, 8>{},
-                                                       std::true_type{});
-                        return dispatchLanes(lanes,
-                                             [&](auto g) { return launch(g, std::false_type{}); });
+                            return fourOrEight(std::integral_constant<Work, Work::Steps>{});
+                        return dispatchLanes(lanes, [&](auto g) {
+                            return launch(g, std::integral_constant<Work, Work::Lights>{});
+                        });
                     } else {
-                        return launch(std::integral_constant<int, 1>{}, std::false_type{});
+                        return launch(std::integral_constant<int, 1>{},
+                                      std::integral_constant<Work, Work::Lights>{});
                     }
                 });
                 return 0;

@@ -138,7 +138,18 @@ TEST_F(Cli, MissingSceneAndBadFlagsFail)
                   " --res 4x4 --shadow-strategy per-step --step-lanes 5"),
               0);
     EXPECT_NE(err.find("--step-lanes"), std::string::npos) << err;
+    EXPECT_NE(run("render " + data("scenes/cloud.json") + " -o " + exr.string() +
+                  " --res 4x4 --shadow-strategy splits"),
+              0);
+    EXPECT_NE(err.find("--shadow-strategy"), std::string::npos) << err;
     EXPECT_EQ(leftovers(), "");
+    // Split is a CUDA strategy: the CPU backend takes the flag and renders as ever.
+    EXPECT_EQ(run("render " + data("scenes/cloud.json") + " -o " + exr.string() +
+                  " --res 4x4 --backend cpu --shadow-strategy split --step-lanes 4"),
+              0)
+        << err;
+    EXPECT_TRUE(fs::exists(exr));
+    fs::remove(exr);
 }
 
 /// Every estimator renders from the command line and says which ran in its statistics.

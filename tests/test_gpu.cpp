@@ -183,20 +183,22 @@ void expectParity(const Image& cpu, const Image& gpu, double rel, const std::str
                           << gpu.rgba[at];
 }
 
-/// A shadow strategy as the parity tests run it: per-step with 4 and 8 lanes.
+/// A shadow strategy as the parity tests run it: per-step and split with 4 and 8 lanes (split
+/// runs inline, and says so, for fields other than a grid without a mesh).
 struct StrategyCase {
     ShadowStrategy strategy;
     int stepLanes;
     std::string name() const
     {
         std::string n = strategyName(strategy);
-        return strategy == ShadowStrategy::PerStep ? n + " " + std::to_string(stepLanes) : n;
+        const bool lanes =
+            strategy == ShadowStrategy::PerStep || strategy == ShadowStrategy::Split;
+        return lanes ? n + " " + std::to_string(stepLanes) : n;
     }
 };
-const StrategyCase kStrategies[] = {{ShadowStrategy::Inline, 8},
-                                    {ShadowStrategy::PerLight, 8},
-                                    {ShadowStrategy::PerStep, 4},
-                                    {ShadowStrategy::PerStep, 8}};
+const StrategyCase kStrategies[] = {
+    {ShadowStrategy::Inline, 8},  {ShadowStrategy::PerLight, 8}, {ShadowStrategy::PerStep, 4},
+    {ShadowStrategy::PerStep, 8}, {ShadowStrategy::Split, 4},    {ShadowStrategy::Split, 8}};
 
 /// The data/ cloud grid as a scene's density.
 DensitySpec cloudGridSpec()
@@ -326,6 +328,21 @@ TEST(Gpu, GridRenderMatchesCpu)
             }
 }
 
+/// Renders job on the CPU and, with `strategy`, on the device: stats.device names `label` (e.g.
+/// "per-step 8 lanes"), and the image and both sample counts are the CPU's.
+void expectStrategyMatchesCpu(const DensitySpec& spec, const RenderJob& job,
+                              ShadowStrategy strategy, const std::string& label,
+                              const std::string& what)
+{
+    Image cpu, gpu;
+    const RenderStats cs = renderCpu(spec, job, cpu);
+    const RenderStats gs = renderCuda(spec, job, gpu, strategy);
+    EXPECT_NE(gs.device.find(label), std::string::npos) << what << ": " << gs.device;
+    expectParity(cpu, gpu, 1e-4, what);
+    EXPECT_EQ(cs.densitySamples, gs.densitySamples) << what;
+    EXPECT_EQ(cs.shadowSamples, gs.shadowSamples) << what;
+}
+
 /// Per-step on the device, with shared primary reads and without: rays with fewer lit steps
 /// than lanes, a lane's worth, one more, and many, with two samples a pixel and with the
 /// cutoff, render what the CPU does with the same samples; stats.device names the strategy. With no lights, or another estimator, it renders
@@ -344,18 +361,12 @@ TEST(Gpu, PerStepDealsEveryLitStepOnce)
                 job.march.cutoff = cutoff;
                 job.stepLanes = lanes;
                 job.stepSharedReads = shared;
-                Image cpu, gpu;
-                const RenderStats cs = renderCpu(spec, job, cpu);
-                const RenderStats gs = renderCuda(spec, job, gpu, ShadowStrategy::PerStep);
-                const std::string what = std::to_string(lanes) + " lanes" +
-                                         (shared ? ", " : " unshared, ") + std::to_string(steps) +
-                                         " steps, cutoff " + std::to_string(cutoff);
-                EXPECT_NE(gs.device.find("per-step " + std::to_string(lanes) + " lanes"),
-                          std::string::npos)
-                    << what << ": " << gs.device;
-                expectParity(cpu, gpu, 1e-4, what);
-                EXPECT_EQ(cs.densitySamples, gs.densitySamples) << what;
-                EXPECT_EQ(cs.shadowSamples, gs.shadowSamples) << what;
+                expectStrategyMatchesCpu(spec, job, ShadowStrategy::PerStep,
+                                         "per-step " + std::to_string(lanes) + " lanes",
+                                         std::to_string(lanes) + " lanes" +
+                                             (shared ? ", " : " unshared, ") +
+                                             std::to_string(steps) + " steps, cutoff " +
+                                             std::to_string(cutoff));
             }
     RenderJob job = parityJob();
     job.lights.clear();
@@ -366,6 +377,52 @@ TEST(Gpu, PerStepDealsEveryLitStepOnce)
     job.march.estimator = Estimator::Adaptive;
     s = renderCuda(spec, job, image, ShadowStrategy::PerStep);
     EXPECT_NE(s.device.find("inline (per-step is built for the march estimator only)"),
+              std::string::npos)
+        << s.device;
+}
+
+/// Split on the device: a pixel's primary ray over 4 and 8 lanes, with fewer steps than lanes,
+/// a lane's worth, one more and many, two samples a pixel, with and without the cutoff and a
+/// density threshold, renders what the CPU does with the same samples (the lanes' parts meet
+/// where inline's march would be: tests/test_volume.cpp, SplitLanesTakeInlineSamples, on the
+/// CPU); stats.device names the strategy. Without lights, for another estimator, a procedural
+/// field or a mesh-bounded grid it renders inline and says why.
+TEST(Gpu, SplitLanesRenderWhatTheCpuDoes)
+{
+    REQUIRE_CUDA();
+    const DensitySpec spec = cloudGridSpec();
+    for (int lanes : {4, 8})
+        for (int steps : {1, 3, 8, 9, 100, 1000})
+            for (float cutoff : {0.0f, 0.1f}) {
+                RenderJob job = parityJob();
+                job.lights.resize(steps == 100 ? 3 : 1);
+                job.march.steps = steps;
+                job.march.spp = 2;
+                job.march.cutoff = cutoff;
+                job.march.minDensity = steps == 9 ? 0.05f : 0.0f;
+                job.march.jitter = steps == 8;
+                job.stepLanes = lanes;
+                expectStrategyMatchesCpu(spec, job, ShadowStrategy::Split,
+                                         "split " + std::to_string(lanes) + " lanes",
+                                         std::to_string(lanes) + " lanes, " +
+                                             std::to_string(steps) + " steps, cutoff " +
+                                             std::to_string(cutoff));
+            }
+    RenderJob job = parityJob();
+    Image image;
+    job.lights.clear();
+    RenderStats s = renderCuda(spec, job, image, ShadowStrategy::Split);
+    EXPECT_EQ(s.device.find("split"), std::string::npos) << s.device;
+    job = parityJob();
+    job.march.estimator = Estimator::Adaptive;
+    s = renderCuda(spec, job, image, ShadowStrategy::Split);
+    EXPECT_NE(s.device.find("inline (split is built for the march estimator only)"),
+              std::string::npos)
+        << s.device;
+    DensitySpec sphere;
+    sphere.leaves.push_back(FieldLeaf{});
+    s = renderCuda(sphere, parityJob(), image, ShadowStrategy::Split);
+    EXPECT_NE(s.device.find("inline (split is built for grids without a bounding mesh only)"),
               std::string::npos)
         << s.device;
 }
@@ -410,11 +467,14 @@ TEST(Gpu, TimedWarpsChangeNothingAndCoverEveryWarp)
     for (const Case& c : {Case{93, 51, ShadowStrategy::Inline, 1},
                           Case{93, 51, ShadowStrategy::PerLight, 4},
                           Case{93, 51, ShadowStrategy::PerStep, 8},
+                          Case{93, 51, ShadowStrategy::Split, 8},
                           Case{1500, 800, ShadowStrategy::Inline, 1},
-                          Case{1500, 800, ShadowStrategy::PerStep, 4}}) {
+                          Case{1500, 800, ShadowStrategy::PerStep, 4},
+                          Case{1500, 800, ShadowStrategy::Split, 4}}) {
         RenderJob job = parityJob();
         job.width = c.w, job.height = c.h;
-        if (c.strategy == ShadowStrategy::PerStep) job.stepLanes = c.lanes;
+        if (c.strategy == ShadowStrategy::PerStep || c.strategy == ShadowStrategy::Split)
+            job.stepLanes = c.lanes;
         Image plain, timed;
         const RenderStats ps = renderCuda(spec, job, plain, c.strategy);
         std::vector<WarpTime> warps;

@@ -231,8 +231,8 @@ TEST(Render, RejectsAbsurdJobs)
 /// What the CUDA backend runs for each strategy asked for (planShadows, the one place that
 /// decides it for renderCuda and the benchmark): the lanes per pixel; auto's arms only where the
 /// pixels leave a 132-SM device's 2048 threads per SM idle, per-step for a grid with 1000+
-/// primary and 100+ shadow steps, per-light for 4+ lights; per-step's lanes from the job; the
-/// fallbacks to inline named.
+/// primary and 100+ shadow steps, per-light for 4+ lights; per-step's and split's lanes from the
+/// job; the fallbacks to inline named.
 TEST(Render, ShadowPlanPerStrategy)
 {
     const auto job = [](int width, int height, int lights, int steps = 100, int shadow = 10) {
@@ -285,7 +285,26 @@ TEST(Render, ShadowPlanPerStrategy)
                   "inline 1 (per-light is built for the march estimator only)")
             << what;
         EXPECT_EQ(plan(adaptive, S::Auto, *d), "inline 1") << what;
+        // Split: the grid without a mesh only, the march estimator, lights; never auto's.
+        RenderJob split = job(480, 270, 1, 1000, 10);
+        EXPECT_EQ(plan(split, S::Split, *d),
+                  d->hasGrid ? "split 8"
+                             : "inline 1 (split is built for grids without a bounding mesh only)")
+            << what;
+        split.stepLanes = 4;
+        EXPECT_EQ(plan(split, S::Split, *d),
+                  d->hasGrid ? "split 4"
+                             : "inline 1 (split is built for grids without a bounding mesh only)")
+            << what;
+        EXPECT_EQ(plan(job(480, 270, 0), S::Split, *d), "inline 1") << what;  // no shadow rays
+        EXPECT_EQ(plan(adaptive, S::Split, *d),
+                  "inline 1 (split is built for the march estimator only)")
+            << what;
     }
+    DensitySpec bounded = grid;
+    bounded.hasBounds = true;
+    EXPECT_EQ(plan(job(480, 270, 1), S::Split, bounded),
+              "inline 1 (split is built for grids without a bounding mesh only)");
     // Auto's per-step arm: the grid only, small frames, 1000+ primary and 100+ shadow steps
     // given as counts, before per-light.
     EXPECT_EQ(plan(job(480, 270, 1, 1000, 100), S::Auto, grid), "per-step 8");
