@@ -21,8 +21,8 @@
 // warps-small.csv):
 // every warp of a frame timed on the device (start, end, SM, samples), summarized as how full
 // the SMs stayed over the kernels' span and how long the last warps ran, at 480x270 and
-// 1920x1080, and the seed case (480x360), inline against per-step 4 and 8 (and 8 without
-// shared reads) where one light's shadow rays are the work.
+// 1920x1080, and the seed case (480x360), inline against split 8 and 4 and per-step 4 and 8
+// (and 8 without shared reads) where one light's shadow rays are the work.
 #include "bench/bench_scene.h"
 #include "bench/copy_gpu.h"
 #include "bench/warp_stats.h"
@@ -272,12 +272,13 @@ int copyTable(const std::string& outDir)
 }
 
 /// A row's strategy as the tables print it: `inline`, `per-light`, `per-step 8`, `per-step 8
-/// unshared` (its lanes do not share the primary ray's reads).
+/// unshared` (its lanes do not share the primary ray's reads), `split 8`.
 std::string strategyLabel(ShadowStrategy strategy, int stepLanes, bool sharedReads = true)
 {
     std::string label = strategyName(strategy);
     if (strategy == ShadowStrategy::PerStep)
         label += " " + std::to_string(stepLanes) + (sharedReads ? "" : " unshared");
+    if (strategy == ShadowStrategy::Split) label += " " + std::to_string(stepLanes);
     return label;
 }
 
@@ -305,16 +306,20 @@ int warpTable(const std::string& outDir, const DensitySpec& grid, const DensityS
     };
     std::vector<Config> configs;
     // First, so that a run cut short still has them: the small one-light frames whose time is
-    // one lane's chain of samples (run 16), inline against per-step 4 and 8, and 8 without
-    // shared reads.
+    // one lane's chain of samples (run 16), inline against split 8 and 4 (the newest), per-step
+    // 4 and 8, and 8 without shared reads.
     for (auto [w, h, steps, shadow] : {std::array{480, 270, 1000, 10}, std::array{480, 270, 100, 100},
                                        std::array{480, 360, 10000, 10}}) {
         configs.push_back({true, w, h, steps, shadow, 1, ShadowStrategy::Inline});
+        for (int lanes : {8, 4})
+            configs.push_back({true, w, h, steps, shadow, 1, ShadowStrategy::Split, lanes});
         for (int lanes : {4, 8})
             configs.push_back({true, w, h, steps, shadow, 1, ShadowStrategy::PerStep, lanes});
         configs.push_back({true, w, h, steps, shadow, 1, ShadowStrategy::PerStep, 8, false});
     }
     configs.push_back({true, 480, 270, 100, 10, 4, ShadowStrategy::PerStep, 8});
+    configs.push_back({true, 480, 270, 100, 10, 4, ShadowStrategy::Split, 8});
+    configs.push_back({true, 1920, 1080, 1000, 10, 1, ShadowStrategy::Split, 8});
     for (auto [w, h] : {std::pair{480, 270}, std::pair{1920, 1080}})
         for (auto [steps, shadow] : {std::pair{10, 0}, std::pair{1000, 0}, std::pair{100, 10},
                                      std::pair{1000, 10}, std::pair{100, 100}})
@@ -766,6 +771,9 @@ int main(int argc, char** argv)
             "seed-paper worst case");
         run(name, spec, Res{480, 360}, 10000, 10, 1, ShadowStrategy::PerStep, true,
             "seed-paper worst case");
+        if (field == 0)
+            run(name, spec, Res{480, 360}, 10000, 10, 1, ShadowStrategy::Split, true,
+                "seed-paper worst case");
         // What specialization buys: the same image from one generic kernel.
         run(name, spec, Res{1920, 1080}, 1000, 0, 0, ShadowStrategy::Inline, true,
             "no lights, specialized");
@@ -795,10 +803,15 @@ int main(int argc, char** argv)
                         if (lights > 1 && shadow > 0)
                             run(name, spec, r, steps, shadow, lights, ShadowStrategy::PerLight,
                                 true, "");
-                        // Per-step (8 lanes) where the pixels alone leave the device idle.
-                        if (shadow > 0 && r.w * r.h <= 480 * 270)
+                        // Per-step and, for the grid, split (8 lanes) where the pixels alone
+                        // leave the device idle.
+                        if (shadow > 0 && r.w * r.h <= 480 * 270) {
                             run(name, spec, r, steps, shadow, lights, ShadowStrategy::PerStep,
                                 true, "");
+                            if (field == 0)
+                                run(name, spec, r, steps, shadow, lights, ShadowStrategy::Split,
+                                    true, "");
+                        }
                     }
     }
 

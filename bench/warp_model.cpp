@@ -27,8 +27,9 @@
 // where time does.
 //
 // --segments G models the split of a pixel's primary ray over G lanes (bench/NOTES.md,
-// fourteenth session; not built): a first pass in which each lane reads 1/G of the ray's
-// primary samples, then each lane marches a part of the ray with its lit steps' shadow rays.
+// fourteenth session; built in the fifteenth as `--shadow-strategy split`): a first pass in
+// which each lane reads 1/G of the ray's primary samples, then each lane marches a part of the
+// ray with its lit steps' shadow rays.
 // --split equal (default) gives lane g the g-th equal part of the ray's marched span; --split
 // balanced gives each lane an equal share of the ray's lit steps, in order (what a first pass
 // can count: it knows where the lit steps are, not what their shadow rays will cost). A lane's
