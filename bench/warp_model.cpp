@@ -3,7 +3,8 @@
 // suspected losses apart before any device time is spent on them (bench/NOTES.md).
 //
 //   vdbmarch_warp_model [--grid FILE] [--steps N] [--shadow N] [--lights N] [--sms N]
-//                       [--warps-per-sm N] [--lanes G | --segments G [--split equal|balanced]]
+//                       [--warps-per-sm N] [--lanes G | --segments G
+//                       [--split equal|balanced|planned]]
 //                       [WxH ...]
 //
 // Each pixel's cost is the density samples its ray takes on the CPU (primary + shadow, the
@@ -34,11 +35,15 @@
 // balanced gives each lane an equal share of the ray's lit steps, in order (what a first pass
 // can count: it knows where the lit steps are, not what their shadow rays will cost). A lane's
 // primary samples in a part are its lit steps and an equal share of the ray's empty samples
-// (where the skipped samples lie is not known here). No cutoff (the benchmark's scene has
-// none), so the counts are the same for every attenuation variant: the incremental one runs.
+// (where the skipped samples lie is not known here). --split planned runs the split as built
+// (march/split_host.h: integrator.h's first pass, planSplit and the lanes' marches): a lane's
+// cost is its own samples, primary and shadow, and 1/G of the ray's primary samples for its
+// first pass. No cutoff (the benchmark's scene has none), so the counts are the same for every
+// attenuation variant: the incremental one runs.
 #include "bench/bench_scene.h"
 #include "density/field.h"
 #include "march/integrator.h"
+#include "march/split_host.h"
 #include "volume/volume.h"
 
 #include <tbb/parallel_for.h>
@@ -122,15 +127,35 @@ struct RecordingLights : AllLights {
     }
 };
 
+/// How --segments cuts a ray: equal parts of its span, equal shares of its lit steps, or as
+/// the split strategy does (planSplit).
+enum class Split { Equal, Balanced, Planned };
+
 /// Each lane's cost (samples + 1) with a pixel's primary ray split over `lanes` lanes (the
 /// --segments model above).
 std::vector<double> segmentCosts(const DensitySpec& spec, const RenderJob& job, int lanes,
-                                 bool balanced)
+                                 Split split)
 {
     return tiledCosts(spec, job, lanes,
                       [&](const auto& density, const SceneView& view, int x, int y, double* lane) {
                           const Ray ray = view.camera.ray(float(x) + 0.5f, float(y) + 0.5f,
                                                           view.width, view.height);
+                          const uint32_t key = pixelKey(x, y, 0, view.march.seed);
+                          if (split == Split::Planned) {
+                              const RaySample whole =
+                                  marchRay<Attenuation::Incremental>(density, view, ray, key);
+                              for (int g = 0; g < lanes; ++g) {
+                                  SplitLaneOnHost policy;
+                                  policy.lane = g;
+                                  policy.lanes = lanes;
+                                  const RaySample r = marchRay<Attenuation::Incremental>(
+                                      density, view, ray, key, policy);
+                                  lane[g] = double(whole.primarySamples) / lanes +
+                                            double(r.primarySamples + r.shadowSamples) + 1.0;
+                              }
+                              return;
+                          }
+                          const bool balanced = split == Split::Balanced;
                           float t0 = kInf, t1 = -kInf;  // the marched span: its segments' hull
                           forEachSegment(density, ray, 0.0f, kInf, [&](const Interval& seg) {
                               t0 = std::min(t0, seg.t0);
@@ -142,8 +167,8 @@ std::vector<double> segmentCosts(const DensitySpec& spec, const RenderJob& job, 
                           RecordingLights rec;
                           rec.steps = &steps;
                           rec.origin = ray.origin;
-                          const RaySample r = marchRay<Attenuation::Incremental>(
-                              density, view, ray, pixelKey(x, y, 0, view.march.seed), rec);
+                          const RaySample r =
+                              marchRay<Attenuation::Incremental>(density, view, ray, key, rec);
                           const double lit = double(steps.size());
                           const double emptyShare = (double(r.primarySamples) - lit) / lanes;
                           const double firstPass = double(r.primarySamples) / lanes;
@@ -221,7 +246,7 @@ int main(int argc, char** argv)
 {
     std::string gridPath = "data/grids/cloud.vdb";
     int steps = 100, shadow = 10, lights = 1, sms = 132, warpsPerSm = 12, lanes = 1, segments = 0;
-    bool balanced = false;
+    Split split = Split::Equal;
     std::vector<std::pair<int, int>> sizes;
     for (int i = 1; i < argc; ++i) {
         int* target = !std::strcmp(argv[i], "--steps")          ? &steps
@@ -241,8 +266,12 @@ int main(int argc, char** argv)
                 return 2;
             }
         } else if (!std::strcmp(argv[i], "--split") && i + 1 < argc &&
-                   (!std::strcmp(argv[i + 1], "equal") || !std::strcmp(argv[i + 1], "balanced"))) {
-            balanced = !std::strcmp(argv[++i], "balanced");
+                   (!std::strcmp(argv[i + 1], "equal") || !std::strcmp(argv[i + 1], "balanced") ||
+                    !std::strcmp(argv[i + 1], "planned"))) {
+            ++i;
+            split = !std::strcmp(argv[i], "equal")      ? Split::Equal
+                    : !std::strcmp(argv[i], "balanced") ? Split::Balanced
+                                                        : Split::Planned;
         } else if (!std::strcmp(argv[i], "--grid") && i + 1 < argc) {
             gridPath = argv[++i];
         } else if (std::sscanf(argv[i], "%dx%d", &w, &h) == 2 && w > 0 && h > 0) {
@@ -251,7 +280,7 @@ int main(int argc, char** argv)
             std::fprintf(stderr,
                          "usage: vdbmarch_warp_model [--grid FILE] [--steps N] [--shadow N] "
                          "[--lights N] [--sms N] [--warps-per-sm N] [--lanes G | --segments G "
-                         "[--split equal|balanced]] [WxH ...]\n");
+                         "[--split equal|balanced|planned]] [WxH ...]\n");
             return 2;
         }
     }
@@ -277,7 +306,9 @@ int main(int argc, char** argv)
                 gridPath.c_str(), steps, shadow, lights, sms, warpsPerSm);
     if (segments > 0)
         std::printf("the primary ray split over %d lanes (%s parts)\n", segments,
-                    balanced ? "balanced" : "equal");
+                    split == Split::Equal      ? "equal"
+                    : split == Split::Balanced ? "balanced"
+                                               : "planned");
     else
         std::printf("%d lane%s a pixel\n", lanes, lanes > 1 ? "s" : "");
     std::printf("%-10s %7s %7s %7s %7s %7s %8s %9s %9s %12s %12s\n", "res", "waves", "lanes",
@@ -287,7 +318,7 @@ int main(int argc, char** argv)
         RenderJob job = benchJob(w, h, lights);
         job.march.steps = steps;
         job.march.shadowSteps = shadow;
-        const std::vector<double> lane = segments > 0 ? segmentCosts(spec, job, segments, balanced)
+        const std::vector<double> lane = segments > 0 ? segmentCosts(spec, job, segments, split)
                                                       : laneCosts(spec, job, lanes);
         std::vector<double> warp(lane.size() / kWarp, 0.0);
         for (size_t i = 0; i < warp.size(); ++i)

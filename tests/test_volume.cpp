@@ -2,6 +2,7 @@
 // conversion, and every kind of bad input (each with its own message, no crash, no output).
 #include "cli/scene.h"
 #include "march/render.h"
+#include "march/split_host.h"
 #include "mesh/mesh.h"
 #include "test_util.h"
 #include "volume/volume.h"
@@ -553,30 +554,6 @@ TEST_F(Volume, ReadingAheadTakesTheSameSamples)
     EXPECT_GT(lit, 2 * 8 * 24 / 2) << "most rays cross the cloud and send shadow rays";
 }
 
-/// The split strategy's lanes on one thread (render_cuda.cu's SplitLanes on the device): lane
-/// `lane` of G reads every lane's first-pass chunks, as the group does together, marches its
-/// range and leaves its part's result in `part` for joinSplit.
-template <int G>
-struct SplitOnOneThread : AllLights {
-    static constexpr bool kSplitsRay = true;
-    int lane = 0;
-    SplitLane* part = nullptr;
-    template <class Along>
-    SplitRange split(const Along& along, const SceneView& s, float t0, float dt, float u,
-                     int n) const
-    {
-        SplitChunk chunks[G * kSplitChunksPerLane];
-        for (int k = 0; k < G; ++k)
-            readSplitChunks(along, t0, dt, u, n, s.march.minDensity, splitLitCost(s), k, G, chunks);
-        return planSplit(chunks, G, n, lane);
-    }
-    void joinLanes(Vec3& radiance, Vec3& transmittance, bool cut, uint64_t& primary,
-                   uint64_t& shadow) const
-    {
-        *part = SplitLane{radiance, transmittance, cut, primary, shadow};
-    }
-};
-
 /// A ray marched in parts over G lanes (the split strategy) takes the samples inline takes,
 /// primary and shadow, and its radiance and transmittance are inline's up to the order of the
 /// sums (relative 2e-6): the cloud grid, shadow rays toward two lights, skipping on and off,
@@ -608,8 +585,9 @@ TEST_F(Volume, SplitLanesTakeInlineSamples)
                         SplitLane parts[G];
                         uint64_t most = 0;
                         for (int lane = 0; lane < G; ++lane) {
-                            SplitOnOneThread<G> policy;
+                            SplitLaneOnHost policy;
                             policy.lane = lane;
+                            policy.lanes = G;
                             policy.part = &parts[lane];
                             const RaySample r = marchRay<A>(sampler, s, ray, key, policy);
                             most = std::max(most, r.shadowSamples);
