@@ -266,13 +266,16 @@ VDBM_HOSTDEV inline Vec3 lightArriving(const Density& density, const SceneView& 
 
 /// The `split` shadow strategy (CUDA, render_cuda.cu): the G lanes of a group share a pixel's
 /// primary ray by index ranges, cut where its lit samples' work is shared evenly. A first pass
-/// reads the march in kSplitChunks chunks of equal index length, kSplitChunks / G a lane, in
-/// order, and sums for each its cost, its lit samples' densities and where its first lit sample
+/// reads the march in G x kSplitChunksPerLane chunks of equal index length, each lane its own
+/// in order, and sums for each its cost, its lit samples' densities and where its first lit sample
 /// lies. Lane j then marches from a chunk's first lit sample (inline visits every lit sample, so
 /// from there it takes the samples inline takes) with the transmittance of the densities before
 /// it, to where lane j + 1 begins: shadow rays, cutoff and keys as inline. joinSplit adds the
 /// lanes' results up to the first lane that met the cutoff, whose transmittance the ray ends with.
-constexpr int kSplitChunksPerLane = 4;
+/// Eight chunks a lane: on the benchmark's cloud (vdbmarch_warp_model --split planned, 8 lanes)
+/// the modelled span at 480x270 1000/10 was 7,000 samples with 4, 6,100 with 8 and 5,800 with 16
+/// (inline 8,900): cuts between coarse chunks leave lanes unequal.
+constexpr int kSplitChunksPerLane = 8;
 
 /// One chunk of the split's first pass.
 struct SplitChunk {

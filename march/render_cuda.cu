@@ -315,7 +315,7 @@ __global__ void VDBM_LAUNCH_BOUNDS(G) renderKernel(const Field field, const Scen
         const auto& density = makeSampler<kernelReadAhead(G)>(field);
         PolicyFor<G, W, Lights> lights = lanePolicy<G, W, Lights>(lane, sharedReads);
         if constexpr (G > 1 && W == LaneWork::Split) {
-            // Raw words: shared memory takes no constructors. 12 KiB a block.
+            // Raw words: shared memory takes no constructors. 18 KiB a block.
             __shared__ uint4
                 chunkWords[(kBlock * kSplitChunksPerLane * sizeof(SplitChunk) + 15) / 16];
             __shared__ uint4 partWords[(kBlock * sizeof(SplitLane) + 15) / 16];
