@@ -136,50 +136,49 @@ enum class Split { Equal, Balanced, Planned };
 std::vector<double> segmentCosts(const DensitySpec& spec, const RenderJob& job, int lanes,
                                  Split split)
 {
-    return tiledCosts(spec, job, lanes,
-                      [&](const auto& density, const SceneView& view, int x, int y, double* lane) {
-                          const Ray ray = view.camera.ray(float(x) + 0.5f, float(y) + 0.5f,
-                                                          view.width, view.height);
-                          const uint32_t key = pixelKey(x, y, 0, view.march.seed);
-                          if (split == Split::Planned) {
-                              const RaySample whole =
-                                  marchRay<Attenuation::Incremental>(density, view, ray, key);
-                              for (int g = 0; g < lanes; ++g) {
-                                  SplitLaneOnHost policy;
-                                  policy.lane = g;
-                                  policy.lanes = lanes;
-                                  const RaySample r = marchRay<Attenuation::Incremental>(
-                                      density, view, ray, key, policy);
-                                  lane[g] = double(whole.primarySamples) / lanes +
-                                            double(r.primarySamples + r.shadowSamples) + 1.0;
-                              }
-                              return;
-                          }
-                          const bool balanced = split == Split::Balanced;
-                          float t0 = kInf, t1 = -kInf;  // the marched span: its segments' hull
-                          forEachSegment(density, ray, 0.0f, kInf, [&](const Interval& seg) {
-                              t0 = std::min(t0, seg.t0);
-                              t1 = std::max(t1, seg.t0 + seg.length);
-                              return true;
-                          });
-                          if (!(t1 > t0)) return;
-                          std::vector<RecordingLights::Step> steps;
-                          RecordingLights rec;
-                          rec.steps = &steps;
-                          rec.origin = ray.origin;
-                          const RaySample r =
-                              marchRay<Attenuation::Incremental>(density, view, ray, key, rec);
-                          const double lit = double(steps.size());
-                          const double emptyShare = (double(r.primarySamples) - lit) / lanes;
-                          const double firstPass = double(r.primarySamples) / lanes;
-                          for (int g = 0; g < lanes; ++g) lane[g] = firstPass + emptyShare + 1.0;
-                          for (size_t k = 0; k < steps.size(); ++k) {
-                              const float f = balanced ? float(k) / float(steps.size())
-                                                       : (steps[k].t - t0) / (t1 - t0);
-                              const int g = std::min(lanes - 1, std::max(0, int(f * float(lanes))));
-                              lane[g] += 1.0 + steps[k].shadow;
-                          }
-                      });
+    return tiledCosts(
+        spec, job, lanes,
+        [&](const auto& density, const SceneView& view, int x, int y, double* lane) {
+            const Ray ray =
+                view.camera.ray(float(x) + 0.5f, float(y) + 0.5f, view.width, view.height);
+            const uint32_t key = pixelKey(x, y, 0, view.march.seed);
+            if (split == Split::Planned) {
+                const RaySample whole = marchRay<Attenuation::Incremental>(density, view, ray, key);
+                for (int g = 0; g < lanes; ++g) {
+                    SplitLaneOnHost policy;
+                    policy.lane = g;
+                    policy.lanes = lanes;
+                    const RaySample r =
+                        marchRay<Attenuation::Incremental>(density, view, ray, key, policy);
+                    lane[g] = double(whole.primarySamples) / lanes +
+                              double(r.primarySamples + r.shadowSamples) + 1.0;
+                }
+                return;
+            }
+            const bool balanced = split == Split::Balanced;
+            float t0 = kInf, t1 = -kInf;  // the marched span: its segments' hull
+            forEachSegment(density, ray, 0.0f, kInf, [&](const Interval& seg) {
+                t0 = std::min(t0, seg.t0);
+                t1 = std::max(t1, seg.t0 + seg.length);
+                return true;
+            });
+            if (!(t1 > t0)) return;
+            std::vector<RecordingLights::Step> steps;
+            RecordingLights rec;
+            rec.steps = &steps;
+            rec.origin = ray.origin;
+            const RaySample r = marchRay<Attenuation::Incremental>(density, view, ray, key, rec);
+            const double lit = double(steps.size());
+            const double emptyShare = (double(r.primarySamples) - lit) / lanes;
+            const double firstPass = double(r.primarySamples) / lanes;
+            for (int g = 0; g < lanes; ++g) lane[g] = firstPass + emptyShare + 1.0;
+            for (size_t k = 0; k < steps.size(); ++k) {
+                const float f =
+                    balanced ? float(k) / float(steps.size()) : (steps[k].t - t0) / (t1 - t0);
+                const int g = std::min(lanes - 1, std::max(0, int(f * float(lanes))));
+                lane[g] += 1.0 + steps[k].shadow;
+            }
+        });
 }
 
 /// Greedy list scheduling of `jobs` (in order) onto `slots` equal slots: the makespan.
@@ -318,8 +317,8 @@ int main(int argc, char** argv)
         RenderJob job = benchJob(w, h, lights);
         job.march.steps = steps;
         job.march.shadowSteps = shadow;
-        const std::vector<double> lane = segments > 0 ? segmentCosts(spec, job, segments, split)
-                                                      : laneCosts(spec, job, lanes);
+        const std::vector<double> lane =
+            segments > 0 ? segmentCosts(spec, job, segments, split) : laneCosts(spec, job, lanes);
         std::vector<double> warp(lane.size() / kWarp, 0.0);
         for (size_t i = 0; i < warp.size(); ++i)
             warp[i] = *std::max_element(lane.begin() + i * kWarp, lane.begin() + (i + 1) * kWarp);

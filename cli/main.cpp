@@ -253,9 +253,8 @@ int runRender(const RenderOptions& o)
         }
         // The flag's values are the strategies' names (checked by CLI11 below).
         ShadowStrategy strategy = ShadowStrategy::Auto;
-        for (ShadowStrategy s :
-             {ShadowStrategy::Inline, ShadowStrategy::PerLight, ShadowStrategy::PerStep,
-              ShadowStrategy::Split})
+        for (ShadowStrategy s : {ShadowStrategy::Inline, ShadowStrategy::PerLight,
+                                 ShadowStrategy::PerStep, ShadowStrategy::Split})
             if (o.shadowStrategy == strategyName(s)) strategy = s;
         stats = cuda ? renderCuda(scene.density, scene.job, image, strategy, progress)
                      : renderCpu(scene.density, scene.job, image, progress, o.threads);

@@ -191,14 +191,13 @@ struct StrategyCase {
     std::string name() const
     {
         std::string n = strategyName(strategy);
-        const bool lanes =
-            strategy == ShadowStrategy::PerStep || strategy == ShadowStrategy::Split;
+        const bool lanes = strategy == ShadowStrategy::PerStep || strategy == ShadowStrategy::Split;
         return lanes ? n + " " + std::to_string(stepLanes) : n;
     }
 };
-const StrategyCase kStrategies[] = {
-    {ShadowStrategy::Inline, 8},  {ShadowStrategy::PerLight, 8}, {ShadowStrategy::PerStep, 4},
-    {ShadowStrategy::PerStep, 8}, {ShadowStrategy::Split, 4},    {ShadowStrategy::Split, 8}};
+const StrategyCase kStrategies[] = {{ShadowStrategy::Inline, 8},  {ShadowStrategy::PerLight, 8},
+                                    {ShadowStrategy::PerStep, 4}, {ShadowStrategy::PerStep, 8},
+                                    {ShadowStrategy::Split, 4},   {ShadowStrategy::Split, 8}};
 
 /// The data/ cloud grid as a scene's density.
 DensitySpec cloudGridSpec()
@@ -361,12 +360,11 @@ TEST(Gpu, PerStepDealsEveryLitStepOnce)
                 job.march.cutoff = cutoff;
                 job.stepLanes = lanes;
                 job.stepSharedReads = shared;
-                expectStrategyMatchesCpu(spec, job, ShadowStrategy::PerStep,
-                                         "per-step " + std::to_string(lanes) + " lanes",
-                                         std::to_string(lanes) + " lanes" +
-                                             (shared ? ", " : " unshared, ") +
-                                             std::to_string(steps) + " steps, cutoff " +
-                                             std::to_string(cutoff));
+                expectStrategyMatchesCpu(
+                    spec, job, ShadowStrategy::PerStep,
+                    "per-step " + std::to_string(lanes) + " lanes",
+                    std::to_string(lanes) + " lanes" + (shared ? ", " : " unshared, ") +
+                        std::to_string(steps) + " steps, cutoff " + std::to_string(cutoff));
             }
     RenderJob job = parityJob();
     job.lights.clear();
@@ -402,11 +400,10 @@ TEST(Gpu, SplitLanesRenderWhatTheCpuDoes)
                 job.march.minDensity = steps == 9 ? 0.05f : 0.0f;
                 job.march.jitter = steps == 8;
                 job.stepLanes = lanes;
-                expectStrategyMatchesCpu(spec, job, ShadowStrategy::Split,
-                                         "split " + std::to_string(lanes) + " lanes",
-                                         std::to_string(lanes) + " lanes, " +
-                                             std::to_string(steps) + " steps, cutoff " +
-                                             std::to_string(cutoff));
+                expectStrategyMatchesCpu(
+                    spec, job, ShadowStrategy::Split, "split " + std::to_string(lanes) + " lanes",
+                    std::to_string(lanes) + " lanes, " + std::to_string(steps) + " steps, cutoff " +
+                        std::to_string(cutoff));
             }
     RenderJob job = parityJob();
     Image image;
@@ -464,13 +461,11 @@ TEST(Gpu, TimedWarpsChangeNothingAndCoverEveryWarp)
         ShadowStrategy strategy;
         int lanes;
     };
-    for (const Case& c : {Case{93, 51, ShadowStrategy::Inline, 1},
-                          Case{93, 51, ShadowStrategy::PerLight, 4},
-                          Case{93, 51, ShadowStrategy::PerStep, 8},
-                          Case{93, 51, ShadowStrategy::Split, 8},
-                          Case{1500, 800, ShadowStrategy::Inline, 1},
-                          Case{1500, 800, ShadowStrategy::PerStep, 4},
-                          Case{1500, 800, ShadowStrategy::Split, 4}}) {
+    for (const Case& c :
+         {Case{93, 51, ShadowStrategy::Inline, 1}, Case{93, 51, ShadowStrategy::PerLight, 4},
+          Case{93, 51, ShadowStrategy::PerStep, 8}, Case{93, 51, ShadowStrategy::Split, 8},
+          Case{1500, 800, ShadowStrategy::Inline, 1}, Case{1500, 800, ShadowStrategy::PerStep, 4},
+          Case{1500, 800, ShadowStrategy::Split, 4}}) {
         RenderJob job = parityJob();
         job.width = c.w, job.height = c.h;
         if (c.strategy == ShadowStrategy::PerStep || c.strategy == ShadowStrategy::Split)

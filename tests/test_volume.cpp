@@ -598,8 +598,8 @@ TEST_F(Volume, SplitLanesTakeInlineSamples)
                         EXPECT_EQ(ray.primary, inl.primarySamples) << "case " << c << " ray " << k;
                         EXPECT_EQ(ray.shadow, inl.shadowSamples) << "case " << c << " ray " << k;
                         EXPECT_TRUE(close(ray.radiance, inl.radiance))
-                            << "case " << c << " ray " << k << " G " << G << ": "
-                            << ray.radiance.x << " vs " << inl.radiance.x;
+                            << "case " << c << " ray " << k << " G " << G << ": " << ray.radiance.x
+                            << " vs " << inl.radiance.x;
                         EXPECT_TRUE(close(ray.transmittance, inl.transmittance))
                             << "case " << c << " ray " << k << " G " << G << ": "
                             << ray.transmittance.x << " vs " << inl.transmittance.x;
