@@ -345,39 +345,42 @@ VDBM_HOSTDEV inline void readSplitChunks(Along along, float t0, float dt, float 
     }
 }
 
-/// Where lane j of G begins, from the first pass's chunks: lane 0 at index 0; lane j > 0 at the
-/// first lit sample of the first chunk holding one whose middle lies past j / G of the total
-/// cost (n, after every lit density, if none does).
-VDBM_HOSTDEV inline SplitRange splitStart(const SplitChunk* chunks, int G, int n, int j)
+/// Lane `lane`'s range of G over a march of n steps, from the first pass's chunks. Lane 0 begins
+/// at index 0; lane j > 0 at the first lit sample of the first chunk holding one whose middle
+/// lies past j / G of the total cost (n, after every lit density, if none does). A lane ends
+/// where the next begins (the last at n). One walk over the chunks finds both ends: the next
+/// lane's chunk is never before this lane's.
+VDBM_HOSTDEV inline SplitRange planSplit(const SplitChunk* chunks, int G, int n, int lane)
 {
-    SplitRange r;
-    if (j == 0) return r;
     const int count = G * kSplitChunksPerLane;
     float total = 0.0f;
     for (int c = 0; c < count; ++c) total += chunks[c].cost;
-    const float target = total * float(j) / float(G);
+    const float begins = total * float(lane) / float(G);
+    const float ends = total * float(lane + 1) / float(G);
+    const bool last = lane + 1 == G;
+    SplitRange r;
+    r.from = lane == 0 ? 0 : n;
+    r.to = n;
+    bool started = lane == 0;
     float before = 0.0f;
     CompensatedSum rho;
     for (int c = 0; c < count; ++c) {
-        if (chunks[c].firstLit >= 0 && before + 0.5f * chunks[c].cost >= target) {
-            r.from = chunks[c].firstLit;
-            r.rhoBefore = rho.value();
-            return r;
+        const float middle = before + 0.5f * chunks[c].cost;
+        if (chunks[c].firstLit >= 0) {
+            if (!started && middle >= begins) {
+                r.from = chunks[c].firstLit;
+                r.rhoBefore = rho.value();
+                started = true;
+            }
+            if (!last && middle >= ends) {
+                r.to = chunks[c].firstLit;
+                return r;
+            }
         }
         before += chunks[c].cost;
         rho.add(chunks[c].rho);
     }
-    r.from = n;
-    r.rhoBefore = rho.value();
-    return r;
-}
-
-/// Lane `lane`'s range: from its start to the next lane's (n for the last).
-VDBM_HOSTDEV inline SplitRange planSplit(const SplitChunk* chunks, int G, int n, int lane)
-{
-    SplitRange r = splitStart(chunks, G, n, lane);
-    r.to = lane + 1 < G ? splitStart(chunks, G, n, lane + 1).from : n;
-    if (r.to < r.from) r.to = r.from;
+    if (!started) r.rhoBefore = rho.value();
     return r;
 }
 
@@ -390,11 +393,10 @@ VDBM_HOSTDEV inline int splitLanesCounted(const SplitLane* lanes, int G)
     return G;
 }
 
-/// The ray's result from its G lanes' parts: radiance and counts added over the lanes counted,
-/// the last one's transmittance.
-VDBM_HOSTDEV inline SplitLane joinSplit(const SplitLane* lanes, int G)
+/// The ray's result from the parts of its first `counted` lanes (splitLanesCounted): radiance
+/// and counts added, the last one's transmittance.
+VDBM_HOSTDEV inline SplitLane joinSplit(const SplitLane* lanes, int counted)
 {
-    const int counted = splitLanesCounted(lanes, G);
     SplitLane ray;
     for (int k = 0; k < counted; ++k) {
         ray.radiance += lanes[k].radiance;

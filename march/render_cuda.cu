@@ -170,8 +170,9 @@ struct SplitLanes : AllLights {
     {
         parts[lane] = SplitLane{radiance, transmittance, cut, primary, shadow};
         __syncwarp(mask);
-        const SplitLane ray = joinSplit(parts, G);
-        const bool counted = lane < splitLanesCounted(parts, G);
+        const int lanesCounted = splitLanesCounted(parts, G);
+        const SplitLane ray = joinSplit(parts, lanesCounted);
+        const bool counted = lane < lanesCounted;
         // Every lane has read the parts (and the chunks) before the next ray writes them.
         __syncwarp(mask);
         radiance = ray.radiance;

@@ -17,6 +17,7 @@
 #include <filesystem>
 #include <fstream>
 #include <random>
+#include <vector>
 #include <type_traits>
 
 namespace vdbm {
@@ -592,7 +593,7 @@ TEST_F(Volume, SplitLanesTakeInlineSamples)
                             const RaySample r = marchRay<A>(sampler, s, ray, key, policy);
                             most = std::max(most, r.shadowSamples);
                         }
-                        const SplitLane ray = joinSplit(parts, G);
+                        const SplitLane ray = joinSplit(parts, splitLanesCounted(parts, G));
                         ++compared;
                         cut += ray.cut;
                         EXPECT_EQ(ray.primary, inl.primarySamples) << "case " << c << " ray " << k;
@@ -618,6 +619,63 @@ TEST_F(Volume, SplitLanesTakeInlineSamples)
     EXPECT_GT(cut, 10) << "rays end at the cutoff";
     EXPECT_GT(long_, 40) << "rays with many lit samples";
     EXPECT_EQ(shared, long_) << "no lane marches more than half of a long ray's shadow rays";
+}
+
+/// planSplit's lanes tile the march: lane 0 from index 0, each lane to where the next begins,
+/// the last to n; lane j > 0 begins at the first lit sample of the first lit chunk whose middle
+/// lies past j / G of the cost (worked out here in double, chunk by chunk), with the lit
+/// densities of the chunks before it; n, with all of them, where no chunk qualifies.
+TEST(Split, PlanTilesTheMarchWhereTheCostIsShared)
+{
+    std::mt19937 rng(7);
+    std::uniform_real_distribution<float> cost(1.0f, 50.0f), rho(0.0f, 3.0f), coin(0.0f, 1.0f);
+    int begunLate = 0, empty = 0;
+    for (int trial = 0; trial < 400; ++trial) {
+        for (const int G : {4, 8}) {
+            const int count = G * kSplitChunksPerLane;
+            const int n = 1 + int(rng() % 3000);
+            const float litShare = trial % 10 == 0 ? 0.0f : coin(rng);
+            std::vector<SplitChunk> chunks(count);
+            for (int c = 0; c < count; ++c) {
+                const int a = splitChunkStart(c, count, n), b = splitChunkStart(c + 1, count, n);
+                chunks[c].cost = float(b - a);
+                if (b > a && coin(rng) < litShare) {
+                    chunks[c].firstLit = a + int(rng() % unsigned(b - a));
+                    chunks[c].cost += cost(rng);
+                    chunks[c].rho = rho(rng);
+                }
+            }
+            double total = 0.0;
+            for (const SplitChunk& c : chunks) total += c.cost;
+            int expectFrom = 0;
+            for (int lane = 0; lane < G; ++lane) {
+                const SplitRange r = planSplit(chunks.data(), G, n, lane);
+                double before = 0.0, rhoBefore = 0.0;
+                int from = lane == 0 ? 0 : n;
+                for (int c = 0; lane > 0 && c < count; ++c) {
+                    if (chunks[c].firstLit >= 0 &&
+                        before + 0.5 * chunks[c].cost >= total * lane / G) {
+                        from = chunks[c].firstLit;
+                        break;
+                    }
+                    before += chunks[c].cost;
+                    rhoBefore += chunks[c].rho;
+                }
+                ASSERT_EQ(r.from, expectFrom) << "trial " << trial << " G " << G << " lane " << lane;
+                ASSERT_EQ(r.from, from) << "trial " << trial << " G " << G << " lane " << lane;
+                EXPECT_NEAR(r.rhoBefore, rhoBefore, 1e-4 * (1.0 + rhoBefore));
+                ASSERT_LE(r.from, r.to);
+                if (lane + 1 == G) {
+                    EXPECT_EQ(r.to, n);
+                }
+                expectFrom = r.to;
+                begunLate += lane > 0 && r.from == n;
+                empty += r.from == r.to;
+            }
+        }
+    }
+    EXPECT_GT(begunLate, 40) << "marches with no lit chunk for the later lanes";
+    EXPECT_GT(empty, 40) << "lanes left nothing to march";
 }
 
 /// makeSampler<K> (what the CUDA render kernel asks for, render_cuda.cu, kernelReadAhead):
