@@ -17,8 +17,8 @@
 #include <filesystem>
 #include <fstream>
 #include <random>
-#include <vector>
 #include <type_traits>
+#include <vector>
 
 namespace vdbm {
 namespace {
@@ -661,7 +661,8 @@ TEST(Split, PlanTilesTheMarchWhereTheCostIsShared)
                     before += chunks[c].cost;
                     rhoBefore += chunks[c].rho;
                 }
-                ASSERT_EQ(r.from, expectFrom) << "trial " << trial << " G " << G << " lane " << lane;
+                ASSERT_EQ(r.from, expectFrom)
+                    << "trial " << trial << " G " << G << " lane " << lane;
                 ASSERT_EQ(r.from, from) << "trial " << trial << " G " << G << " lane " << lane;
                 EXPECT_NEAR(r.rhoBefore, rhoBefore, 1e-4 * (1.0 + rhoBefore));
                 ASSERT_LE(r.from, r.to);
