@@ -143,16 +143,19 @@ std::vector<double> segmentCosts(const DensitySpec& spec, const RenderJob& job, 
                 view.camera.ray(float(x) + 0.5f, float(y) + 0.5f, view.width, view.height);
             const uint32_t key = pixelKey(x, y, 0, view.march.seed);
             if (split == Split::Planned) {
-                const RaySample whole = marchRay<Attenuation::Incremental>(density, view, ray, key);
+                // The lanes' primary samples add up to the ray's (no cutoff here), which the
+                // first pass reads: 1/G of them a lane.
+                uint64_t primary = 0;
                 for (int g = 0; g < lanes; ++g) {
                     SplitLaneOnHost policy;
                     policy.lane = g;
                     policy.lanes = lanes;
                     const RaySample r =
                         marchRay<Attenuation::Incremental>(density, view, ray, key, policy);
-                    lane[g] = double(whole.primarySamples) / lanes +
-                              double(r.primarySamples + r.shadowSamples) + 1.0;
+                    lane[g] = double(r.primarySamples + r.shadowSamples) + 1.0;
+                    primary += r.primarySamples;
                 }
+                for (int g = 0; g < lanes; ++g) lane[g] += double(primary) / lanes;
                 return;
             }
             const bool balanced = split == Split::Balanced;
