@@ -14,8 +14,10 @@
 #include <filesystem>
 #include <fstream>
 #include <iostream>
+#include <new>
 #include <optional>
 #include <sstream>
+#include <stdexcept>
 
 namespace {
 
@@ -256,8 +258,19 @@ int runRender(const RenderOptions& o)
         for (ShadowStrategy s : {ShadowStrategy::Inline, ShadowStrategy::PerLight,
                                  ShadowStrategy::PerStep, ShadowStrategy::Split})
             if (o.shadowStrategy == strategyName(s)) strategy = s;
-        stats = cuda ? renderCuda(scene.density, scene.job, image, strategy, progress)
-                     : renderCpu(scene.density, scene.job, image, progress, o.threads);
+        try {
+            stats = cuda ? renderCuda(scene.density, scene.job, image, strategy, progress)
+                         : renderCpu(scene.density, scene.job, image, progress, o.threads);
+        } catch (const std::bad_alloc&) {
+            // A frame the host cannot hold: say how large it is rather than "std::bad_alloc".
+            const double gib = 16.0 * scene.job.width * scene.job.height / double(1u << 30);
+            char what[160];
+            std::snprintf(what, sizeof what,
+                          ": out of host memory rendering %dx%d (its RGBA floats alone take "
+                          "%.1f GiB)",
+                          scene.job.width, scene.job.height, gib);
+            throw std::runtime_error(o.input + what);
+        }
     }
     writeExr(o.output, image);
     if (!o.png.empty()) writePng(o.png, image, scene.exposure);

@@ -35,12 +35,13 @@ protected:
     }
     void TearDown() override { fs::remove_all(dir); }
 
-    /// Runs vdbmarch with `args`; returns its exit status, with stderr in `err`.
-    int run(const std::string& args)
+    /// Runs vdbmarch with `args`; returns its exit status, with stderr in `err`. `shell` goes
+    /// before the command in the same shell (a limit on the process, say).
+    int run(const std::string& args, const std::string& shell = "")
     {
         const fs::path errFile = dir / "stderr.txt";
-        const std::string cmd =
-            std::string(VDBMARCH_EXE) + " " + args + " 2>" + errFile.string() + " >/dev/null";
+        const std::string cmd = shell + std::string(VDBMARCH_EXE) + " " + args + " 2>" +
+                                errFile.string() + " >/dev/null";
         const int status = std::system(cmd.c_str());
         std::ifstream in(errFile);
         err.assign(std::istreambuf_iterator<char>(in), {});
@@ -150,6 +151,32 @@ TEST_F(Cli, MissingSceneAndBadFlagsFail)
         << err;
     EXPECT_TRUE(fs::exists(exr));
     fs::remove(exr);
+}
+
+/// A frame the host cannot hold fails naming the scene and the frame's size, not with
+/// "std::bad_alloc", and writes nothing. The process's address space is capped (ulimit -v,
+/// 3 GB) so that what fails does not depend on the machine's memory; a small frame renders
+/// under the same cap.
+TEST_F(Cli, FrameTooLargeForHostMemoryFailsNamingItsSize)
+{
+    const fs::path exr = dir / "out.exr";
+    const std::string cap = "ulimit -v 3000000; ";
+    EXPECT_NE(run("render " + data("scenes/cloud.json") + " -o " + exr.string() +
+                      " --res 30000x20000 --backend cpu",
+                  cap),
+              0);
+    EXPECT_NE(err.find("cloud.json: out of host memory rendering 30000x20000 (its RGBA floats "
+                       "alone take 8.9 GiB)"),
+              std::string::npos)
+        << err;
+    EXPECT_EQ(std::count(err.begin(), err.end(), '\n'), 1) << err;
+    EXPECT_EQ(leftovers(), "");
+    EXPECT_EQ(run("render " + data("scenes/cloud.json") + " -o " + exr.string() +
+                      " --res 8x8 --backend cpu -q",
+                  cap),
+              0)
+        << err;
+    EXPECT_TRUE(fs::exists(exr));
 }
 
 /// Every estimator renders from the command line and says which ran in its statistics.
