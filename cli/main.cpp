@@ -263,7 +263,8 @@ int runRender(const RenderOptions& o)
                          : renderCpu(scene.density, scene.job, image, progress, o.threads);
         } catch (const std::bad_alloc&) {
             // A frame the host cannot hold: say how large it is rather than "std::bad_alloc".
-            const double gib = 16.0 * scene.job.width * scene.job.height / double(1u << 30);
+            const double bytes = double(4 * sizeof(float)) * scene.job.width * scene.job.height;
+            const double gib = bytes / double(1u << 30);
             char what[160];
             std::snprintf(what, sizeof what,
                           ": out of host memory rendering %dx%d (its RGBA floats alone take "
