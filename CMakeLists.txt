@@ -42,8 +42,10 @@ if(VDBMARCH_CUDA)
   find_package(CUDAToolkit REQUIRED)
 endif()
 
-add_subdirectory(density)
+# Floors, lowest first: core < mesh < density < march, volume < cli, bench, tests.
+add_subdirectory(core)
 add_subdirectory(mesh)
+add_subdirectory(density)
 add_subdirectory(march)
 add_subdirectory(volume)
 add_subdirectory(cli)

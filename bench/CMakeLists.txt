@@ -1,9 +1,6 @@
-# Benchmark drivers: no OpenImageIO, so they can be carried to the GPU machine.
-if(VDBMARCH_CUDA)
-  add_executable(vdbmarch_bench render_bench.cpp copy_gpu.cu)
-else()
-  add_executable(vdbmarch_bench render_bench.cpp copy_gpu_stub.cpp)
-endif()
+# Benchmark drivers. None links the command line's libraries, so each runs wherever the built
+# libraries do.
+add_executable(vdbmarch_bench render_bench.cpp)
 target_link_libraries(vdbmarch_bench PRIVATE vdbmarch_march vdbmarch_volume)
 
 if(VDBMARCH_CUDA)
@@ -23,7 +20,3 @@ if(benchmark_FOUND)
   add_executable(vdbmarch_gbench attenuation_gbench.cpp)
   target_link_libraries(vdbmarch_gbench PRIVATE vdbmarch_march benchmark::benchmark_main)
 endif()
-
-# The warp model (bench/NOTES.md): SIMT, block and drain losses estimated from the CPU's rays.
-add_executable(vdbmarch_warp_model warp_model.cpp)
-target_link_libraries(vdbmarch_warp_model PRIVATE vdbmarch_march vdbmarch_volume)

@@ -1,6 +1,5 @@
-// The render benchmark's scene (bench/render_bench.cpp), shared with the warp model
-// (bench/warp_model.cpp) so that both look at the same rays: the data/ cloud seen from the
-// front, sigma_t 14.4, lights around it, and the procedural cloud.
+// The render benchmark's scene (bench/render_bench.cpp): the data/ cloud seen from the front,
+// sigma_t 14.4, lights around it, and the procedural cloud.
 #pragma once
 
 #include "march/render.h"

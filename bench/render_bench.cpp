@@ -4,7 +4,7 @@
 //
 //   vdbmarch_bench OUTDIR [--quick] [--no-cpu] [--grid FILE] [--max-seconds S]
 //                         [--gpu-row-seconds S] [--cpu-row-seconds S] [--estimators]
-//                         [--skip-table] [--copy-table] [--warp-table]
+//                         [--skip-table]
 //
 // --estimators runs the estimator table instead (estimators.md/.csv): every estimator at
 // several costs on the grid and the procedural cloud (grey medium, one light), with its time
@@ -13,19 +13,8 @@
 //
 // --skip-table runs the skipping table instead (skipping.md/.csv): grid frames with and
 // without empty-space skipping (same images), on the GPU when there is one.
-//
-// --copy-table runs the copy table instead (copy.md/.csv): a frame's copy back through the
-// CUDA backend's page-locked stage with pieces of 16 B to 8 MiB at least, against a plain copy.
-//
-// --warp-table runs the warp table instead (warps.md/.csv, and the small frames' warps in
-// warps-small.csv):
-// every warp of a frame timed on the device (start, end, SM, samples), summarized as how full
-// the SMs stayed over the kernels' span and how long the last warps ran, at 480x270 and
-// 1920x1080, and the seed case (480x360), inline against split 8 and 4 and per-step 4 and 8
-// (and 8 without shared reads) where one light's shadow rays are the work.
+
 #include "bench/bench_scene.h"
-#include "bench/copy_gpu.h"
-#include "bench/warp_stats.h"
 #include "march/render.h"
 #include "volume/volume.h"
 
@@ -69,8 +58,7 @@ std::string fmt(const char* f, double v)
     return b;
 }
 
-/// A CSV field: quoted (RFC 4180) where it holds a comma, a quote or a line break. Notes such
-/// as "no lights, specialized" were written bare before 2026-12-16 and split into two columns.
+/// A CSV field: quoted (RFC 4180) where it holds a comma, a quote or a line break.
 std::string csvField(const std::string& v)
 {
     if (v.find_first_of(",\"\n") == std::string::npos) return v;
@@ -160,8 +148,8 @@ int skipTable(const std::string& outDir, const LoadedGrid& grid, bool quick)
     md << "# Empty-space skipping: time with and without\n\n" << date << ", "
        << backendName(dev)
        << ", the data/ cloud grid (" << grid.grid()->tree().nodeCount(0) << " leaves, "
-       << grid.brickTable.brickCount << " bricks, "
-       << fmt("%.1f", double(grid.brickValues.size()) * sizeof(float) / (1 << 20))
+       << grid.tables.bricks.brickCount << " bricks, "
+       << fmt("%.1f", double(grid.tables.brickValues.size()) * sizeof(float) / (1 << 20))
        << " MiB). Written by `vdbmarch_bench OUTDIR --skip-table` "
           "(bench/render_bench.cpp). ms: best of 3 (kernels and the copy back), the settings "
           "taken in turns after a warm-up; samples: density look-ups, primary + shadow; max "
@@ -219,203 +207,12 @@ int skipTable(const std::string& outDir, const LoadedGrid& grid, bool quick)
     return writeTable(outDir, "skipping", md.str(), csv.str());
 }
 
-/// The copy table (see the top of the file): a frame's copy back through the CUDA backend's
-/// page-locked stage with pieces of several least sizes, against one plain copy into pageable
-/// memory, at the benchmark's frame sizes.
-int copyTable(const std::string& outDir)
-{
-    const CudaDevice dev = probeCuda();
-    if (!dev.available) {
-        std::fprintf(stderr, "vdbmarch_bench: --copy-table needs a CUDA device: %s\n",
-                     dev.reason.c_str());
-        return 1;
-    }
-    const size_t minPieces[] = {16, size_t(256) << 10, size_t(512) << 10, size_t(1) << 20,
-                                size_t(2) << 20, size_t(4) << 20, size_t(8) << 20};
-    std::ostringstream md, csv;
-    md << "# Copy back: pieces through the page-locked stage\n\n"
-       << utcNow() << ", GPU: " << dev.name
-       << ". Written by `vdbmarch_bench OUTDIR --copy-table` (bench/render_bench.cpp). ms: best "
-          "of seven copies of a frame (16 bytes a pixel) from device memory into a pageable "
-          "vector, each after 2 ms idle; `plain`: one cudaMemcpy (best of five, no idle); the "
-          "other columns: copyFrameToHost with pieces of at least that many bytes (16 B: four "
-          "pieces whatever the size).\n\n"
-       << "| frame | MB | plain |";
-    csv << "frame,bytes,plain_ms";
-    for (size_t m : minPieces) {
-        const std::string name = m < 1024 ? std::to_string(m) + " B"
-                                 : m < (1 << 20) ? std::to_string(m >> 10) + " KiB"
-                                                 : std::to_string(m >> 20) + " MiB";
-        md << " " << name << " |";
-        csv << ",min_" << m << "_ms";
-    }
-    md << "\n| --- | --- | --- |";
-    for (size_t i = 0; i < std::size(minPieces); ++i) md << " --- |";
-    md << "\n";
-    csv << "\n";
-    for (auto [w, h] : {std::pair{480, 270}, std::pair{480, 360}, std::pair{1920, 1080}}) {
-        const size_t bytes = size_t(w) * h * 16;
-        const CopyBackRate plain = measureCopyBack(bytes);
-        const double plainMs = plain.pageableGBs > 0 ? double(bytes) / plain.pageableGBs / 1e6 : -1.0;
-        md << "| " << w << "x" << h << " | " << fmt("%.2f", double(bytes) / 1e6) << " | "
-           << fmt("%.3f", plainMs) << " |";
-        csv << w << "x" << h << ',' << bytes << ',' << plainMs;
-        for (size_t m : minPieces) {
-            const double ms = timeStagedCopy(bytes, m);
-            md << " " << fmt("%.3f", ms) << " |";
-            csv << ',' << ms;
-        }
-        md << "\n";
-        csv << "\n";
-    }
-    return writeTable(outDir, "copy", md.str(), csv.str());
-}
-
-/// A row's strategy as the tables print it: `inline`, `per-light`, `per-step 8`, `per-step 8
-/// unshared` (its lanes do not share the primary ray's reads), `split 8`.
-std::string strategyLabel(ShadowStrategy strategy, int stepLanes, bool sharedReads = true)
+/// A row's strategy as the tables print it: `inline`, `per-light`, `per-step 8`.
+std::string strategyLabel(ShadowStrategy strategy, int stepLanes)
 {
     std::string label = strategyName(strategy);
-    if (strategy == ShadowStrategy::PerStep)
-        label += " " + std::to_string(stepLanes) + (sharedReads ? "" : " unshared");
-    if (strategy == ShadowStrategy::Split) label += " " + std::to_string(stepLanes);
+    if (strategy == ShadowStrategy::PerStep) label += " " + std::to_string(stepLanes);
     return label;
-}
-
-/// The warp table (see the top of the file): where a frame's kernel time goes, from every warp
-/// timed on the device (renderCuda's warps), at both benchmark sizes. The rows of frames up to
-/// 480x360 also write their warps, one a line, to OUTDIR/warps-small.csv (one file: the device
-/// tool returns a handful of files; 1920x1080 rows would add 2-3 MB each).
-int warpTable(const std::string& outDir, const DensitySpec& grid, const DensitySpec& proc)
-{
-    const CudaDevice dev = probeCuda();
-    if (!dev.available) {
-        std::fprintf(stderr, "vdbmarch_bench: --warp-table needs a CUDA device: %s\n",
-                     dev.reason.c_str());
-        return 1;
-    }
-    std::ofstream perWarp(outDir + "/warps-small.csv");
-    perWarp << "field,resolution,steps,shadow_steps,lights,strategy,warp,sm,start_ns,end_ns,"
-               "cycles,samples,busiest_lane\n";
-    struct Config {
-        bool grid;
-        int w, h, steps, shadow, lights;
-        ShadowStrategy strategy;
-        int stepLanes = 8;
-        bool sharedReads = true;
-    };
-    std::vector<Config> configs;
-    // First, so that a run cut short still has them: the small one-light frames whose time is
-    // one lane's chain of samples (run 16), inline against split 8 and 4 (the newest), per-step
-    // 4 and 8, and 8 without shared reads.
-    for (auto [w, h, steps, shadow] : {std::array{480, 270, 1000, 10}, std::array{480, 270, 100, 100},
-                                       std::array{480, 360, 10000, 10}}) {
-        configs.push_back({true, w, h, steps, shadow, 1, ShadowStrategy::Inline});
-        for (int lanes : {8, 4})
-            configs.push_back({true, w, h, steps, shadow, 1, ShadowStrategy::Split, lanes});
-        for (int lanes : {4, 8})
-            configs.push_back({true, w, h, steps, shadow, 1, ShadowStrategy::PerStep, lanes});
-        configs.push_back({true, w, h, steps, shadow, 1, ShadowStrategy::PerStep, 8, false});
-    }
-    configs.push_back({true, 480, 270, 100, 10, 4, ShadowStrategy::PerStep, 8});
-    configs.push_back({true, 480, 270, 100, 10, 4, ShadowStrategy::Split, 8});
-    configs.push_back({true, 1920, 1080, 1000, 10, 1, ShadowStrategy::Split, 8});
-    for (auto [w, h] : {std::pair{480, 270}, std::pair{1920, 1080}})
-        for (auto [steps, shadow] : {std::pair{10, 0}, std::pair{1000, 0}, std::pair{100, 10},
-                                     std::pair{1000, 10}, std::pair{100, 100}})
-            if (w > 480 || !((steps == 1000 && shadow == 10) || (steps == 100 && shadow == 100)))
-                configs.push_back({true, w, h, steps, shadow, 1, ShadowStrategy::Inline});
-    configs.push_back({true, 480, 270, 100, 10, 4, ShadowStrategy::PerLight});
-    configs.push_back({true, 480, 270, 100, 10, 4, ShadowStrategy::Inline});
-    configs.push_back({false, 480, 270, 1000, 10, 1, ShadowStrategy::Inline});
-    configs.push_back({false, 1920, 1080, 1000, 10, 1, ShadowStrategy::Inline});
-
-    std::ostringstream md, csv;
-    md << "# Timed warps: where the kernels' time goes\n\n"
-       << utcNow() << ", GPU: " << dev.name << " (" << dev.multiprocessors
-       << " SMs). Written by `vdbmarch_bench OUTDIR --warp-table` (bench/render_bench.cpp, "
-          "summary by bench/warp_stats.h). Each warp stores the device's global timer and its "
-          "SM's clock at its start and end. kernel ms: CUDA events around the kernels, untimed "
-          "render / timed render (best of three each, after a warm-up); span: first warp's "
-          "start to last warp's end; resident: warps an SM held, most at once and on average "
-          "over the span; fill: average over most; last start, 50/90/99% ended: when, as a "
-          "share of the span; warp us: median / 90th percentile / longest; longest: its share "
-          "of the span / when it started; fit: a warp's ns = fixed + per sample x its busiest "
-          "lane's samples; GHz: SM cycles over ns.\n\n"
-       << "| field | res | steps | shadow | lights | strategy | kernel ms untimed / timed | "
-          "span ms | warps | resident most / mean | fill | last start | ended 50/90/99% | "
-          "warp us median / p90 / longest | longest share / start | fit fixed us + ns/sample "
-          "| GHz |\n"
-       << "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- "
-          "| --- | --- | --- |\n";
-    csv << "field,resolution,steps,shadow_steps,lights,strategy,kernel_ms_untimed,"
-           "kernel_ms_timed,span_ms,warps,sms,most_resident,mean_resident,fill,last_start,"
-           "ended50,ended90,ended99,median_us,p90_us,longest_us,longest_share,longest_start,"
-           "fit_fixed_us,fit_ns_per_sample,ghz,density_samples\n";
-    for (const Config& c : configs) {
-        const DensitySpec& spec = c.grid ? grid : proc;
-        RenderJob job = benchJob(c.w, c.h, c.lights);
-        job.march.steps = c.steps;
-        job.march.shadowSteps = c.shadow;
-        job.stepLanes = c.stepLanes;
-        job.stepSharedReads = c.sharedReads;
-        Image image;
-        renderCuda(spec, job, image, c.strategy);  // warm-up
-        RenderStats untimed, timed;
-        std::vector<WarpTime> warps, best;
-        for (int rep = 0; rep < 3; ++rep) {
-            const RenderStats u = renderCuda(spec, job, image, c.strategy);
-            if (rep == 0 || u.kernelSeconds < untimed.kernelSeconds) untimed = u;
-            const RenderStats t = renderCuda(spec, job, image, c.strategy, {}, &warps);
-            if (rep == 0 || t.kernelSeconds < timed.kernelSeconds) timed = t, best.swap(warps);
-        }
-        const WarpSummary s = summarizeWarps(best);
-        const std::string field = c.grid ? "grid" : "procedural";
-        const std::string res = std::to_string(c.w) + "x" + std::to_string(c.h);
-        const std::string strategy = strategyLabel(c.strategy, c.stepLanes, c.sharedReads);
-        md << "| " << field << " | " << res << " | " << c.steps << " | " << c.shadow << " | "
-           << c.lights << " | " << strategy << " | " << fmt("%.3f", untimed.kernelSeconds * 1e3)
-           << " / " << fmt("%.3f", timed.kernelSeconds * 1e3) << " | "
-           << fmt("%.3f", s.spanNs * 1e-6) << " | " << s.warps << " | " << s.mostResident << " / "
-           << fmt("%.1f", s.meanResident) << " | " << fmt("%.2f", s.fill) << " | "
-           << fmt("%.2f", s.lastStartAt) << " | " << fmt("%.2f", s.endedAt50) << " / "
-           << fmt("%.2f", s.endedAt90) << " / " << fmt("%.2f", s.endedAt99) << " | "
-           << fmt("%.1f", s.medianNs * 1e-3) << " / " << fmt("%.1f", s.p90Ns * 1e-3) << " / "
-           << fmt("%.1f", s.longestNs * 1e-3) << " | " << fmt("%.2f", s.longestShare) << " / "
-           << fmt("%.3f", s.longestStartAt) << " | " << fmt("%.2f", s.fixedNs * 1e-3) << " + "
-           << fmt("%.2f", s.perSampleNs) << " | " << fmt("%.2f", s.cyclesPerNs) << " |\n";
-        csv << field << ',' << res << ',' << c.steps << ',' << c.shadow << ',' << c.lights << ','
-            << strategy << ',' << untimed.kernelSeconds * 1e3 << ',' << timed.kernelSeconds * 1e3
-            << ',' << s.spanNs * 1e-6 << ',' << s.warps << ',' << s.sms << ',' << s.mostResident
-            << ',' << s.meanResident << ',' << s.fill << ',' << s.lastStartAt << ','
-            << s.endedAt50 << ',' << s.endedAt90 << ',' << s.endedAt99 << ','
-            << s.medianNs * 1e-3 << ',' << s.p90Ns * 1e-3 << ',' << s.longestNs * 1e-3 << ','
-            << s.longestShare << ',' << s.longestStartAt << ',' << s.fixedNs * 1e-3 << ','
-            << s.perSampleNs << ',' << s.cyclesPerNs << ',' << timed.densitySamples << '\n';
-        // Small frames' warps themselves, times from the first warp's start.
-        if (c.w * c.h <= 480 * 360) {
-            const uint64_t t0 = s.firstStartNs;
-            for (size_t i = 0; i < best.size(); ++i) {
-                const WarpTime& w = best[i];
-                if (!timedWarp(w)) continue;
-                perWarp << field << ',' << res << ',' << c.steps << ',' << c.shadow << ','
-                        << c.lights << ',' << strategy << ',' << i << ',' << w.sm << ','
-                        << w.startNs - t0 << ',' << w.endNs - t0 << ',' << w.cycles << ','
-                        << w.samples << ',' << w.busiestLane << '\n';
-            }
-        }
-        std::fprintf(stderr,
-                     "%-10s %-9s steps %5d shadow %3d lights %d %-9s kernels %.3f / %.3f ms, "
-                     "fill %.2f, 90%% ended at %.2f, longest warp %.0f us\n",
-                     field.c_str(), res.c_str(), c.steps, c.shadow, c.lights, strategy.c_str(),
-                     untimed.kernelSeconds * 1e3, timed.kernelSeconds * 1e3, s.fill, s.endedAt90,
-                     s.longestNs * 1e-3);
-    }
-    if (!perWarp) {
-        std::fprintf(stderr, "vdbmarch_bench: cannot write %s/warps-small.csv\n", outDir.c_str());
-        return 1;
-    }
-    return writeTable(outDir, "warps", md.str(), csv.str());
 }
 
 /// The estimator table (see the top of the file).
@@ -492,7 +289,7 @@ int main(int argc, char** argv)
 {
     const char* usage = "usage: vdbmarch_bench OUTDIR [--quick] [--no-cpu] [--grid FILE] "
                         "[--max-seconds S] [--gpu-row-seconds S] [--cpu-row-seconds S] "
-                        "[--estimators] [--skip-table] [--copy-table] [--warp-table]\n";
+                        "[--estimators] [--skip-table]\n";
     if (argc >= 2 && (!std::strcmp(argv[1], "--help") || !std::strcmp(argv[1], "-h"))) {
         std::fputs(usage, stdout);
         return 0;
@@ -503,8 +300,7 @@ int main(int argc, char** argv)
         return 2;
     }
     const std::string outDir = argv[1];
-    bool quick = false, cpu = true, estimators = false, skipping = false, copying = false,
-         timingWarps = false;
+    bool quick = false, cpu = true, estimators = false, skipping = false;
     double maxSeconds = 420.0, gpuRowSeconds = 0.0, cpuRowSeconds = 0.0;
     std::string gridPath = "data/grids/cloud.vdb";
     for (int i = 2; i < argc; ++i) {
@@ -514,10 +310,6 @@ int main(int argc, char** argv)
             estimators = true;
         else if (!std::strcmp(argv[i], "--skip-table"))
             skipping = true;
-        else if (!std::strcmp(argv[i], "--copy-table"))
-            copying = true;
-        else if (!std::strcmp(argv[i], "--warp-table"))
-            timingWarps = true;
         else if (!std::strcmp(argv[i], "--no-cpu"))
             cpu = false;
         else if (!std::strcmp(argv[i], "--grid") && i + 1 < argc)
@@ -549,7 +341,6 @@ int main(int argc, char** argv)
         return 1;
     }
     // The copy table needs no grid.
-    if (copying) return copyTable(outDir);
     const auto benchStart = std::chrono::steady_clock::now();
     const CudaDevice dev = probeCuda();
     if (!dev.available)
@@ -569,13 +360,9 @@ int main(int argc, char** argv)
     const DensitySpec proc = proceduralCloud();
     if (estimators) return estimatorTable(outDir, gridSpec, proc, quick);
     if (skipping) return skipTable(outDir, *grid, quick);
-    if (timingWarps) return warpTable(outDir, gridSpec, proc);
 
     // The sweep's header: the device's copy rates (the other tables do not use them).
     const double bandwidth = dev.available ? measureCudaBandwidth() : 0.0;
-    // What a 1920x1080 frame's copy back (16 bytes a pixel) can take, into each kind of memory.
-    const CopyBackRate copyBack =
-        dev.available ? measureCopyBack(size_t(1920) * 1080 * 16) : CopyBackRate{};
     const int cores = int(std::thread::hardware_concurrency());
 
     struct Res {
@@ -603,11 +390,6 @@ int main(int argc, char** argv)
         md << "# Render benchmark\n\n"
            << date << ", GPU: " << (dev.available ? dev.name : "none (" + dev.reason + ")")
            << (bandwidth > 0 ? ", device-to-device copy " + fmt("%.0f", bandwidth) + " GB/s" : "")
-           << (copyBack.pageableGBs > 0
-                   ? ", a 1920x1080 frame's copy to the host " +
-                         fmt("%.1f", copyBack.pageableGBs) + " GB/s into pageable memory, " +
-                         fmt("%.1f", copyBack.pinnedGBs) + " GB/s into pinned memory"
-                   : "")
            << ", CPU: " << cores
            << " threads. Written by `vdbmarch_bench` (bench/render_bench.cpp). GPU ms: kernels "
               "and the copy back, after a warm-up render at 1/16 of the pixels (best of three under "
@@ -647,12 +429,11 @@ int main(int argc, char** argv)
     };
 
     auto run = [&](const std::string& fieldName, const DensitySpec& spec, Res r, int steps,
-                   int shadow, int lights, ShadowStrategy strategy, bool specialize,
+                   int shadow, int lights, ShadowStrategy strategy,
                    const std::string& note) {
         RenderJob job = benchJob(r.w, r.h, lights);
         job.march.steps = steps;
         job.march.shadowSteps = shadow;
-        job.specializeKernels = specialize;
         Row row{fieldName,
                 std::to_string(r.w) + "x" + std::to_string(r.h),
                 strategyLabel(strategy, job.stepLanes),
@@ -707,9 +488,8 @@ int main(int argc, char** argv)
                 probeSamples = double(probe.densitySamples) * scaleUp(4);
             } else {
                 job.width = r.w, job.height = r.h;
-                // Renders under half a second: the best of three. (Run 4 timed one render per
-                // row: its 1920x1080 1000-step frame without lights took 31.7 ms, the skip
-                // table's best of three of the same frame on another H100 15.2 ms.)
+                // Renders under half a second: the best of three (one render alone varies by
+                // up to 2x).
                 RenderStats s = renderCuda(spec, job, image, strategy);
                 for (int rep = 1; rep < 3 && s.seconds < 0.5; ++rep) {
                     const RenderStats again = renderCuda(spec, job, image, strategy);
@@ -726,11 +506,10 @@ int main(int argc, char** argv)
                 row.occupancy = s.occupancy;
             }
         }
-        if (cpu && strategy == ShadowStrategy::Inline && specialize) {
+        if (cpu && strategy == ShadowStrategy::Inline) {
             // The GPU's sample count over the CPU's slowest rate yet bounds a long CPU render
             // without a probe; otherwise a probe at 1/256 of the pixels predicts it.
             double& rate = cpuRate[fieldName];
-            // (A CPU probe of a row the GPU skipped took 65 s on an H200 host on 2026-12-16.)
             const double samples = row.samples ? double(row.samples) : probeSamples;
             double predicted = samples > 0 && rate > 0 ? samples / rate : 0.0;
             if (predicted < 3 * cpuMaxRun) {
@@ -767,25 +546,15 @@ int main(int argc, char** argv)
         const std::string name = field == 0 ? "grid" : "procedural";
         const DensitySpec& spec = field == 0 ? gridSpec : proc;
         // The seed paper's worst case: 480x360, 10000 primary steps, 10-step shadows, one light.
-        run(name, spec, Res{480, 360}, 10000, 10, 1, ShadowStrategy::Inline, true,
-            "seed-paper worst case");
-        run(name, spec, Res{480, 360}, 10000, 10, 1, ShadowStrategy::PerStep, true,
-            "seed-paper worst case");
-        if (field == 0)
-            run(name, spec, Res{480, 360}, 10000, 10, 1, ShadowStrategy::Split, true,
-                "seed-paper worst case");
-        // What specialization buys: the same image from one generic kernel.
-        run(name, spec, Res{1920, 1080}, 1000, 0, 0, ShadowStrategy::Inline, true,
-            "no lights, specialized");
-        run(name, spec, Res{1920, 1080}, 1000, 0, 0, ShadowStrategy::Inline, false,
-            "no lights, generic kernel");
+        for (ShadowStrategy st : {ShadowStrategy::Inline, ShadowStrategy::PerStep})
+            run(name, spec, Res{480, 360}, 10000, 10, 1, st, "seed-paper worst case");
+        run(name, spec, Res{1920, 1080}, 1000, 0, 0, ShadowStrategy::Inline, "no lights");
     }
     // Shadow strategies over 1, 2, 4, 8, 32 lights.
     for (int lights : {1, 2, 4, 8, 32})
         for (ShadowStrategy st : {ShadowStrategy::Inline, ShadowStrategy::PerLight})
             if (lights > 1 || st == ShadowStrategy::Inline)
-                run("grid", gridSpec, Res{1920, 1080}, 100, 10, lights, st, true,
-                    "strategy sweep");
+                run("grid", gridSpec, Res{1920, 1080}, 100, 10, lights, st, "strategy sweep");
     const std::vector<Res> resolutions =
         quick ? std::vector<Res>{{480, 270}} : std::vector<Res>{{480, 270}, {1920, 1080}};
     const std::vector<int> stepsList =
@@ -799,19 +568,12 @@ int main(int argc, char** argv)
                     for (int lights : {1, 4, 32}) {
                         if (shadow == 0 && lights > 1)
                             continue;  // no shadow work: lights only add phase terms
-                        run(name, spec, r, steps, shadow, lights, ShadowStrategy::Inline, true, "");
+                        run(name, spec, r, steps, shadow, lights, ShadowStrategy::Inline, "");
                         if (lights > 1 && shadow > 0)
-                            run(name, spec, r, steps, shadow, lights, ShadowStrategy::PerLight,
-                                true, "");
-                        // Per-step and, for the grid, split (8 lanes) where the pixels alone
-                        // leave the device idle.
-                        if (shadow > 0 && r.w * r.h <= 480 * 270) {
-                            run(name, spec, r, steps, shadow, lights, ShadowStrategy::PerStep,
-                                true, "");
-                            if (field == 0)
-                                run(name, spec, r, steps, shadow, lights, ShadowStrategy::Split,
-                                    true, "");
-                        }
+                            run(name, spec, r, steps, shadow, lights, ShadowStrategy::PerLight, "");
+                        // Per-step where the pixels alone leave the device idle.
+                        if (shadow > 0 && r.w * r.h <= 480 * 270)
+                            run(name, spec, r, steps, shadow, lights, ShadowStrategy::PerStep, "");
                     }
     }
 

@@ -255,9 +255,7 @@ int runRender(const RenderOptions& o)
         }
         // The flag's values are the strategies' names (checked by CLI11 below).
         ShadowStrategy strategy = ShadowStrategy::Auto;
-        for (ShadowStrategy s : {ShadowStrategy::Inline, ShadowStrategy::PerLight,
-                                 ShadowStrategy::PerStep, ShadowStrategy::Split})
-            if (o.shadowStrategy == strategyName(s)) strategy = s;
+        valueIn(kShadowStrategyNames, o.shadowStrategy, strategy);
         try {
             stats = cuda ? renderCuda(scene.density, scene.job, image, strategy, progress)
                          : renderCpu(scene.density, scene.job, image, progress, o.threads);
@@ -335,12 +333,12 @@ int main(int argc, char** argv)
     render->add_option("--shadow-steps", ro.shadowSteps, "steps per shadow ray (0: no shadows)")
         ->check(CLI::Range(0, 100000000));
     render->add_option("--attenuation", ro.attenuation, "incremental | powf | pow | optical-depth")
-        ->check(CLI::IsMember({"incremental", "powf", "pow", "optical-depth"}));
+        ->check(CLI::IsMember(namesIn(kAttenuationNames)));
     render
         ->add_option("--estimator", ro.estimator,
                      "march (fixed steps) | adaptive (steps sized by the majorants) | ratio | "
                      "delta (unbiased tracking)")
-        ->check(CLI::IsMember({"march", "adaptive", "ratio", "delta"}));
+        ->check(CLI::IsMember(namesIn(kEstimatorNames)));
     render
         ->add_option("--step-depth", ro.stepDepth,
                      "adaptive: the most optical depth one step may hold (default 0.1)")
@@ -389,13 +387,11 @@ int main(int argc, char** argv)
             "--shadow-strategy", ro.shadowStrategy,
             "CUDA shadow rays: auto (small images: per-step for a grid with 1000+ steps and "
             "100+ shadow steps, per-light with 4+ lights; else inline) | inline (one thread per "
-            "pixel) | per-light (a lane per light) | per-step (lanes share a pixel's lit steps) "
-            "| split (lanes march parts of a grid's primary ray)")
-        ->check(CLI::IsMember({"auto", "inline", "per-light", "per-step", "split"}));
+            "pixel) | per-light (a lane per light) | per-step (lanes share a pixel's lit steps)")
+        ->check(CLI::IsMember(namesIn(kShadowStrategyNames)));
     render
         ->add_option("--step-lanes", ro.stepLanes,
-                     "lanes per pixel of the per-step and split shadow strategies: 4 or 8 "
-                     "(default 8)")
+                     "lanes per pixel of the per-step shadow strategy: 4 or 8 (default 8)")
         ->check(CLI::IsMember({4, 8}));
     render->add_flag("-q,--quiet", ro.quiet, "print nothing but errors");
 

@@ -104,17 +104,13 @@ public:
         if (!has(key)) fail(std::string("missing key '") + key + "'");
         return vec3(key, Vec3());
     }
-    template <class T>
-    T choice(const char* key, const std::string& fallback,
-             std::initializer_list<std::pair<const char*, T>> options) const
+    template <class T, size_t N>
+    T choice(const char* key, const std::string& fallback, const EnumName<T> (&names)[N]) const
     {
         const std::string name = string(key, fallback);
-        std::string names;
-        for (const auto& o : options) {
-            if (name == o.first) return o.second;
-            names += std::string(names.empty() ? "" : ", ") + o.first;
-        }
-        failAt(child(key), "'" + name + "' is not one of: " + names);
+        T value{};
+        if (valueIn(names, name, value)) return value;
+        failAt(child(key), "'" + name + "' is not one of: " + listOf(names));
     }
 
 private:
@@ -139,9 +135,7 @@ Camera readCamera(const Reader& r)
 {
     r.allow({"type", "position", "lookat", "up", "fov", "frame"});
     Camera c;
-    c.projection = r.choice<Projection>(
-        "type", "perspective",
-        {{"perspective", Projection::Perspective}, {"orthographic", Projection::Orthographic}});
+    c.projection = r.choice<Projection>("type", "perspective", kProjectionNames);
     c.position = r.vec3("position", c.position);
     c.lookAt = r.vec3("lookat", c.lookAt);
     c.up = r.vec3("up", c.up);
@@ -158,9 +152,7 @@ Light readLight(const Reader& r)
 {
     r.allow({"type", "direction", "position", "color", "intensity"});
     Light l;
-    l.type =
-        r.choice<LightType>("type", "directional",
-                            {{"directional", LightType::Directional}, {"point", LightType::Point}});
+    l.type = r.choice<LightType>("type", "directional", kLightTypeNames);
     l.color = r.vec3("color", l.color, 0.0, 1e12, true);
     l.intensity = float(r.number("intensity", l.intensity, 0.0, 1e12));
     if (l.type == LightType::Directional) {
@@ -420,16 +412,8 @@ void readRender(const Reader& r, Scene& scene)
         r.fail("give shadow_step_size or shadow_step_size_voxels, not both");
     if ((scene.stepVoxels > 0.0f || scene.shadowStepVoxels > 0.0f) && !scene.density.hasGrid)
         r.fail("steps in voxels need a grid density");
-    m.attenuation = r.choice<Attenuation>("attenuation", "optical-depth",
-                                          {{"incremental", Attenuation::Incremental},
-                                           {"powf", Attenuation::Powf},
-                                           {"pow", Attenuation::Pow},
-                                           {"optical-depth", Attenuation::OpticalDepth}});
-    m.estimator = r.choice<Estimator>("estimator", "march",
-                                      {{"march", Estimator::March},
-                                       {"adaptive", Estimator::Adaptive},
-                                       {"ratio", Estimator::Ratio},
-                                       {"delta", Estimator::Delta}});
+    m.attenuation = r.choice<Attenuation>("attenuation", "optical-depth", kAttenuationNames);
+    m.estimator = r.choice<Estimator>("estimator", "march", kEstimatorNames);
     m.stepDepth = float(r.number("step_depth", m.stepDepth, 1e-6, 100.0));
     m.jitter = r.boolean("jitter", false);
     m.spp = r.integer("spp", 1, 1, 65536);
@@ -546,17 +530,20 @@ Scene loadScene(const std::string& path, const SceneOptions& options)
 
 Attenuation attenuationFromName(const std::string& name)
 {
-    for (Attenuation a : kAttenuations)
-        if (name == attenuationName(a)) return a;
-    throw std::invalid_argument("unknown attenuation '" + name +
-                                "' (incremental, powf, pow, optical-depth)");
+    Attenuation a{};
+    if (!valueIn(kAttenuationNames, name, a))
+        throw std::invalid_argument("unknown attenuation '" + name + "' (" +
+                                    listOf(kAttenuationNames) + ")");
+    return a;
 }
 
 Estimator estimatorFromName(const std::string& name)
 {
-    for (Estimator e : kEstimators)
-        if (name == estimatorName(e)) return e;
-    throw std::invalid_argument("unknown estimator '" + name + "' (march, adaptive, ratio, delta)");
+    Estimator e{};
+    if (!valueIn(kEstimatorNames, name, e))
+        throw std::invalid_argument("unknown estimator '" + name + "' (" + listOf(kEstimatorNames) +
+                                    ")");
+    return e;
 }
 
 }  // namespace vdbm

@@ -8,6 +8,7 @@
 #include "mesh/bvh.h"
 
 #include <memory>
+#include <utility>
 #include <stdexcept>
 #include <vector>
 
@@ -118,9 +119,8 @@ struct FieldSum {
 };
 
 /// The per-thread view of a field that the integrator samples. Procedural fields are their own
-/// sampler; grid fields return one holding a per-thread accessor, which reads K samples of a
-/// march at once (grid.h, BasicGridSampler; procedural fields ignore K).
-template <int K = 1, class Field>
+/// sampler; grid fields return a GridSampler (grid.h).
+template <class Field>
 VDBM_HOSTDEV const Field& makeSampler(const Field& f)
 {
     return f;
@@ -134,13 +134,10 @@ struct FieldRaySampler {
     Ray ray;
     VDBM_HOSTDEV float operator()(float t) const { return density(ray.at(t)); }
     /// Procedural fields bound their density by one number: one span, the whole ray.
-    struct MajorantWalk {
-        float bound;
-        VDBM_HOSTDEV float density() const { return bound; }
-        VDBM_HOSTDEV float exit() const { return kInf; }
-        VDBM_HOSTDEV void advance() {}
-    };
-    VDBM_HOSTDEV MajorantWalk majorants(float) const { return {density.maxDensity()}; }
+    VDBM_HOSTDEV MajorantIterator majorants(float) const
+    {
+        return MajorantIterator(density.maxDensity());
+    }
 };
 
 template <class Density>
@@ -163,9 +160,9 @@ struct MeshBounded {
 /// The per-thread view of a MeshBounded field: the inner field's sampler (a reference for
 /// procedural fields, a grid accessor for grids) and the mesh. It has no clip(): rays take the
 /// inner field's segment and the mesh's inside intervals within it (forEachSegment).
-template <class Field, int K = 1>
+template <class Field>
 struct MeshBoundedSampler {
-    using Inner = decltype(makeSampler<K>(std::declval<const Field&>()));
+    using Inner = decltype(makeSampler(std::declval<const Field&>()));
     Inner inner;
     const MeshBoundsView& mesh;
 
@@ -178,15 +175,15 @@ struct MeshBoundedSampler {
     }
 };
 
-template <int K = 1, class Field>
-VDBM_HOSTDEV MeshBoundedSampler<Field, K> makeSampler(const MeshBounded<Field>& f)
+template <class Field>
+VDBM_HOSTDEV MeshBoundedSampler<Field> makeSampler(const MeshBounded<Field>& f)
 {
-    return MeshBoundedSampler<Field, K>{makeSampler<K>(f.field), f.mesh};
+    return MeshBoundedSampler<Field>{makeSampler(f.field), f.mesh};
 }
 
 /// Along a ray, inside an interval, a bounded field is its inner field.
-template <class Field, int K>
-VDBM_HOSTDEV auto alongRay(const MeshBoundedSampler<Field, K>& s, const Ray& r)
+template <class Field>
+VDBM_HOSTDEV auto alongRay(const MeshBoundedSampler<Field>& s, const Ray& r)
 {
     return alongRay(s.inner, r);
 }
@@ -194,8 +191,8 @@ VDBM_HOSTDEV auto alongRay(const MeshBoundedSampler<Field, K>& s, const Ray& r)
 template <class D>
 struct IsMeshBounded : std::false_type {
 };
-template <class Field, int K>
-struct IsMeshBounded<MeshBoundedSampler<Field, K>> : std::true_type {
+template <class Field>
+struct IsMeshBounded<MeshBoundedSampler<Field>> : std::true_type {
 };
 
 /// The sum of 1 to 8 leaves; throws std::invalid_argument for none or more.
@@ -221,27 +218,35 @@ struct DensitySpec {
     std::shared_ptr<const void> boundsOwner;  ///< keeps the BVH alive
 };
 
-/// Calls f(field) with the concrete field type: a single leaf as its own type, several as a sum.
+/// Calls f(field) with the field's type as both backends render it: a grid; a noise cloud as its
+/// own type (the procedural kind that costs most a sample); any other single procedural leaf
+/// as a FieldLeaf (its kind switched per sample: one kernel for the cheap kinds); several
+/// leaves as a sum; and a mesh-bounded grid or sum. `grid` and `bounds` are the views to
+/// render with: the spec's own (host memory) or their device copies. Throws
+/// std::invalid_argument for a grid summed with other fields.
+template <class F>
+decltype(auto) dispatchField(const DensitySpec& spec, const GridField& grid,
+                             const MeshBoundsView& bounds, F&& f)
+{
+    if (spec.hasGrid && !spec.leaves.empty())
+        throw std::invalid_argument("a grid cannot be summed with other fields");
+    if (spec.hasBounds) {
+        if (spec.hasGrid) return f(MeshBounded<GridField>{grid, bounds});
+        return f(MeshBounded<FieldSum>{sumOfLeaves(spec.leaves), bounds});
+    }
+    if (spec.hasGrid) return f(grid);
+    if (spec.leaves.size() == 1) {
+        if (spec.leaves[0].kind == FieldKind::Noise) return f(spec.leaves[0].noise);
+        return f(spec.leaves[0]);
+    }
+    return f(sumOfLeaves(spec.leaves));
+}
+
+/// dispatchField with the spec's own (host) grid and bounds.
 template <class F>
 decltype(auto) dispatchField(const DensitySpec& spec, F&& f)
 {
-    // Mesh-bounded scenes take two kernels more (grid, or any procedural fields as a sum);
-    // scenes without a mesh run no BVH code.
-    if (spec.hasBounds) {
-        if (spec.hasGrid) {
-            if (!spec.leaves.empty())
-                throw std::invalid_argument("a grid cannot be summed with other fields");
-            return f(MeshBounded<GridField>{spec.grid, spec.bounds});
-        }
-        return f(MeshBounded<FieldSum>{sumOfLeaves(spec.leaves), spec.bounds});
-    }
-    if (spec.hasGrid) {
-        if (!spec.leaves.empty())
-            throw std::invalid_argument("a grid cannot be summed with other fields");
-        return f(spec.grid);
-    }
-    if (spec.leaves.size() == 1) return spec.leaves.front().visit(f);
-    return f(sumOfLeaves(spec.leaves));
+    return dispatchField(spec, spec.grid, spec.bounds, std::forward<F>(f));
 }
 
 }  // namespace vdbm

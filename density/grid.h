@@ -5,32 +5,13 @@
 // and empty-space queries are done in index space and their t used directly.
 #pragma once
 
-#include "march/math.h"
+#include "core/math.h"
+#include "density/majorant.h"
 
 #include <nanovdb/NanoVDB.h>
 #include <nanovdb/util/SampleFromVoxels.h>
 
 namespace vdbm {
-
-/// Upper bounds of a grid's trilinear density on a dense array of cells, 2^shift voxels on a
-/// side (8, the leaf size, or more where the grid is large), in index space. A cell's value is
-/// the largest voxel over the cell and one voxel layer beyond its high face on each axis
-/// ([lo, lo + 2^shift] inclusive): every trilinear sample at a point in the cell reads only
-/// those voxels, so no sample there exceeds it. Outside the array every sample is 0. Values are
-/// voxel values, before the field's scale. Built on the host (volume/); valid where `values`
-/// is (host or device memory).
-struct MajorantGrid {
-    const float* values = nullptr;  ///< n[0] * n[1] * n[2] cells, z fastest
-    int n[3] = {0, 0, 0};
-    int origin[3] = {0, 0, 0};  ///< index-space low corner of cell (0, 0, 0)
-    int shift = 3;
-
-    VDBM_HOSTDEV size_t index(int x, int y, int z) const
-    {
-        return (size_t(x) * size_t(n[1]) + size_t(y)) * size_t(n[2]) + size_t(z);
-    }
-    VDBM_HOSTDEV float at(int x, int y, int z) const { return values[index(x, y, z)]; }
-};
 
 /// The grid's voxels as bricks: a dense array over 8^3 blocks of the grid's index box (one
 /// block more below it and one voxel beyond it above, the trilinear support) whose entry is
@@ -97,19 +78,12 @@ struct GridField {
     }
 };
 
-/// A per-thread view of a GridField: trilinear samples through its brick table. K > 1: a ray
-/// march reads K samples at a time (atIndices; integrator.h, SampleWindow), so that a lane
-/// has K samples' reads in flight rather than one: the lane's reads are a chain of one block
-/// entry and then its brick's voxels, twice the memory latency a sample, and the longest
-/// warps of a small frame wait on that chain (docs/results/gpu.md, run 17: about 510 ns a
-/// sample on an H100).
-template <int K>
-class BasicGridSampler {
+/// A per-thread view of a GridField: trilinear samples through its brick table (or the tree).
+class GridSampler {
 public:
     using Leaf = nanovdb::NanoLeaf<float>;
-    static constexpr int kReadAhead = K;
 
-    VDBM_HOSTDEV explicit BasicGridSampler(const GridField& f) : mField(f) {}
+    VDBM_HOSTDEV explicit GridSampler(const GridField& f) : mField(f) {}
 
     /// Trilinear density at index-space position p: voxels floor(p) and floor(p) + 1, from the
     /// brick of the block holding floor(p), or that block's constant value.
@@ -127,38 +101,6 @@ public:
             treeStencil(at.x, at.y, at.z, c);
         }
         return trilinear(at, c);
-    }
-
-    /// atIndex at M positions, every block entry read before any brick, and every brick's
-    /// eight voxels before any interpolation; the same values as M calls of atIndex.
-    template <int M>
-    VDBM_HOSTDEV void atIndices(const Vec3 (&p)[M], float (&out)[M]) const
-    {
-        const BrickTable& t = mField.bricks;
-        if (!t.cells) {
-            for (int k = 0; k < M; ++k) out[k] = atIndex(p[k]);
-            return;
-        }
-        Stencil at[M];
-        int32_t e[M];
-        VDBM_UNROLL
-        for (int k = 0; k < M; ++k) {
-            at[k] = stencil(p[k]);
-            e[k] = at[k].inside ? t.cells[at[k].cell] : -1;
-        }
-        float c[M][8] = {};  // tiles and the outside read none
-        VDBM_UNROLL
-        for (int k = 0; k < M; ++k)
-            if (e[k] >= 0) brickStencil(e[k], at[k].voxel, c[k]);
-        VDBM_UNROLL
-        for (int k = 0; k < M; ++k) {
-            if (!at[k].inside)
-                out[k] = t.background * mField.scale;
-            else if (e[k] < 0)
-                out[k] = t.tiles[~e[k]] * mField.scale;
-            else
-                out[k] = trilinear(at[k], c[k]);
-        }
     }
 
     VDBM_HOSTDEV float operator()(Vec3 world) const { return atIndex(mField.toIndex(world)); }
@@ -228,16 +170,11 @@ private:
     const GridField& mField;
 };
 
-using GridSampler = BasicGridSampler<1>;
-
 /// A grid sampled along one ray, in index space: the world-to-index map is applied once per
 /// ray, and the majorant cell a sample lies in is remembered until the ray leaves it.
-template <int K>
 class GridRaySampler {
 public:
-    static constexpr int kReadAhead = K;
-
-    VDBM_HOSTDEV GridRaySampler(const BasicGridSampler<K>& s, const Ray& world)
+    VDBM_HOSTDEV GridRaySampler(const GridSampler& s, const Ray& world)
         : mS(s), mRay(s.field().indexRay(world))
     {
         for (int a = 0; a < 3; ++a) mInv[a] = mRay.dir[a] != 0.0f ? 1.0f / mRay.dir[a] : 0.0f;
@@ -247,14 +184,6 @@ public:
     }
 
     VDBM_HOSTDEV float operator()(float t) const { return mS.atIndex(mRay.at(t)); }
-    /// The densities at K parameters, read together (BasicGridSampler::atIndices).
-    VDBM_HOSTDEV void operator()(const float (&t)[K], float (&out)[K]) const
-    {
-        Vec3 p[K];
-        VDBM_UNROLL
-        for (int k = 0; k < K; ++k) p[k] = mRay.at(t[k]);
-        mS.atIndices(p, out);
-    }
 
     /// The part of this ray with t in [tmin, tmax] inside the grid's index box: a slab test in
     /// float with the ray's own index-space form and inverse direction, for shadow rays, which
@@ -286,130 +215,51 @@ public:
     /// visits about dt * crossings majorant cells for each sample it saves (crossings: cell
     /// faces crossed per unit t), and a cell costs about what an empty sample does, so where a
     /// step spans a cell or more every sample is taken instead (same samples either way: only
-    /// the empty ones differ). On an H100 10-step shadow rays, about a cell a step, ran
-    /// 0.87-0.99x as fast with skipping and 100-step ones 1.2x (docs/results/skipping-gpu-2026-12-15-run5.md).
+    /// the empty ones differ; docs/design.md, "Decisions").
     VDBM_HOSTDEV bool skipPays(float dt) const { return dt * mCrossings < 1.0f; }
 
     /// The t up to which every sample is certainly at most `minDensity`, starting from the
-    /// point at t (t itself where that point's cell may hold more): a walk through the majorant
-    /// cells (Amanatides-Woo) while their bound is that low. Only asked after such a sample.
-    /// (Its own walk rather than MajorantWalk: this one runs after every empty sample of a
-    /// march, and this lean form measured about 6% faster on the cloud grid.)
+    /// point at t (t itself where that point's cell may hold more): the majorant cells walked
+    /// while their bound is that low. Only asked after such a sample.
     VDBM_HOSTDEV float emptyUntil(float t, float minDensity) const
     {
         const GridField& f = mS.field();
-        const MajorantGrid& m = f.majorants;
-        if (!f.skipEmpty || !m.values || t < mOccupiedUntil) return t;
-        const float threshold = f.scale > 0.0f ? minDensity / f.scale : kInf;
-        const Vec3 p = mRay.at(t);
-        const float size = float(1 << m.shift), invSize = 1.0f / size;
-        int c[3], step[3];
-        float next[3], delta[3];
-        for (int a = 0; a < 3; ++a) {
-            const float local = (p[a] - float(m.origin[a])) * invSize;
-            if (!(local >= 0.0f && local < float(m.n[a]))) return t;  // outside: not asked
-            c[a] = int(local);
-            step[a] = mInv[a] > 0.0f ? 1 : (mInv[a] < 0.0f ? -1 : 0);
-            const float face = float(m.origin[a]) + size * float(c[a] + (step[a] > 0 ? 1 : 0));
-            next[a] = step[a] != 0 ? t + (face - p[a]) * mInv[a] : kInf;
-            delta[a] = step[a] != 0 ? size * fabsf(mInv[a]) : kInf;
-        }
+        if (!f.skipEmpty || !f.majorants.values || t < mOccupiedUntil) return t;
+        MajorantIterator cells = majorants(t);
         float enter = t;
         for (;;) {
-            const int a = next[0] < next[1] ? (next[0] < next[2] ? 0 : 2)
-                                            : (next[1] < next[2] ? 1 : 2);
-            if (m.at(c[0], c[1], c[2]) > threshold) {
-                if (enter == t) mOccupiedUntil = next[a];
+            if (cells.bound() > minDensity) {
+                if (enter == t) mOccupiedUntil = cells.exit();
                 return enter;
             }
-            if (step[a] == 0) return kInf;  // a ray that does not move stays in this cell
-            enter = next[a];
-            c[a] += step[a];
-            if (c[a] < 0 || c[a] >= m.n[a]) return kInf;  // left the array: nothing more
-            next[a] += delta[a];
+            if (!(cells.exit() < kInf)) return kInf;  // nothing more along the ray
+            enter = cells.exit();
+            cells.advance();
         }
     }
 
-    /// The majorant cells along the ray from t on, one at a time (an Amanatides-Woo walk):
-    /// density() bounds every sample in the current cell, exit() is the t where the ray leaves
-    /// it, advance() steps into the next. A point on a face belongs to the cell the ray enters,
-    /// so no cell is empty. Cells outside the array bound 0 (nothing is there); without
-    /// majorant cells (or with skipping off) one span of the grid's largest value.
-    class MajorantWalk {
-    public:
-        VDBM_HOSTDEV MajorantWalk(const GridRaySampler& r, float t) : mM(r.mS.field().majorants)
-        {
-            const GridField& f = r.mS.field();
-            mScale = f.scale;
-            if (!f.skipEmpty || !mM.values) {
-                mConstant = true;
-                mDensity = f.maxValue;
-                return;
-            }
-            const Vec3 p = r.mRay.at(t);
-            const float size = float(1 << mM.shift), invSize = 1.0f / size;
-            for (int a = 0; a < 3; ++a) {
-                const float inv = r.mInv[a];
-                const float local = (p[a] - float(mM.origin[a])) * invSize;
-                // Clamped one cell beyond the array: outside, every cell bounds 0.
-                const float cell = clampf(inv < 0.0f ? ceilf(local) - 1.0f : floorf(local), -1.0f,
-                                          float(mM.n[a]));
-                mCell[a] = int(cell);
-                mStep[a] = inv > 0.0f ? 1 : (inv < 0.0f ? -1 : 0);
-                const float face = float(mM.origin[a]) + size * (cell + (inv > 0.0f ? 1.0f : 0.0f));
-                mNext[a] = inv != 0.0f ? t + (face - p[a]) * inv : kInf;
-                mDelta[a] = inv != 0.0f ? size * fabsf(inv) : kInf;
-            }
-            load();
-        }
-        VDBM_HOSTDEV float density() const { return mDensity; }
-        VDBM_HOSTDEV float exit() const
-        {
-            return mConstant ? kInf : minf(mNext[0], minf(mNext[1], mNext[2]));
-        }
-        VDBM_HOSTDEV void advance()
-        {
-            if (mConstant) return;
-            const int a = mNext[0] < mNext[1] ? (mNext[0] < mNext[2] ? 0 : 2)
-                                              : (mNext[1] < mNext[2] ? 1 : 2);
-            mCell[a] += mStep[a];
-            mNext[a] += mDelta[a];
-            load();
-        }
-
-    private:
-        VDBM_HOSTDEV void load()
-        {
-            bool inside = true;
-            for (int a = 0; a < 3; ++a) inside = inside && mCell[a] >= 0 && mCell[a] < mM.n[a];
-            mDensity = inside ? mM.at(mCell[0], mCell[1], mCell[2]) * mScale : 0.0f;
-        }
-        const MajorantGrid& mM;
-        float mScale = 1.0f, mDensity = 0.0f;
-        bool mConstant = false;
-        int mCell[3] = {0, 0, 0}, mStep[3] = {0, 0, 0};
-        float mNext[3] = {kInf, kInf, kInf}, mDelta[3] = {kInf, kInf, kInf};
-    };
-    VDBM_HOSTDEV MajorantWalk majorants(float t) const { return MajorantWalk(*this, t); }
+    /// The majorant cells along the ray from t on (MajorantIterator): with skipping off or no
+    /// cells, one span of the grid's largest value.
+    VDBM_HOSTDEV MajorantIterator majorants(float t) const
+    {
+        const GridField& f = mS.field();
+        if (!f.skipEmpty || !f.majorants.values) return MajorantIterator(f.maxValue);
+        return MajorantIterator(f.majorants, f.scale, mRay, mInv, t);
+    }
 
 private:
-    const BasicGridSampler<K>& mS;
+    const GridSampler& mS;
     Ray mRay;
     Vec3 mInv;
     float mCrossings = 0.0f;  ///< majorant cell faces crossed per unit t
     mutable float mOccupiedUntil = -kInf;
 };
 
-template <int K>
-VDBM_HOSTDEV inline GridRaySampler<K> alongRay(const BasicGridSampler<K>& s, const Ray& r)
+VDBM_HOSTDEV inline GridRaySampler alongRay(const GridSampler& s, const Ray& r)
 {
-    return GridRaySampler<K>(s, r);
+    return GridRaySampler(s, r);
 }
 
-template <int K = 1>
-VDBM_HOSTDEV inline BasicGridSampler<K> makeSampler(const GridField& f)
-{
-    return BasicGridSampler<K>(f);
-}
+VDBM_HOSTDEV inline GridSampler makeSampler(const GridField& f) { return GridSampler(f); }
 
 }  // namespace vdbm

@@ -1,7 +1,7 @@
 // Gradient noise and fBm, table-free so the same code runs in kernels.
 #pragma once
 
-#include "march/math.h"
+#include "core/math.h"
 
 namespace vdbm {
 

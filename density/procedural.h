@@ -6,7 +6,7 @@
 #pragma once
 
 #include "density/noise.h"
-#include "march/math.h"
+#include "core/math.h"
 
 namespace vdbm {
 

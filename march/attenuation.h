@@ -19,7 +19,8 @@
 // (optical depth past ~87), so CPU and GPU agree whatever their denormal mode.
 #pragma once
 
-#include "march/math.h"
+#include "core/math.h"
+#include "core/names.h"
 
 #include <type_traits>
 
@@ -185,21 +186,14 @@ VDBM_HOSTDEV VDBM_FORCEINLINE bool transmittanceBelow(const Transmittance<A>& tr
 inline constexpr Attenuation kAttenuations[] = {Attenuation::Incremental, Attenuation::Powf,
                                                 Attenuation::Pow, Attenuation::OpticalDepth};
 
-/// The variant's name in scenes, flags and results: incremental, powf, pow, optical-depth.
-inline const char* attenuationName(Attenuation a)
-{
-    switch (a) {
-        case Attenuation::Incremental:
-            return "incremental";
-        case Attenuation::Powf:
-            return "powf";
-        case Attenuation::Pow:
-            return "pow";
-        case Attenuation::OpticalDepth:
-            return "optical-depth";
-    }
-    return "?";
-}
+/// The variants' names in scenes, flags and results.
+inline constexpr EnumName<Attenuation> kAttenuationNames[] = {
+    {"incremental", Attenuation::Incremental},
+    {"powf", Attenuation::Powf},
+    {"pow", Attenuation::Pow},
+    {"optical-depth", Attenuation::OpticalDepth}};
+
+inline const char* attenuationName(Attenuation a) { return nameIn(kAttenuationNames, a); }
 
 /// Calls f(std::integral_constant<Attenuation, A>{}) for the runtime choice `a`.
 template <class F>

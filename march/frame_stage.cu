@@ -1,5 +1,5 @@
 // The frame's copy back through page-locked slots (frame_stage.h).
-#include "march/cuda_check.h"
+#include "core/cuda_check.h"
 #include "march/frame_stage.h"
 #include "march/render.h"
 
@@ -10,19 +10,15 @@ namespace vdbm {
 
 namespace {
 
-/// Pieces of at least this many bytes where minPiece is 0: a frame of up to 4 MiB (480x270 is
-/// 2.07 MB) in one piece, larger ones in four or more. Chosen on an H200 (docs/results/gpu.md,
-/// run 16): the copy table 0.220 ms for a 480x270 frame against 0.299 ms in four pieces of
-/// 16 B or more (as 58fc0fb built it), 1.024 against 1.281 ms at 1920x1080; in the render
-/// sweep's 480x270 rows the copy back took 0.274 ms (median of 42) against 0.338.
-constexpr size_t kDefaultMinPiece = size_t(4) << 20;
+/// Pieces of at least this many bytes: a frame of up to 4 MiB (480x270 is 2.07 MB) comes back
+/// in one piece, larger ones in four or more (docs/design.md, "Decisions").
+constexpr size_t kMinPiece = size_t(4) << 20;
 
-/// The frame's way back to the host. A copy into pageable memory (an Image's vector) ran at a
-/// quarter of the link's rate on an H100 host (a 1920x1080 frame: 14.1 GB/s, 54.9 GB/s into
-/// page-locked memory; docs/results/gpu.md, run 12), 2.5 of that frame's 6.6 ms without lights.
-/// So the frame comes back through a ring of page-locked slots kept for the process (32 MiB,
-/// whatever the frame's size): while the link fills one slot, every core copies the one before
-/// it into the Image. Where page-locked memory cannot be had, the plain copy.
+/// The frame's way back to the host. A copy into pageable memory (an Image's vector) runs at a
+/// fraction of the link's rate, so the frame comes back through a ring of page-locked slots
+/// kept for the process (32 MiB, whatever the frame's size): while the link fills one slot,
+/// every core copies the one before it into the Image. Where page-locked memory cannot be had,
+/// the plain copy.
 class FrameStage {
 public:
     static FrameStage& get()
@@ -31,16 +27,16 @@ public:
         return *stage;
     }
 
-    void copy(float* host, const void* device, size_t bytes, size_t minPiece)
+    void copy(float* host, const void* device, size_t bytes)
     {
         std::lock_guard<std::mutex> lock(mMutex);
         if (!ready()) {
             VDBM_CUDA_CHECK(cudaMemcpy(host, device, bytes, cudaMemcpyDeviceToHost));
             return;
         }
-        // At least kSlots pieces where each is still minPiece long, so that the link and the
+        // At least kSlots pieces where each is still kMinPiece long, so that the link and the
         // cores overlap; whole float4s each.
-        const size_t share = std::max((bytes + kSlots - 1) / kSlots, minPiece);
+        const size_t share = std::max((bytes + kSlots - 1) / kSlots, kMinPiece);
         const size_t piece = std::min(kSlotBytes, (share + 15) / 16 * 16);
         const size_t pieces = (bytes + piece - 1) / piece;
         const auto length = [&](size_t k) { return std::min(piece, bytes - k * piece); };
@@ -96,9 +92,9 @@ private:
 
 }  // namespace
 
-void copyFrameToHost(float* host, const void* device, size_t bytes, size_t minPiece)
+void copyFrameToHost(float* host, const void* device, size_t bytes)
 {
-    FrameStage::get().copy(host, device, bytes, minPiece > 0 ? minPiece : kDefaultMinPiece);
+    FrameStage::get().copy(host, device, bytes);
 }
 
 }  // namespace vdbm

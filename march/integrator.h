@@ -57,48 +57,6 @@ VDBM_HOSTDEV VDBM_FORCEINLINE int nextSample(const RaySampler& density, float t0
     return i + 1;
 }
 
-/// Samples a ray sampler reads at once: its kReadAhead (grids: BasicGridSampler's K), else 1.
-template <class A, class = void>
-struct ReadAhead : std::integral_constant<int, 1> {
-};
-template <class A>
-struct ReadAhead<A, std::void_t<decltype(A::kReadAhead)>>
-    : std::integral_constant<int, A::kReadAhead> {
-};
-
-/// The samples of a march of n steps of length dt from t0 (at t0 + (i + u) dt), read K at a
-/// time where the ray sampler reads K at once: sample i reads i, ..., i + K - 1 unless they are
-/// held (indices past the last read the last again). The values are the ones along(t) gives;
-/// samples read ahead and then skipped (empty space, a cutoff) are read but not taken.
-template <int K>
-struct SampleWindow {
-    int base = -K;  ///< indices [base, base + K) are held
-    float rho[K];
-
-    template <class Along>
-    VDBM_HOSTDEV VDBM_FORCEINLINE float operator()(const Along& along, int i, int n, float t0,
-                                                   float dt, float u)
-    {
-        if constexpr (K == 1) {
-            return along(t0 + (float(i) + u) * dt);
-        } else {
-            if (unsigned(i - base) >= unsigned(K)) {
-                base = i;
-                float t[K];
-                VDBM_UNROLL
-                for (int k = 0; k < K; ++k) t[k] = t0 + (float(i + k < n ? i + k : n - 1) + u) * dt;
-                along(t, rho);
-            }
-            // Selects, not an indexed read: the values stay in registers on the GPU.
-            float r = rho[0];
-            VDBM_UNROLL
-            for (int k = 1; k < K; ++k)
-                if (i - base == k) r = rho[k];
-            return r;
-        }
-    }
-};
-
 /// Where a primary march goes after sample i, whose density was at most minDensity (`empty`)
 /// or not. `skipTo` is this lane's own next sample: after an empty sample nextSample's (found
 /// once per empty run), else i + 1; samples before it are known to be empty and are not taken.
@@ -106,10 +64,9 @@ struct SampleWindow {
 /// whose lit samples send shadow rays): the lanes of a warp that sample together advance
 /// together, by the shortest of their own advances, so their lit samples, and the shadow rays
 /// from them, come in the same iterations rather than one lane at a time while the rest wait
-/// (run 6: the cloud grid at 480x270 with one light rendered 1.26-1.6x faster taking every
-/// sample, in step, than skipping lane by lane). Each lane still takes exactly the samples it
-/// takes on its own, and the sums are the same. (Run 7 advanced together without `skipTo`:
-/// every lane walked its majorant cells again at each step of the warp.)
+/// (docs/design.md, "Decisions"). Each lane still takes exactly the samples it takes on its
+/// own, and the sums are the same; `skipTo` keeps a lane from walking its majorant cells again
+/// at each step of the warp.
 template <class RaySampler>
 VDBM_HOSTDEV VDBM_FORCEINLINE int advance(const RaySampler& along, float t0, float dt, float u,
                                           int i, bool empty, float minDensity, bool together,
@@ -236,9 +193,8 @@ VDBM_HOSTDEV inline Vec3 lightArriving(const Density& density, const SceneView& 
     const auto marchSteps = [&](float t0, float length, int n) {
         const float dt = length / float(n);
         tr.begin(s.medium.sigmaT(), dt);
-        SampleWindow<ReadAhead<std::decay_t<decltype(along)>>::value> read;
         for (int j = 0; j < n;) {
-            const float rho = read(along, j, n, t0, dt, u);
+            const float rho = along(t0 + (float(j) + u) * dt);
             ++taken;
             if (rho > minDensity) {
                 tr.add(rho);
@@ -264,169 +220,21 @@ VDBM_HOSTDEV inline Vec3 lightArriving(const Density& density, const SceneView& 
     return e * tr.value();
 }
 
-/// The `split` shadow strategy (CUDA, render_cuda.cu): the G lanes of a group share a pixel's
-/// primary ray by index ranges, cut where its lit samples' work is shared evenly. A first pass
-/// reads the march in G x kSplitChunksPerLane chunks of equal index length, each lane its own
-/// in order, and sums for each its cost, its lit samples' densities and where its first lit sample
-/// lies. Lane j then marches from a chunk's first lit sample (inline visits every lit sample, so
-/// from there it takes the samples inline takes) with the transmittance of the densities before
-/// it, to where lane j + 1 begins: shadow rays, cutoff and keys as inline. joinSplit adds the
-/// lanes' results up to the first lane that met the cutoff, whose transmittance the ray ends with.
-/// Eight chunks a lane: on the benchmark's cloud (vdbmarch_warp_model --split planned, 8 lanes)
-/// the modelled span at 480x270 1000/10 was 7,000 samples with 4, 6,100 with 8 and 5,800 with 16
-/// (inline 8,900): cuts between coarse chunks leave lanes unequal.
-constexpr int kSplitChunksPerLane = 8;
-
-/// One chunk of the split's first pass.
-struct SplitChunk {
-    float cost = 0.0f;  ///< samples taken + lit samples x litCost (their shadow rays, guessed)
-    float rho = 0.0f;   ///< the lit samples' densities, summed
-    int firstLit = -1;  ///< index of the first lit sample, -1 if none
-};
-
-/// A lane's share of the march: indices [from, to), and the lit densities summed before `from`.
-struct SplitRange {
-    int from = 0, to = 0;
-    float rhoBefore = 0.0f;
-};
-
-/// What a lane's march of its range gave (marchRay's radiance, transmittance, counts) and
-/// whether it ended at the cutoff.
-struct SplitLane {
-    Vec3 radiance{0.0f}, transmittance{1.0f};
-    bool cut = false;
-    uint64_t primary = 0, shadow = 0;
-};
-
-/// Chunk c of C over a march of n steps: indices [chunkStart(c), chunkStart(c + 1)).
-VDBM_HOSTDEV VDBM_FORCEINLINE int splitChunkStart(int c, int chunks, int n)
-{
-    return int(int64_t(c) * n / chunks);
-}
-
-/// The guessed cost of a lit sample's shadow rays, in samples: a step a light.
-VDBM_HOSTDEV VDBM_FORCEINLINE float splitLitCost(const SceneView& s)
-{
-    const int steps = s.march.shadowSteps > 0 ? s.march.shadowSteps : 16;
-    return float(s.lightCount) * float(s.march.marchesShadowRays() ? steps : 0);
-}
-
-/// First pass of lane `lane` of G over a march of n steps of length dt from t0: its
-/// kSplitChunksPerLane chunks, read in order and skipping empty space as marchRay does, into
-/// chunks[lane * kSplitChunksPerLane ...]. `along` is a copy: a grid's ray sampler remembers
-/// how far its last occupied cell reaches, for a march that goes forward, and the lane's march
-/// may begin before where this pass ends.
-template <class Along>
-VDBM_HOSTDEV inline void readSplitChunks(Along along, float t0, float dt, float u, int n,
-                                         float minDensity, float litCost, int lane, int G,
-                                         SplitChunk* chunks)
-{
-    const int count = G * kSplitChunksPerLane;
-    int i = splitChunkStart(lane * kSplitChunksPerLane, count, n);
-    for (int k = 0; k < kSplitChunksPerLane; ++k) {
-        const int c = lane * kSplitChunksPerLane + k;
-        const int end = splitChunkStart(c + 1, count, n);
-        SplitChunk chunk;
-        CompensatedSum rho;
-        for (; i < end;) {
-            const float v = along(t0 + (float(i) + u) * dt);
-            chunk.cost += 1.0f;
-            if (v > minDensity) {
-                if (chunk.firstLit < 0) chunk.firstLit = i;
-                chunk.cost += litCost;
-                rho.add(v);
-                ++i;
-            } else {
-                i = nextSample(along, t0, dt, u, i, minDensity);
-            }
-        }
-        chunk.rho = rho.value();
-        chunks[c] = chunk;
-    }
-}
-
-/// Lane `lane`'s range of G over a march of n steps, from the first pass's chunks. Lane 0 begins
-/// at index 0; lane j > 0 at the first lit sample of the first chunk holding one whose middle
-/// lies past j / G of the total cost (n, after every lit density, if none does). A lane ends
-/// where the next begins (the last at n). One walk over the chunks finds both ends: the next
-/// lane's chunk is never before this lane's.
-VDBM_HOSTDEV inline SplitRange planSplit(const SplitChunk* chunks, int G, int n, int lane)
-{
-    const int count = G * kSplitChunksPerLane;
-    float total = 0.0f;
-    for (int c = 0; c < count; ++c) total += chunks[c].cost;
-    const float begins = total * float(lane) / float(G);
-    const float ends = total * float(lane + 1) / float(G);
-    const bool last = lane + 1 == G;
-    SplitRange r;
-    r.from = lane == 0 ? 0 : n;
-    r.to = n;
-    bool started = lane == 0;
-    float before = 0.0f;
-    CompensatedSum rho;
-    for (int c = 0; c < count; ++c) {
-        const float middle = before + 0.5f * chunks[c].cost;
-        if (chunks[c].firstLit >= 0) {
-            if (!started && middle >= begins) {
-                r.from = chunks[c].firstLit;
-                r.rhoBefore = rho.value();
-                started = true;
-            }
-            if (!last && middle >= ends) {
-                r.to = chunks[c].firstLit;
-                return r;
-            }
-        }
-        before += chunks[c].cost;
-        rho.add(chunks[c].rho);
-    }
-    if (!started) r.rhoBefore = rho.value();
-    return r;
-}
-
-/// The lanes of G whose parts the ray holds, in order: up to the first that met the cutoff
-/// (inline stops there; the lanes after it begin below the cutoff), else all.
-VDBM_HOSTDEV inline int splitLanesCounted(const SplitLane* lanes, int G)
-{
-    for (int k = 0; k < G; ++k)
-        if (lanes[k].cut) return k + 1;
-    return G;
-}
-
-/// The ray's result from the parts of its first `counted` lanes (splitLanesCounted): radiance
-/// and counts added, the last one's transmittance.
-VDBM_HOSTDEV inline SplitLane joinSplit(const SplitLane* lanes, int counted)
-{
-    SplitLane ray;
-    for (int k = 0; k < counted; ++k) {
-        ray.radiance += lanes[k].radiance;
-        ray.primary += lanes[k].primary;
-        ray.shadow += lanes[k].shadow;
-    }
-    ray.transmittance = lanes[counted - 1].transmittance;
-    ray.cut = lanes[counted - 1].cut;
-    return ray;
-}
-
-/// Sums the in-scattered contribution at x of lights first, first + stride, ...: all of them
-/// one after another by default (the `inline` shadow strategy); the CUDA `per-light` strategy
-/// gives each lane of a group its own subset and adds the lanes' sums.
-/// Returns sum_l phase(cos) * E_l * Tshadow_l.
+/// How a primary ray gathers the light in-scattered at its lit steps: an Inscatter policy.
+/// InlineInscatter (the `inline` shadow strategy) sums, at each lit step x, the contributions of
+/// lights first, first + stride, ...: every light, one after another, by default; the CUDA
+/// `per-light` policy (march/lanes.cuh) gives each lane of a group its own subset and adds the
+/// lanes' sums. It returns sum_l phase(cos) * E_l * Tshadow_l.
 ///
-/// A policy with kDealsSteps (the CUDA `per-step` strategy, render_cuda.cu) is handed each lit
+/// A policy with kDealsSteps (the CUDA `per-step` strategy, march/lanes.cuh) is handed each lit
 /// step instead, with the weight the step's in-scattered light takes (addStep), and the ray's
 /// radiance at its end (endRay): it may march a step's shadow rays later, or on another lane,
 /// so long as every step's weight * in-scattered light ends up in the radiance once. It also
 /// reads the primary ray's samples (sample: the density at index i of n steps from t0; it may
 /// read several indices at once, on several lanes), which must be the values inline reads.
-///
-/// A policy with kSplitsRay (the CUDA `split` strategy) marches a part of the ray: split gives
-/// the range of the march's indices it takes (and the lit densities before it), and joinLanes
-/// turns its part's radiance, transmittance and counts into the ray's (joinSplit).
-struct AllLights {
+struct InlineInscatter {
     static constexpr bool kAny = true;
     static constexpr bool kDealsSteps = false;
-    static constexpr bool kSplitsRay = false;
     int first = 0, stride = 1;
     template <Attenuation A, Estimator E = Estimator::March, class Density>
     VDBM_HOSTDEV Vec3 operator()(const Density& density, const SceneView& s, Vec3 x, Vec3 rayDir,
@@ -444,10 +252,9 @@ struct AllLights {
 };
 
 /// A scene without lights: no shadow or in-scattering code is compiled in.
-struct NoLights {
+struct NoInscatter {
     static constexpr bool kAny = false;
     static constexpr bool kDealsSteps = false;
-    static constexpr bool kSplitsRay = false;
     template <Attenuation A, Estimator E = Estimator::March, class Density>
     VDBM_HOSTDEV Vec3 operator()(const Density&, const SceneView&, Vec3, Vec3, uint32_t,
                                  uint64_t&) const
@@ -458,9 +265,9 @@ struct NoLights {
 
 /// Marches one primary ray with fixed steps per segment (march) or majorant-sized steps
 /// (adaptive). `key` seeds the jitter hash of this ray.
-template <Attenuation A, Estimator E = Estimator::March, class Density, class Lights = AllLights>
+template <Attenuation A, Estimator E = Estimator::March, class Density, class Inscatter = InlineInscatter>
 VDBM_HOSTDEV inline RaySample marchRay(const Density& density, const SceneView& s, const Ray& ray,
-                                       uint32_t key, const Lights& lights = Lights{})
+                                       uint32_t key, const Inscatter& inscatter = Inscatter{})
 {
     RaySample out;
     const float u = s.march.jitter ? hashToUnit(key) : 0.5f;
@@ -474,33 +281,24 @@ VDBM_HOSTDEV inline RaySample marchRay(const Density& density, const SceneView& 
     const auto along = alongRay(density, ray);
     uint64_t taken = 0;
     uint32_t stepBase = 0;  // steps of earlier segments: shadow-ray keys stay distinct
-    const bool lit = Lights::kAny && s.lightCount > 0;
+    const bool lit = Inscatter::kAny && s.lightCount > 0;
     const bool together = lit && s.march.marchesShadowRays();  // advance: lanes in step
-    [[maybe_unused]] Lights dealt = lights;  // a policy that deals out steps keeps them here
-    [[maybe_unused]] bool cut = false;       // the march ended at the cutoff
+    [[maybe_unused]] Inscatter dealt = inscatter;  // a policy that deals out steps keeps them
     // n steps over [t0, t0 + length]: a segment (march) or a majorant span (adaptive).
     const auto marchSteps = [&](float t0, float length, int n) {
         if (n <= 0) return true;
         const float dt = length / float(n);
         tr.begin(sigmaT, dt);
-        int from = 0, to = n;  // a split lane marches its range, from the densities before it
-        if constexpr (Lights::kSplitsRay) {
-            const SplitRange r = dealt.split(along, s, t0, dt, u, n);
-            from = r.from;
-            to = r.to;
-            if (r.rhoBefore > 0.0f) tr.add(r.rhoBefore);
-        }
-        [[maybe_unused]] SampleWindow<ReadAhead<std::decay_t<decltype(along)>>::value> read;
         int skipTo = 0;  // advance: samples before it are known to be empty
-        for (int i = from; i < to;) {
+        for (int i = 0; i < n;) {
             const float ti = t0 + (float(i) + u) * dt;
             const bool known = i < skipTo;  // known empty: only when lanes advance together
             float rho = 0.0f;
             if (!known) {
-                if constexpr (Lights::kDealsSteps)
-                    rho = dealt.sample(along, i, n, t0, dt, u, ti);
+                if constexpr (Inscatter::kDealsSteps)
+                    rho = dealt.sample(along, i, n, t0, dt, u);
                 else
-                    rho = read(along, i, n, t0, dt, u);
+                    rho = along(ti);
             }
             taken += known ? 0 : 1;
             const bool empty = known || !(rho > s.march.minDensity);
@@ -509,26 +307,21 @@ VDBM_HOSTDEV inline RaySample marchRay(const Density& density, const SceneView& 
                 i = next;
                 continue;
             }
-            if (cutoff && transmittanceBelow(tr, s.march.cutoff, logInverseCutoff)) {
-                cut = true;
-                return false;
-            }
+            if (cutoff && transmittanceBelow(tr, s.march.cutoff, logInverseCutoff)) return false;
             if (lit) {
                 const Vec3 stepAlpha =
                     grey ? Vec3(-expm1f(-sigmaT.x * rho * dt))
                          : Vec3(-expm1f(-sigmaT.x * rho * dt), -expm1f(-sigmaT.y * rho * dt),
                                 -expm1f(-sigmaT.z * rho * dt));
                 const uint32_t stepKey = hashCombine(key, stepBase + uint32_t(i) + 1u);
-                if constexpr (Lights::kDealsSteps) {
+                if constexpr (Inscatter::kDealsSteps) {
                     dealt.template addStep<A, E>(density, s, ray.at(ti), ray.dir, stepKey,
                                                  tr.value() * stepAlpha * albedo, radiance,
                                                  out.shadowSamples);
                 } else {
-                    // The weight is formed after the shadow rays, as before per-step, so that
-                    // inline and per-light hold what they held over them.
-                    const Vec3 inscatter = lights.template operator()<A, E>(
+                    const Vec3 light = inscatter.template operator()<A, E>(
                         density, s, ray.at(ti), ray.dir, stepKey, out.shadowSamples);
-                    radiance += tr.value() * stepAlpha * albedo * inscatter;
+                    radiance += tr.value() * stepAlpha * albedo * light;
                 }
             }
             tr.add(rho);
@@ -546,11 +339,9 @@ VDBM_HOSTDEV inline RaySample marchRay(const Density& density, const SceneView& 
             return marchSteps(seg.t0, seg.length,
                               stepsFor(seg.length, s.march.steps, s.march.stepSize));
     });
-    if constexpr (Lights::kDealsSteps)
+    if constexpr (Inscatter::kDealsSteps)
         dealt.template endRay<A, E>(density, s, ray.dir, radiance, out.shadowSamples);
     out.transmittance = tr.value();
-    if constexpr (Lights::kSplitsRay)
-        dealt.joinLanes(radiance, out.transmittance, cut, taken, out.shadowSamples);
     out.primarySamples += taken;
     out.radiance = radiance;
     return out;
@@ -558,9 +349,9 @@ VDBM_HOSTDEV inline RaySample marchRay(const Density& density, const SceneView& 
 
 /// One primary ray by ratio or delta tracking (tracking.h): radiance and transmittance with
 /// the expectations of the march's sums, without their step bias. `key` seeds its streams.
-template <Attenuation A, Estimator E, class Density, class Lights = AllLights>
+template <Attenuation A, Estimator E, class Density, class Inscatter = InlineInscatter>
 VDBM_HOSTDEV inline RaySample trackRay(const Density& density, const SceneView& s, const Ray& ray,
-                                       uint32_t key, const Lights& lights = Lights{})
+                                       uint32_t key, const Inscatter& inscatter = Inscatter{})
 {
     static_assert(isTracking(E), "tracking estimators only");
     RaySample out;
@@ -569,7 +360,7 @@ VDBM_HOSTDEV inline RaySample trackRay(const Density& density, const SceneView& 
     HashStream rng{hashCombine(key, 0x74726bu)};
     Vec3 T{1.0f}, radiance{0.0f};
     const auto along = alongRay(density, ray);
-    const bool lit = Lights::kAny && s.lightCount > 0;
+    const bool lit = Inscatter::kAny && s.lightCount > 0;
     uint32_t collision = 0;  // tentative collisions with density: keys of their shadow rays
     forEachSegment(density, ray, 0.0f, kInf, [&](const Interval& seg) {
         return forEachCollision(
@@ -577,18 +368,18 @@ VDBM_HOSTDEV inline RaySample trackRay(const Density& density, const SceneView& 
                 if (!(rho > 0.0f)) return true;  // a null collision of weight 1
                 ++collision;
                 // Light in-scattered at the collision, through this collision's shadow rays.
-                const auto inscatter = [&] {
-                    return lights.template operator()<A, E>(density, s, ray.at(t), ray.dir,
-                                                            hashCombine(key, collision),
-                                                            out.shadowSamples);
+                const auto inscattered = [&] {
+                    return inscatter.template operator()<A, E>(density, s, ray.at(t), ray.dir,
+                                                               hashCombine(key, collision),
+                                                               out.shadowSamples);
                 };
                 if constexpr (E == Estimator::Delta) {
                     if (!realCollision(rng, sigmaT.x * rho, sigmaBar)) return true;
-                    if (lit) radiance = s.medium.albedo() * inscatter();
+                    if (lit) radiance = s.medium.albedo() * inscattered();
                     T = Vec3(0.0f);
                     return false;
                 } else {
-                    if (lit) radiance += T * s.medium.sigmaS * (rho / sigmaBar) * inscatter();
+                    if (lit) radiance += T * s.medium.sigmaS * (rho / sigmaBar) * inscattered();
                     return ratioStep(T, sigmaT, rho, sigmaBar, rng);
                 }
             });
@@ -599,14 +390,15 @@ VDBM_HOSTDEV inline RaySample trackRay(const Density& density, const SceneView& 
 }
 
 /// One primary ray with the estimator E.
-template <Attenuation A, Estimator E, class Density, class Lights>
+template <Attenuation A, Estimator E, class Density, class Inscatter>
 VDBM_HOSTDEV VDBM_FORCEINLINE RaySample traceRay(const Density& density, const SceneView& s,
-                                                 const Ray& ray, uint32_t key, const Lights& lights)
+                                                 const Ray& ray, uint32_t key,
+                                                 const Inscatter& inscatter)
 {
     if constexpr (isTracking(E))
-        return trackRay<A, E>(density, s, ray, key, lights);
+        return trackRay<A, E>(density, s, ray, key, inscatter);
     else
-        return marchRay<A, E>(density, s, ray, key, lights);
+        return marchRay<A, E>(density, s, ray, key, inscatter);
 }
 
 /// Key of the hash sequence for pixel (x, y), sample `sample`: the same on every backend.
@@ -622,9 +414,9 @@ struct PixelSample {
 
 /// The colour of one pixel: RGBA with alpha = 1 - mean transmittance, averaged over spp samples
 /// (pixel centre for one sample, hashed sub-pixel positions for more).
-template <Attenuation A, Estimator E = Estimator::March, class Density, class Lights = AllLights>
+template <Attenuation A, Estimator E = Estimator::March, class Density, class Inscatter = InlineInscatter>
 VDBM_HOSTDEV inline PixelSample shadePixel(const Density& density, const SceneView& s, int x, int y,
-                                           const Lights& lights = Lights{})
+                                           const Inscatter& inscatter = Inscatter{})
 {
     PixelSample out;
     Vec3 sumL{0.0f}, sumT{0.0f};
@@ -637,7 +429,7 @@ VDBM_HOSTDEV inline PixelSample shadePixel(const Density& density, const SceneVi
             oy = hashToUnit(hashCombine(key, 0xa7u));
         }
         const RaySample r = traceRay<A, E>(
-            density, s, s.camera.ray(float(x) + ox, float(y) + oy, s.width, s.height), key, lights);
+            density, s, s.camera.ray(float(x) + ox, float(y) + oy, s.width, s.height), key, inscatter);
         sumL += r.radiance;
         sumT += r.transmittance;
         out.primarySamples += r.primarySamples;
@@ -674,12 +466,12 @@ decltype(auto) dispatchEstimator(const MarchSettings& m, F&& f)
     });
 }
 
-/// Calls f(AllLights{}) when the scene has lights, else f(NoLights{}).
+/// Calls f(InlineInscatter{}) when the scene has lights, else f(NoInscatter{}).
 template <class F>
-decltype(auto) dispatchLights(int lightCount, F&& f)
+decltype(auto) dispatchInscatter(int lightCount, F&& f)
 {
-    if (lightCount > 0) return f(AllLights{});
-    return f(NoLights{});
+    if (lightCount > 0) return f(InlineInscatter{});
+    return f(NoInscatter{});
 }
 
 }  // namespace vdbm

@@ -23,7 +23,7 @@ std::vector<AttenuationResult> benchAttenuationCuda(const std::vector<int>&,
 }
 
 RenderStats renderCuda(const DensitySpec&, const RenderJob&, Image&, ShadowStrategy,
-                       const ProgressFn&, std::vector<WarpTime>*)
+                       const ProgressFn&)
 {
     throw std::runtime_error(probeCuda().reason);
 }

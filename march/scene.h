@@ -3,11 +3,14 @@
 #pragma once
 
 #include "march/attenuation.h"
-#include "march/math.h"
+#include "core/math.h"
+#include "core/names.h"
 
 namespace vdbm {
 
 enum class Projection : uint8_t { Perspective, Orthographic };
+inline constexpr EnumName<Projection> kProjectionNames[] = {
+    {"perspective", Projection::Perspective}, {"orthographic", Projection::Orthographic}};
 
 /// Pinhole or orthographic camera. `fovDegrees` is horizontal; `frameWidth` is the orthographic
 /// view's width in world units. The image's vertical extent follows from the aspect ratio.
@@ -53,6 +56,8 @@ struct CameraFrame {
 };
 
 enum class LightType : uint8_t { Directional, Point };
+inline constexpr EnumName<LightType> kLightTypeNames[] = {{"directional", LightType::Directional},
+                                                          {"point", LightType::Point}};
 
 /// A light. Directional: `direction` points from the scene toward the light (as vdb_render's
 /// -lightdir), irradiance color * intensity. Point: radiant intensity color * intensity,
@@ -99,21 +104,13 @@ enum class Estimator : uint8_t { March, Adaptive, Ratio, Delta };
 inline constexpr Estimator kEstimators[] = {Estimator::March, Estimator::Adaptive,
                                             Estimator::Ratio, Estimator::Delta};
 
-/// The estimator's name in scenes, flags and results.
-inline const char* estimatorName(Estimator e)
-{
-    switch (e) {
-        case Estimator::March:
-            return "march";
-        case Estimator::Adaptive:
-            return "adaptive";
-        case Estimator::Ratio:
-            return "ratio";
-        case Estimator::Delta:
-            return "delta";
-    }
-    return "?";
-}
+/// The estimators' names in scenes, flags and results.
+inline constexpr EnumName<Estimator> kEstimatorNames[] = {{"march", Estimator::March},
+                                                          {"adaptive", Estimator::Adaptive},
+                                                          {"ratio", Estimator::Ratio},
+                                                          {"delta", Estimator::Delta}};
+
+inline const char* estimatorName(Estimator e) { return nameIn(kEstimatorNames, e); }
 
 /// Whether the estimator is a tracking one (no steps, no attenuation arithmetic, no cutoffs).
 VDBM_HOSTDEV inline constexpr bool isTracking(Estimator e)

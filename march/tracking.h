@@ -1,6 +1,7 @@
 // Majorant-driven estimators (design.md, "Estimators"): ratio and delta tracking, unbiased, and
 // the adaptive step of the fixed-step march. All of them walk a ray through the spans of its
-// density's majorant (grid.h: the majorant cells, a DDA; procedural fields: one bound).
+// density's majorant (density/majorant.h, MajorantIterator: a grid's majorant cells, or one
+// bound for procedural fields).
 //
 // Tracking samples tentative collisions of a Poisson process whose rate is the majorant
 // sigma_bar(t) = max_c sigma_t,c * rho_bar(t) (free flights -ln(1 - u) / sigma_bar, restarted at
@@ -14,7 +15,8 @@
 #pragma once
 
 #include "march/attenuation.h"
-#include "march/math.h"
+#include "core/math.h"
+#include "density/majorant.h"
 #include "march/scene.h"
 
 namespace vdbm {
@@ -49,14 +51,14 @@ VDBM_HOSTDEV inline bool rouletteSurvives(Vec3& T, HashStream& rng)
 template <class RaySampler, class F>
 VDBM_HOSTDEV inline bool forEachMajorantSpan(const RaySampler& along, const Interval& seg, F&& f)
 {
-    auto walk = along.majorants(seg.t0);
+    MajorantIterator spans = along.majorants(seg.t0);
     float s = 0.0f;
     for (;;) {
-        const float end = minf(seg.length, walk.exit() - seg.t0);
-        if (!f(s, end, walk.density())) return false;
+        const float end = minf(seg.length, spans.exit() - seg.t0);
+        if (!f(s, end, spans.bound())) return false;
         if (!(end < seg.length)) return true;
         s = maxf(s, end);
-        walk.advance();
+        spans.advance();
     }
 }
 

@@ -2,5 +2,4 @@
 # header-only host/device code that density/ and the kernels include.
 find_package(assimp REQUIRED)
 add_library(vdbmarch_mesh STATIC mesh.cpp bvh_build.cpp)
-target_include_directories(vdbmarch_mesh PUBLIC ${PROJECT_SOURCE_DIR})
-target_link_libraries(vdbmarch_mesh PUBLIC vdbmarch_march TBB::tbb PRIVATE assimp::assimp)
+target_link_libraries(vdbmarch_mesh PUBLIC vdbmarch_core TBB::tbb PRIVATE assimp::assimp)

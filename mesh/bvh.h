@@ -18,7 +18,7 @@
 // repeated "next hit after" queries, so coincident hits (t equal) are each counted once.
 #pragma once
 
-#include "march/math.h"
+#include "core/math.h"
 
 #include <cstdint>
 

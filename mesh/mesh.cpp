@@ -1,7 +1,7 @@
 // Mesh loading through assimp, welding and cleaning, edge-use analysis, generated test meshes.
 #include "mesh/mesh.h"
 
-#include "march/isolate.h"
+#include "core/isolate.h"
 
 #include <assimp/Importer.hpp>
 #include <assimp/postprocess.h>

@@ -24,17 +24,22 @@ install_missing() {
   rm -f "$log"
 }
 
+# configure_and_build TARGET [CMAKE_OPTION...]: configures $build (again where the options
+# change) and builds TARGET (all: everything).
 configure_and_build() {
+  local target=$1; shift
   local log; log=$(mktemp)
   local launcher=()
   command -v ccache >/dev/null && launcher=(-DCMAKE_CXX_COMPILER_LAUNCHER=ccache -DCMAKE_CUDA_COMPILER_LAUNCHER=ccache)
-  if [ ! -f "$build/build.ninja" ]; then
-    if ! cmake -S "$root" -B "$build" -G Ninja -DCMAKE_BUILD_TYPE=Release "${launcher[@]}" "$@" >"$log" 2>&1; then
-      cat "$log" >&2; rm -f "$log"; echo "cmake configure failed" >&2; exit 1
-    fi
+  if ! cmake -S "$root" -B "$build" -G Ninja -DCMAKE_BUILD_TYPE=Release "${launcher[@]}" "$@" >"$log" 2>&1; then
+    cat "$log" >&2; rm -f "$log"; echo "cmake configure failed" >&2; exit 1
   fi
-  if ! cmake --build "$build" >"$log" 2>&1; then
+  if ! cmake --build "$build" --target "$target" >"$log" 2>&1; then
     grep -E "error|Error|FAILED" -A5 "$log" | head -80 >&2; rm -f "$log"; echo "build failed (full log: rerun cmake --build $build)" >&2; exit 1
   fi
   rm -f "$log"
 }
+
+# Whether nvcc is here (the CUDA backend is then built), and whether a CUDA device is.
+have_nvcc() { command -v nvcc >/dev/null || [ -x /usr/local/cuda/bin/nvcc ]; }
+have_cuda_device() { [ -e /dev/nvidia0 ] || nvidia-smi -L >/dev/null 2>&1; }

@@ -25,7 +25,7 @@ __global__ void transmittanceKernel(const Field field, const SceneView view, con
     const int i = blockIdx.x * blockDim.x + threadIdx.x;
     if (i >= n) return;
     const auto& density = makeSampler(field);
-    out[i] = marchRay<A>(density, view, rays[i], uint32_t(i), NoLights{}).transmittance.x;
+    out[i] = marchRay<A>(density, view, rays[i], uint32_t(i), NoInscatter{}).transmittance.x;
 }
 
 template <class Field>

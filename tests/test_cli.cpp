@@ -144,9 +144,9 @@ TEST_F(Cli, MissingSceneAndBadFlagsFail)
               0);
     EXPECT_NE(err.find("--shadow-strategy"), std::string::npos) << err;
     EXPECT_EQ(leftovers(), "");
-    // Split is a CUDA strategy: the CPU backend takes the flag and renders as ever.
+    // Per-step is a CUDA strategy: the CPU backend takes the flag and renders as ever.
     EXPECT_EQ(run("render " + data("scenes/cloud.json") + " -o " + exr.string() +
-                  " --res 4x4 --backend cpu --shadow-strategy split --step-lanes 4"),
+                  " --res 4x4 --backend cpu --shadow-strategy per-step --step-lanes 4"),
               0)
         << err;
     EXPECT_TRUE(fs::exists(exr));

@@ -41,7 +41,7 @@ std::vector<double> trackedTransmittance(const Density& density, const SceneView
     std::vector<double> out;
     for (int k = 0; k < keys; ++k) {
         const RaySample r = trackRay<Attenuation::Incremental, E>(
-            density, s, ray, pixelKey(k, 7, 0, 11u), NoLights{});
+            density, s, ray, pixelKey(k, 7, 0, 11u), NoInscatter{});
         out.push_back(r.transmittance[channel]);
         if (samples) *samples += r.primarySamples;
     }

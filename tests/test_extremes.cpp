@@ -101,7 +101,7 @@ TEST(Extremes, GrazingRaysAndZeroLengthSegments)
         }
     // The ray leaving from the corner has a zero-length segment: nothing is marched.
     const SceneView s = test::transmittanceView(64);
-    const RaySample r = marchRay<Attenuation::Incremental>(box, s, rays[4], 1u, NoLights{});
+    const RaySample r = marchRay<Attenuation::Incremental>(box, s, rays[4], 1u, NoInscatter{});
     EXPECT_EQ(r.transmittance.x, 1.0f);
     EXPECT_EQ(r.primarySamples, 0u);
 }

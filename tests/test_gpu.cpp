@@ -183,21 +183,20 @@ void expectParity(const Image& cpu, const Image& gpu, double rel, const std::str
                           << gpu.rgba[at];
 }
 
-/// A shadow strategy as the parity tests run it: per-step and split with 4 and 8 lanes (split
-/// runs inline, and says so, for fields other than a grid without a mesh).
+/// A shadow strategy as the parity tests run it: per-step with 4 and 8 lanes.
 struct StrategyCase {
     ShadowStrategy strategy;
     int stepLanes;
     std::string name() const
     {
         std::string n = strategyName(strategy);
-        const bool lanes = strategy == ShadowStrategy::PerStep || strategy == ShadowStrategy::Split;
-        return lanes ? n + " " + std::to_string(stepLanes) : n;
+        return strategy == ShadowStrategy::PerStep ? n + " " + std::to_string(stepLanes) : n;
     }
 };
-const StrategyCase kStrategies[] = {{ShadowStrategy::Inline, 8},  {ShadowStrategy::PerLight, 8},
-                                    {ShadowStrategy::PerStep, 4}, {ShadowStrategy::PerStep, 8},
-                                    {ShadowStrategy::Split, 4},   {ShadowStrategy::Split, 8}};
+const StrategyCase kStrategies[] = {{ShadowStrategy::Inline, 8},
+                                    {ShadowStrategy::PerLight, 8},
+                                    {ShadowStrategy::PerStep, 4},
+                                    {ShadowStrategy::PerStep, 8}};
 
 /// The data/ cloud grid as a scene's density.
 DensitySpec cloudGridSpec()
@@ -342,15 +341,15 @@ void expectStrategyMatchesCpu(const DensitySpec& spec, const RenderJob& job,
     EXPECT_EQ(cs.shadowSamples, gs.shadowSamples) << what;
 }
 
-/// Per-step on the device, with shared primary reads and without: rays with fewer lit steps
-/// than lanes, a lane's worth, one more, and many, with two samples a pixel and with the
-/// cutoff, render what the CPU does with the same samples; stats.device names the strategy. With no lights, or another estimator, it renders
+/// Per-step on the device: rays with fewer lit steps than lanes, a lane's worth, one more, and
+/// many, with two samples a pixel and with the cutoff, render what the CPU does with the same
+/// samples; stats.device names the strategy. With no lights, or another estimator, it renders
 /// inline and says so.
 TEST(Gpu, PerStepDealsEveryLitStepOnce)
 {
     REQUIRE_CUDA();
     const DensitySpec spec = cloudGridSpec();
-    for (auto [lanes, shared] : {std::pair{4, true}, std::pair{8, true}, std::pair{8, false}})
+    for (int lanes : {4, 8})
         for (int steps : {1, 3, 4, 8, 9, 100})
             for (float cutoff : {0.0f, 0.1f}) {
                 RenderJob job = parityJob();
@@ -359,12 +358,11 @@ TEST(Gpu, PerStepDealsEveryLitStepOnce)
                 job.march.spp = 2;
                 job.march.cutoff = cutoff;
                 job.stepLanes = lanes;
-                job.stepSharedReads = shared;
-                expectStrategyMatchesCpu(
-                    spec, job, ShadowStrategy::PerStep,
-                    "per-step " + std::to_string(lanes) + " lanes",
-                    std::to_string(lanes) + " lanes" + (shared ? ", " : " unshared, ") +
-                        std::to_string(steps) + " steps, cutoff " + std::to_string(cutoff));
+                expectStrategyMatchesCpu(spec, job, ShadowStrategy::PerStep,
+                                         "per-step " + std::to_string(lanes) + " lanes",
+                                         std::to_string(lanes) + " lanes, " +
+                                             std::to_string(steps) + " steps, cutoff " +
+                                             std::to_string(cutoff));
             }
     RenderJob job = parityJob();
     job.lights.clear();
@@ -375,51 +373,6 @@ TEST(Gpu, PerStepDealsEveryLitStepOnce)
     job.march.estimator = Estimator::Adaptive;
     s = renderCuda(spec, job, image, ShadowStrategy::PerStep);
     EXPECT_NE(s.device.find("inline (per-step is built for the march estimator only)"),
-              std::string::npos)
-        << s.device;
-}
-
-/// Split on the device: a pixel's primary ray over 4 and 8 lanes, with fewer steps than lanes,
-/// a lane's worth, one more and many, two samples a pixel, with and without the cutoff and a
-/// density threshold, renders what the CPU does with the same samples (the lanes' parts meet
-/// where inline's march would be: tests/test_volume.cpp, SplitLanesTakeInlineSamples, on the
-/// CPU); stats.device names the strategy. Without lights, for another estimator, a procedural
-/// field or a mesh-bounded grid it renders inline and says why.
-TEST(Gpu, SplitLanesRenderWhatTheCpuDoes)
-{
-    REQUIRE_CUDA();
-    const DensitySpec spec = cloudGridSpec();
-    for (int lanes : {4, 8})
-        for (int steps : {1, 3, 8, 9, 100, 1000})
-            for (float cutoff : {0.0f, 0.1f}) {
-                RenderJob job = parityJob();
-                job.lights.resize(steps == 100 ? 3 : 1);
-                job.march.steps = steps;
-                job.march.spp = 2;
-                job.march.cutoff = cutoff;
-                job.march.minDensity = steps == 9 ? 0.05f : 0.0f;
-                job.march.jitter = steps == 8;
-                job.stepLanes = lanes;
-                expectStrategyMatchesCpu(
-                    spec, job, ShadowStrategy::Split, "split " + std::to_string(lanes) + " lanes",
-                    std::to_string(lanes) + " lanes, " + std::to_string(steps) + " steps, cutoff " +
-                        std::to_string(cutoff));
-            }
-    RenderJob job = parityJob();
-    Image image;
-    job.lights.clear();
-    RenderStats s = renderCuda(spec, job, image, ShadowStrategy::Split);
-    EXPECT_EQ(s.device.find("split"), std::string::npos) << s.device;
-    job = parityJob();
-    job.march.estimator = Estimator::Adaptive;
-    s = renderCuda(spec, job, image, ShadowStrategy::Split);
-    EXPECT_NE(s.device.find("inline (split is built for the march estimator only)"),
-              std::string::npos)
-        << s.device;
-    DensitySpec sphere;
-    sphere.leaves.push_back(FieldLeaf{});
-    s = renderCuda(sphere, parityJob(), image, ShadowStrategy::Split);
-    EXPECT_NE(s.device.find("inline (split is built for grids without a bounding mesh only)"),
               std::string::npos)
         << s.device;
 }
@@ -448,68 +401,36 @@ TEST(Gpu, ImageSidesOffTheTileMatchCpu)
         }
 }
 
-/// Timing every warp (renderCuda's warps, for the benchmark's warp table) changes nothing in
-/// the image or the counts, and times every warp the kernels launched: each once, on a real SM,
-/// its samples adding up to the render's. 93x51 with three lights inline and per-light (four
-/// lanes a pixel), and 1500x800: two bands (more than 2^20 pixels).
-TEST(Gpu, TimedWarpsChangeNothingAndCoverEveryWarp)
+/// Frames of more pixels than one launch takes (bands of 2^20 threads: 1500x800 is two bands
+/// inline, five with per-step's 4 lanes) render what the CPU does, every band in its place.
+TEST(Gpu, FramesOverSeveralBandsMatchCpu)
 {
     REQUIRE_CUDA();
     const DensitySpec spec = cloudGridSpec();
-    struct Case {
-        int w, h;
-        ShadowStrategy strategy;
-        int lanes;
-    };
-    for (const Case& c :
-         {Case{93, 51, ShadowStrategy::Inline, 1}, Case{93, 51, ShadowStrategy::PerLight, 4},
-          Case{93, 51, ShadowStrategy::PerStep, 8}, Case{93, 51, ShadowStrategy::Split, 8},
-          Case{1500, 800, ShadowStrategy::Inline, 1}, Case{1500, 800, ShadowStrategy::PerStep, 4},
-          Case{1500, 800, ShadowStrategy::Split, 4}}) {
+    for (const StrategyCase& sc : {StrategyCase{ShadowStrategy::Inline, 8},
+                                   StrategyCase{ShadowStrategy::PerStep, 4}}) {
         RenderJob job = parityJob();
-        job.width = c.w, job.height = c.h;
-        if (c.strategy == ShadowStrategy::PerStep || c.strategy == ShadowStrategy::Split)
-            job.stepLanes = c.lanes;
-        Image plain, timed;
-        const RenderStats ps = renderCuda(spec, job, plain, c.strategy);
-        std::vector<WarpTime> warps;
-        const RenderStats ts = renderCuda(spec, job, timed, c.strategy, {}, &warps);
-        const std::string what = std::to_string(c.w) + "x" + std::to_string(c.h) + ", " +
-                                 std::to_string(c.lanes) + " lanes";
-        ASSERT_EQ(plain.rgba.size(), timed.rgba.size()) << what;
-        EXPECT_TRUE(std::equal(plain.rgba.begin(), plain.rgba.end(), timed.rgba.begin())) << what;
-        EXPECT_EQ(ps.densitySamples, ts.densitySamples) << what;
-        // Warps launched: every band's blocks of 128 threads (4 warps), tiled pixels x lanes.
-        const size_t tiled = size_t((c.w + 7) / 8 * 8) * size_t((c.h + 3) / 4 * 4);
-        const size_t band = (size_t(1) << 20) / c.lanes;
-        size_t launched = 0;
-        for (size_t first = 0; first < tiled; first += band)
-            launched += (std::min(band, tiled - first) * c.lanes + 127) / 128 * 4;
-        ASSERT_EQ(warps.size(), launched) << what;
-        const int sms = probeCuda().multiprocessors;
-        uint64_t samples = 0;
-        for (const WarpTime& w : warps) {
-            ASSERT_NE(w.startNs, 0u) << what;
-            ASSERT_GE(w.endNs, w.startNs) << what;
-            ASSERT_LT(int(w.sm), sms) << what;
-            ASSERT_LE(uint64_t(w.busiestLane), w.samples) << what;
-            ASSERT_GE(32 * uint64_t(w.busiestLane), w.samples) << what;
-            samples += w.samples;
-        }
-        EXPECT_EQ(samples, ts.densitySamples) << what;
-        EXPECT_GT(ts.densitySamples, 0u) << what;
+        job.width = 1500, job.height = 800;
+        job.march.steps = 24;
+        job.march.shadowSteps = 6;
+        job.stepLanes = sc.stepLanes;
+        Image cpu, gpu;
+        const RenderStats cs = renderCpu(spec, job, cpu);
+        const RenderStats gs = renderCuda(spec, job, gpu, sc.strategy);
+        expectParity(cpu, gpu, 1e-4, "1500x800 " + sc.name());
+        EXPECT_EQ(cs.densitySamples, gs.densitySamples) << sc.name();
+        EXPECT_GT(gs.densitySamples, 0u) << sc.name();
     }
 }
 
-/// The copy back itself (march/frame_stage.h): frames of one float4 to 41.6 MB, with pieces of
-/// at least 16 B (four), 1 MiB, 3 MiB + 16 B, 8 MiB and 64 MiB (one piece, or the slots' 8 MiB),
+/// The copy back itself (march/frame_stage.h): frames of one float4, of 480x270 (one piece),
+/// of 4 MiB + 16 B (four pieces) and of 41.6 MB (pieces of 8 MiB round the ring of four slots)
 /// come back value for value, over a host buffer filled with NaN.
-TEST(Gpu, CopyFrameToHostIsWholeForEveryPieceSize)
+TEST(Gpu, CopyFrameToHostIsWholeForEveryFrameSize)
 {
     REQUIRE_CUDA();
-    const size_t sizes[] = {16, size_t(480) * 270 * 16, size_t(2600) * 1000 * 16};
-    const size_t pieces[] = {16, size_t(1) << 20, (size_t(3) << 20) + 16, size_t(8) << 20,
-                             size_t(64) << 20};
+    const size_t sizes[] = {16, size_t(480) * 270 * 16, (size_t(4) << 20) + 16,
+                            size_t(2600) * 1000 * 16};
     for (size_t bytes : sizes) {
         const size_t n = bytes / sizeof(float);
         std::vector<float> pattern(n);
@@ -517,13 +438,11 @@ TEST(Gpu, CopyFrameToHostIsWholeForEveryPieceSize)
         void* device = nullptr;
         ASSERT_EQ(cudaMalloc(&device, bytes), cudaSuccess);
         ASSERT_EQ(cudaMemcpy(device, pattern.data(), bytes, cudaMemcpyHostToDevice), cudaSuccess);
-        for (size_t minPiece : pieces) {
-            std::vector<float> host(n, std::nanf(""));
-            copyFrameToHost(host.data(), device, bytes, minPiece);
-            size_t wrong = 0;
-            for (size_t i = 0; i < n; ++i) wrong += !(host[i] == pattern[i]);
-            EXPECT_EQ(wrong, 0u) << bytes << " bytes, pieces of at least " << minPiece;
-        }
+        std::vector<float> host(n, std::nanf(""));
+        copyFrameToHost(host.data(), device, bytes);
+        size_t wrong = 0;
+        for (size_t i = 0; i < n; ++i) wrong += !(host[i] == pattern[i]);
+        EXPECT_EQ(wrong, 0u) << bytes << " bytes";
         cudaFree(device);
     }
 }

@@ -91,7 +91,7 @@ TEST(Integrator, CountsShadowSamplesPerLight)
 /// step once, with the weight inline uses, and end the ray, and the samples read ahead must be
 /// inline's: the radiance is then inline's, bit for bit.
 template <int G>
-struct HeldSteps : AllLights {
+struct HeldSteps : InlineInscatter {
     static constexpr bool kDealsSteps = true;
     Vec3 at[G], weight[G];
     uint32_t key[G] = {};
@@ -100,7 +100,7 @@ struct HeldSteps : AllLights {
     int base = -G;
     float baseT0 = kInf;
     template <class Along>
-    float sample(const Along& along, int i, int n, float t0, float dt, float u, float)
+    float sample(const Along& along, int i, int n, float t0, float dt, float u)
     {
         if (t0 != baseT0 || i < base || i >= base + G) {
             base = i, baseT0 = t0;
@@ -123,7 +123,7 @@ struct HeldSteps : AllLights {
     void endRay(const Density& d, const SceneView& s, Vec3 dir, Vec3& radiance, uint64_t& samples)
     {
         for (int i = 0; i < held; ++i)
-            radiance += weight[i] * AllLights::operator()<A, E>(d, s, at[i], dir, key[i], samples);
+            radiance += weight[i] * InlineInscatter::operator()<A, E>(d, s, at[i], dir, key[i], samples);
         *batches += held > 0;
         held = 0;
     }
@@ -231,7 +231,7 @@ TEST(Render, RejectsAbsurdJobs)
 /// What the CUDA backend runs for each strategy asked for (planShadows, the one place that
 /// decides it for renderCuda and the benchmark): the lanes per pixel; auto's arms only where the
 /// pixels leave a 132-SM device's 2048 threads per SM idle, per-step for a grid with 1000+
-/// primary and 100+ shadow steps, per-light for 4+ lights; per-step's and split's lanes from the
+/// primary and 100+ shadow steps, per-light for 4+ lights; per-step's lanes from the
 /// job; the fallbacks to inline named.
 TEST(Render, ShadowPlanPerStrategy)
 {
@@ -285,26 +285,7 @@ TEST(Render, ShadowPlanPerStrategy)
                   "inline 1 (per-light is built for the march estimator only)")
             << what;
         EXPECT_EQ(plan(adaptive, S::Auto, *d), "inline 1") << what;
-        // Split: the grid without a mesh only, the march estimator, lights; never auto's.
-        RenderJob split = job(480, 270, 1, 1000, 10);
-        EXPECT_EQ(plan(split, S::Split, *d),
-                  d->hasGrid ? "split 8"
-                             : "inline 1 (split is built for grids without a bounding mesh only)")
-            << what;
-        split.stepLanes = 4;
-        EXPECT_EQ(plan(split, S::Split, *d),
-                  d->hasGrid ? "split 4"
-                             : "inline 1 (split is built for grids without a bounding mesh only)")
-            << what;
-        EXPECT_EQ(plan(job(480, 270, 0), S::Split, *d), "inline 1") << what;  // no shadow rays
-        EXPECT_EQ(plan(adaptive, S::Split, *d),
-                  "inline 1 (split is built for the march estimator only)")
-            << what;
     }
-    DensitySpec bounded = grid;
-    bounded.hasBounds = true;
-    EXPECT_EQ(plan(job(480, 270, 1), S::Split, bounded),
-              "inline 1 (split is built for grids without a bounding mesh only)");
     // Auto's per-step arm: the grid only, small frames, 1000+ primary and 100+ shadow steps
     // given as counts, before per-light.
     EXPECT_EQ(plan(job(480, 270, 1, 1000, 100), S::Auto, grid), "per-step 8");

@@ -294,7 +294,7 @@ TEST(Mesh, BoundedHomogeneousMediumMatchesIntervalLengths)
                 const double len = insideLength(bvh.view(), ray, 0.0f, kInf);
                 crossing += len > 0.0;
                 dispatchAttenuation(Attenuation(i % 4), [&](auto a) {
-                    const RaySample r = marchRay<decltype(a)::value>(density, view, ray, 1u, NoLights{});
+                    const RaySample r = marchRay<decltype(a)::value>(density, view, ray, 1u, NoInscatter{});
                     for (int ch = 0; ch < 3; ++ch) {
                         const double want = std::exp(-double(view.medium.sigmaS[ch]) * len);
                         EXPECT_NEAR(r.transmittance[ch], want, 1e-5 * want + 1e-7)

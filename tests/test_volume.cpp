@@ -2,7 +2,6 @@
 // conversion, and every kind of bad input (each with its own message, no crash, no output).
 #include "cli/scene.h"
 #include "march/render.h"
-#include "march/split_host.h"
 #include "mesh/mesh.h"
 #include "test_util.h"
 #include "volume/volume.h"
@@ -25,16 +24,9 @@ namespace {
 
 namespace fs = std::filesystem;
 
-/// Whether two marches took the same samples, primary and shadow, and summed the same
-/// radiance and transmittance, bit for bit (reading ahead must change neither).
-::testing::AssertionResult sameMarch(const RaySample& a, const RaySample& b)
+/// Whether two marches summed the same radiance and transmittance, bit for bit.
+::testing::AssertionResult sameLight(const RaySample& a, const RaySample& b)
 {
-    if (a.primarySamples != b.primarySamples)
-        return ::testing::AssertionFailure()
-               << "primary samples " << a.primarySamples << " vs " << b.primarySamples;
-    if (a.shadowSamples != b.shadowSamples)
-        return ::testing::AssertionFailure()
-               << "shadow samples " << a.shadowSamples << " vs " << b.shadowSamples;
     for (int c = 0; c < 3; ++c) {
         if (a.radiance[c] != b.radiance[c])
             return ::testing::AssertionFailure()
@@ -395,7 +387,7 @@ TEST_F(Volume, MajorantsCoverTheTrilinearStencil)
     g->tree().setValue(openvdb::Coord(3, 4, 5), 0.25f);     // inside a cell
     write(path("two.vdb"), {g});
     const auto grid = loadGrid(path("two.vdb"));
-    const MajorantGrid& m = grid->majorants;
+    const MajorantGrid& m = grid->tables.majorants;
     ASSERT_EQ(m.shift, 3);
     int raised = 0;
     for (int x = 0; x < m.n[0]; ++x)
@@ -466,21 +458,6 @@ TEST_F(Volume, BrickTableReadsWhatTheTreeHolds)
             if (k & (1 << a)) p[a] = std::floor(p[a] / 8.0f) * 8.0f + 7.0f + u(rng);
         ASSERT_EQ(viaTable.atIndex(p), viaTree.atIndex(p)) << p.x << " " << p.y << " " << p.z;
     }
-    // Read four at a time (BasicGridSampler::atIndices, a march's read-ahead): the same values,
-    // through the table and through the tree, in and outside the array, in tiles and bricks.
-    const BasicGridSampler<4> tableFour(field), treeFour(tree);
-    for (int k = 0; k < 50000; ++k) {
-        Vec3 p[4];
-        for (Vec3& q : p)
-            q = b.lo - Vec3(10.0f) + (b.hi - b.lo + Vec3(20.0f)) * Vec3(u(rng), u(rng), u(rng));
-        float table[4], viaTree4[4];
-        tableFour.atIndices(p, table);
-        treeFour.atIndices(p, viaTree4);
-        for (int i = 0; i < 4; ++i) {
-            ASSERT_EQ(table[i], viaTable.atIndex(p[i])) << p[i].x << " " << p[i].y << " " << p[i].z;
-            ASSERT_EQ(viaTree4[i], table[i]) << p[i].x << " " << p[i].y << " " << p[i].z;
-        }
-    }
 }
 
 /// The march tests' lights on the cloud grid: a directional and a point light.
@@ -515,220 +492,70 @@ Ray rayThroughMiddle(const Bounds& b, std::mt19937& rng)
     return Ray{through - dir * 2.0f * length(size), dir};
 }
 
-/// A march that reads its grid samples 2 or 4 at a time (BasicGridSampler<K>, SampleWindow)
-/// takes the same samples and sums the same values as one that reads one at a time: radiance,
-/// transmittance and both sample counts equal, bit for bit, on the cloud grid with shadow rays
-/// toward a directional and a point light, with and without skipping, jitter, a cutoff and a
-/// density threshold, for the march and adaptive estimators.
-TEST_F(Volume, ReadingAheadTakesTheSameSamples)
+/// The majorant iterator's spans tile a ray: each begins where the last ended, none is empty
+/// but the last, and no sample inside a span exceeds its bound; once it reports no exit, the
+/// rest of the ray holds nothing (random rays through the cloud grid's middle).
+TEST_F(Volume, MajorantSpansTileTheRayAndBoundItsSamples)
 {
-    const auto grid = loadGrid(std::string(VDBMARCH_DATA) + "/grids/cloud.vdb");
-    std::mt19937 rng(21);
-    int lit = 0, compared = 0;
-    for (const bool skip : {true, false}) {
-        const GridField field = makeGridField(*grid, 1.0f, skip);
-        const BasicGridSampler<1> one(field);
-        const BasicGridSampler<2> two(field);
-        const BasicGridSampler<4> four(field);
-        for (int c = 0; c < 8; ++c) {
-            SceneView s = cloudMarchCase(c, 101, 0.01f);
-            s.march.estimator = c == 5 ? Estimator::Adaptive : Estimator::March;
-            for (int k = 0; k < 24; ++k) {
-                const Ray ray = rayThroughMiddle(field.worldBox, rng);
-                const uint32_t key = uint32_t(1000 * c + k);
-                const auto march = [&](const auto& sampler) {
-                    return s.march.estimator == Estimator::Adaptive
-                               ? marchRay<Attenuation::OpticalDepth, Estimator::Adaptive>(
-                                     sampler, s, ray, key)
-                               : marchRay<Attenuation::Incremental>(sampler, s, ray, key);
-                };
-                const RaySample r1 = march(one);
-                lit += r1.shadowSamples > 0;
-                for (const RaySample& r : {march(two), march(four)}) {
-                    ++compared;
-                    ASSERT_TRUE(sameMarch(r, r1)) << "case " << c << " ray " << k;
-                }
-            }
-        }
-    }
-    EXPECT_EQ(compared, 2 * 8 * 24 * 2);
-    EXPECT_GT(lit, 2 * 8 * 24 / 2) << "most rays cross the cloud and send shadow rays";
-}
-
-/// A ray marched in parts over G lanes (the split strategy) takes the samples inline takes,
-/// primary and shadow, and its radiance and transmittance are inline's up to the order of the
-/// sums (relative 2e-6): the cloud grid, shadow rays toward two lights, skipping on and off,
-/// jitter, a cutoff, a density threshold, every attenuation variant, 4 and 8 lanes. The work is
-/// shared: on rays with many lit samples no lane marches more than half of them.
-TEST_F(Volume, SplitLanesTakeInlineSamples)
-{
-    const auto grid = loadGrid(std::string(VDBMARCH_DATA) + "/grids/cloud.vdb");
-    std::mt19937 rng(33);
-    int compared = 0, cut = 0, shared = 0, long_ = 0;
-    const auto close = [](Vec3 a, Vec3 b) {
-        for (int c = 0; c < 3; ++c)
-            if (!(std::fabs(a[c] - b[c]) <= 2e-6f * std::max(std::fabs(b[c]), 1e-6f))) return false;
-        return true;
-    };
-    for (const bool skip : {true, false}) {
-        const GridField field = makeGridField(*grid, 1.0f, skip);
-        const BasicGridSampler<1> sampler(field);
-        for (int c = 0; c < 8; ++c) {
-            const SceneView s = cloudMarchCase(c, 31, 0.5f);
-            for (int k = 0; k < 16; ++k) {
-                const Ray ray = rayThroughMiddle(field.worldBox, rng);
-                const uint32_t key = uint32_t(1000 * c + k);
-                dispatchAttenuation(kAttenuations[(c + k) % 4], [&](auto a) {
-                    constexpr Attenuation A = decltype(a)::value;
-                    const RaySample inl = marchRay<A>(sampler, s, ray, key);
-                    const auto lanes = [&](auto g) {
-                        constexpr int G = decltype(g)::value;
-                        SplitLane parts[G];
-                        uint64_t most = 0;
-                        for (int lane = 0; lane < G; ++lane) {
-                            SplitLaneOnHost policy;
-                            policy.lane = lane;
-                            policy.lanes = G;
-                            policy.part = &parts[lane];
-                            const RaySample r = marchRay<A>(sampler, s, ray, key, policy);
-                            most = std::max(most, r.shadowSamples);
-                        }
-                        const SplitLane ray = joinSplit(parts, splitLanesCounted(parts, G));
-                        ++compared;
-                        cut += ray.cut;
-                        EXPECT_EQ(ray.primary, inl.primarySamples) << "case " << c << " ray " << k;
-                        EXPECT_EQ(ray.shadow, inl.shadowSamples) << "case " << c << " ray " << k;
-                        EXPECT_TRUE(close(ray.radiance, inl.radiance))
-                            << "case " << c << " ray " << k << " G " << G << ": " << ray.radiance.x
-                            << " vs " << inl.radiance.x;
-                        EXPECT_TRUE(close(ray.transmittance, inl.transmittance))
-                            << "case " << c << " ray " << k << " G " << G << ": "
-                            << ray.transmittance.x << " vs " << inl.transmittance.x;
-                        if (!ray.cut && inl.shadowSamples > 100 * 2 * 10) {
-                            ++long_;
-                            shared += 2 * most <= inl.shadowSamples;
-                        }
-                    };
-                    lanes(std::integral_constant<int, 4>{});
-                    lanes(std::integral_constant<int, 8>{});
-                });
-            }
-        }
-    }
-    EXPECT_EQ(compared, 2 * 8 * 16 * 2);
-    EXPECT_GT(cut, 10) << "rays end at the cutoff";
-    EXPECT_GT(long_, 40) << "rays with many lit samples";
-    EXPECT_EQ(shared, long_) << "no lane marches more than half of a long ray's shadow rays";
-}
-
-/// planSplit's lanes tile the march: lane 0 from index 0, each lane to where the next begins,
-/// the last to n; lane j > 0 begins at the first lit sample of the first lit chunk whose middle
-/// lies past j / G of the cost (worked out here in double, chunk by chunk), with the lit
-/// densities of the chunks before it; n, with all of them, where no chunk qualifies.
-TEST(Split, PlanTilesTheMarchWhereTheCostIsShared)
-{
-    std::mt19937 rng(7);
-    std::uniform_real_distribution<float> cost(1.0f, 50.0f), rho(0.0f, 3.0f), coin(0.0f, 1.0f);
-    int begunLate = 0, empty = 0;
-    for (int trial = 0; trial < 400; ++trial) {
-        for (const int G : {4, 8}) {
-            const int count = G * kSplitChunksPerLane;
-            const int n = 1 + int(rng() % 3000);
-            const float litShare = trial % 10 == 0 ? 0.0f : coin(rng);
-            std::vector<SplitChunk> chunks(count);
-            for (int c = 0; c < count; ++c) {
-                const int a = splitChunkStart(c, count, n), b = splitChunkStart(c + 1, count, n);
-                chunks[c].cost = float(b - a);
-                if (b > a && coin(rng) < litShare) {
-                    chunks[c].firstLit = a + int(rng() % unsigned(b - a));
-                    chunks[c].cost += cost(rng);
-                    chunks[c].rho = rho(rng);
-                }
-            }
-            double total = 0.0;
-            for (const SplitChunk& c : chunks) total += c.cost;
-            int expectFrom = 0;
-            for (int lane = 0; lane < G; ++lane) {
-                const SplitRange r = planSplit(chunks.data(), G, n, lane);
-                double before = 0.0, rhoBefore = 0.0;
-                int from = lane == 0 ? 0 : n;
-                for (int c = 0; lane > 0 && c < count; ++c) {
-                    if (chunks[c].firstLit >= 0 &&
-                        before + 0.5 * chunks[c].cost >= total * lane / G) {
-                        from = chunks[c].firstLit;
-                        break;
-                    }
-                    before += chunks[c].cost;
-                    rhoBefore += chunks[c].rho;
-                }
-                ASSERT_EQ(r.from, expectFrom)
-                    << "trial " << trial << " G " << G << " lane " << lane;
-                ASSERT_EQ(r.from, from) << "trial " << trial << " G " << G << " lane " << lane;
-                EXPECT_NEAR(r.rhoBefore, rhoBefore, 1e-4 * (1.0 + rhoBefore));
-                ASSERT_LE(r.from, r.to);
-                if (lane + 1 == G) {
-                    EXPECT_EQ(r.to, n);
-                }
-                expectFrom = r.to;
-                begunLate += lane > 0 && r.from == n;
-                empty += r.from == r.to;
-            }
-        }
-    }
-    EXPECT_GT(begunLate, 40) << "marches with no lit chunk for the later lanes";
-    EXPECT_GT(empty, 40) << "lanes left nothing to march";
-}
-
-/// makeSampler<K> (what the CUDA render kernel asks for, render_cuda.cu, kernelReadAhead):
-/// a grid gets a sampler reading K at a time, also inside a mesh's bounds; procedural fields
-/// are their own sampler whatever K is; K defaults to 1 (the CPU's). A mesh-bounded grid
-/// marched with K = 4 takes the same samples and sums the same values as with K = 1.
-TEST_F(Volume, SamplersReadAheadAsTheKernelAsks)
-{
-    static_assert(std::is_same_v<decltype(makeSampler(std::declval<const GridField&>())),
-                                 BasicGridSampler<1>>);
-    static_assert(std::is_same_v<decltype(makeSampler<4>(std::declval<const GridField&>())),
-                                 BasicGridSampler<4>>);
-    using BoundedGrid = MeshBounded<GridField>;
-    static_assert(std::is_same_v<
-                  decltype(makeSampler<4>(std::declval<const BoundedGrid&>()).inner),
-                  BasicGridSampler<4>>);
-    static_assert(std::is_same_v<decltype(makeSampler(std::declval<const BoundedGrid&>()).inner),
-                                 BasicGridSampler<1>>);
-    static_assert(std::is_same_v<decltype(makeSampler<4>(std::declval<const FieldLeaf&>())),
-                                 const FieldLeaf&>);
-    static_assert(IsMeshBounded<MeshBoundedSampler<GridField, 4>>::value);
-
     const auto grid = loadGrid(std::string(VDBMARCH_DATA) + "/grids/cloud.vdb");
     const GridField field = makeGridField(*grid, 1.0f, true);
-    const Bounds b = field.worldBox;
-    const Vec3 centre = (b.lo + b.hi) * 0.5f, size = b.hi - b.lo;
-    // A cube over the cloud's middle: rays enter and leave it inside the grid's box.
-    const MeshBvh cube = buildBvh(makeCube(centre - size * 0.3f, centre + size * 0.3f));
-    const BoundedGrid bounded{field, cube.view()};
-    const auto one = makeSampler(bounded);
-    const auto four = makeSampler<4>(bounded);
-    const Light light{LightType::Directional, normalize(Vec3(0.3f, 1.0f, 0.2f)), Vec3(),
-                      Vec3(1.0f), 2.0f};
-    SceneView s;
-    s.medium.sigmaS = Vec3(2.0f, 2.5f, 3.0f);
-    s.medium.sigmaA = Vec3(0.3f);
-    s.lights = &light;
-    s.lightCount = 1;
-    s.march.steps = 211;
-    s.march.shadowSteps = 23;
-    std::mt19937 rng(5);
-    int inside = 0;
-    for (int k = 0; k < 96; ++k) {
-        const Vec3 dir = test::randomUnit(rng);
-        const Ray ray{centre + size * 0.2f * test::randomUnit(rng) - dir * 2.0f * length(size),
-                      dir};
-        const RaySample r1 = marchRay<Attenuation::Incremental>(one, s, ray, uint32_t(k));
-        const RaySample r4 = marchRay<Attenuation::Incremental>(four, s, ray, uint32_t(k));
-        inside += r1.primarySamples > 0;
-        ASSERT_TRUE(sameMarch(r4, r1)) << "ray " << k;
+    const GridSampler sampler(field);
+    std::mt19937 rng(17);
+    int spans = 0, occupied = 0;
+    for (int k = 0; k < 400; ++k) {
+        const Ray ray = rayThroughMiddle(field.worldBox, rng);
+        Interval seg;
+        ASSERT_TRUE(field.clip(ray, 0.0f, kInf, seg)) << "ray " << k;
+        const auto along = alongRay(sampler, ray);
+        MajorantIterator it = along.majorants(seg.t0);
+        float from = seg.t0;
+        for (;;) {
+            const float to = std::min(it.exit(), seg.t1);
+            ASSERT_GE(to, from) << "ray " << k;
+            ++spans;
+            occupied += it.bound() > 0.0f;
+            for (int j = 1; j < 16; ++j) {
+                const float t = from + (to - from) * float(j) / 16.0f;
+                ASSERT_LE(along(t), it.bound()) << "ray " << k << " at t " << t;
+            }
+            if (!(it.exit() < seg.t1)) break;
+            from = it.exit();
+            it.advance();
+        }
     }
-    EXPECT_GT(inside, 48) << "most rays cross the cube and take samples";
+    EXPECT_GT(spans, 400 * 10);
+    EXPECT_GT(occupied, 400);
+}
+
+/// Skipping empty space changes no lit sample: marches of the cloud grid with and without it
+/// sum the same radiance and transmittance bit for bit (shadow rays toward two lights, jitter,
+/// a cutoff, a density threshold, two attenuation variants), and skipping takes fewer primary
+/// samples on most rays.
+TEST_F(Volume, SkippingChangesNoLitSample)
+{
+    const auto grid = loadGrid(std::string(VDBMARCH_DATA) + "/grids/cloud.vdb");
+    const GridField skipping = makeGridField(*grid, 1.0f, true);
+    const GridField every = makeGridField(*grid, 1.0f, false);
+    const GridSampler withSkips(skipping), without(every);
+    std::mt19937 rng(21);
+    int fewer = 0, rays = 0;
+    for (int c = 0; c < 8; ++c) {
+        const SceneView s = cloudMarchCase(c, 101, 0.01f);
+        for (int k = 0; k < 24; ++k) {
+            const Ray ray = rayThroughMiddle(skipping.worldBox, rng);
+            const uint32_t key = uint32_t(1000 * c + k);
+            const auto march = [&](const GridSampler& sampler) {
+                return c % 2 ? marchRay<Attenuation::OpticalDepth>(sampler, s, ray, key)
+                             : marchRay<Attenuation::Incremental>(sampler, s, ray, key);
+            };
+            const RaySample a = march(withSkips), b = march(without);
+            ASSERT_TRUE(sameLight(a, b)) << "case " << c << " ray " << k;
+            ASSERT_LE(a.primarySamples, b.primarySamples) << "case " << c << " ray " << k;
+            fewer += a.primarySamples < b.primarySamples;
+            ++rays;
+        }
+    }
+    EXPECT_GT(fewer, rays / 2);
 }
 
 /// Tiny and huge voxels (issue 6's extremes): a constant grid of 40 voxels a side at voxel sizes

@@ -3,6 +3,7 @@
 #pragma once
 
 #include "density/field.h"
+#include "density/grid_tables.h"
 
 #include <nanovdb/util/GridHandle.h>
 #include <nanovdb/util/HostBuffer.h>
@@ -44,12 +45,7 @@ struct GridInfo {
 /// A float grid ready to render: a NanoVDB buffer on the host.
 struct LoadedGrid {
     nanovdb::GridHandle<nanovdb::HostBuffer> handle;
-    MajorantGrid majorants;            ///< points into majorantValues
-    std::vector<float> majorantValues;
-    BrickTable brickTable;             ///< points into brickCells, brickValues, tileValues
-    std::vector<int32_t> brickCells;
-    std::vector<float> brickValues;
-    std::vector<float> tileValues;
+    GridTables tables;  ///< majorant cells and brick table (density/grid_tables.h)
     GridInfo info;
     std::vector<std::string> warnings;  ///< what was changed on load (level set, NaN, negatives)
     const nanovdb::FloatGrid* grid() const { return handle.grid<float>(); }

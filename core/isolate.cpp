@@ -1,0 +1,101 @@
+#include "core/isolate.h"
+
+#include <fcntl.h>
+#include <sys/resource.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <cerrno>
+#include <csignal>
+#include <cstdio>
+#include <cstring>
+#include <exception>
+#include <new>
+
+namespace vdbm {
+
+IsolatedResult runIsolated(const std::function<std::string()>& work, uint64_t extraBytes,
+                           unsigned seconds)
+{
+    IsolatedResult result;
+    int fds[2];
+    if (::pipe(fds) != 0) {
+        result.error = std::string("cannot read: pipe: ") + std::strerror(errno);
+        return result;
+    }
+    std::fflush(nullptr);
+    const pid_t pid = ::fork();
+    if (pid < 0) {
+        result.error = std::string("cannot read: fork: ") + std::strerror(errno);
+        ::close(fds[0]);
+        ::close(fds[1]);
+        return result;
+    }
+    if (pid == 0) {
+        ::close(fds[0]);
+        // Heap-corruption reports and library asserts would only repeat what the parent says.
+        const int devnull = ::open("/dev/null", O_WRONLY);
+        if (devnull >= 0) ::dup2(devnull, 2), ::dup2(devnull, 1);
+        unsigned long long mappedPages = 0;
+        if (FILE* statm = std::fopen("/proc/self/statm", "r")) {
+            if (std::fscanf(statm, "%llu", &mappedPages) != 1) mappedPages = 0;
+            std::fclose(statm);
+        }
+        const rlim_t limit =
+            rlim_t(mappedPages) * rlim_t(::sysconf(_SC_PAGESIZE)) + rlim_t(extraBytes);
+        const struct rlimit as {
+            limit, limit
+        };
+        ::setrlimit(RLIMIT_AS, &as);
+        ::alarm(seconds);
+        std::string msg;
+        try {
+            msg = "D" + work();
+        } catch (const std::bad_alloc&) {
+            msg = "Eran out of memory (an impossible size was read)";
+        } catch (const std::exception& e) {
+            msg = std::string("E") + e.what();
+        } catch (...) {
+            msg = "Eunreadable file";
+        }
+        size_t off = 0;
+        while (off < msg.size()) {
+            const ssize_t n = ::write(fds[1], msg.data() + off, msg.size() - off);
+            if (n <= 0) break;
+            off += size_t(n);
+        }
+        ::close(fds[1]);
+        ::_exit(0);
+    }
+    ::close(fds[1]);
+    std::string data;
+    char buf[1 << 16];
+    for (;;) {
+        const ssize_t n = ::read(fds[0], buf, sizeof buf);
+        if (n < 0 && errno == EINTR) continue;
+        if (n <= 0) break;
+        data.append(buf, size_t(n));
+    }
+    ::close(fds[0]);
+    int status = 0;
+    while (::waitpid(pid, &status, 0) < 0 && errno == EINTR) {
+    }
+    if (WIFSIGNALED(status)) {
+        const int sig = WTERMSIG(status);
+        result.error = std::string("the reader ") +
+                       (sig == SIGALRM   ? "timed out"
+                        : sig == SIGKILL ? "ran out of memory"
+                                         : "crashed") +
+                       ", signal " + std::to_string(sig);
+        return result;
+    }
+    if (data.empty()) {
+        result.error = "the reader stopped without an answer";
+        return result;
+    }
+    result.ok = data[0] == 'D';
+    (result.ok ? result.data : result.error) = data.substr(1);
+    return result;
+}
+
+}  // namespace vdbm

@@ -1,0 +1,32 @@
+// The tables a grid is rendered through, built once on the host from its NanoVDB tree: the
+// majorant cells (density/majorant.h) and the brick table (density/grid.h).
+#pragma once
+
+#include "density/grid.h"
+
+#include <cstdint>
+#include <vector>
+
+namespace vdbm {
+
+/// A grid's majorant cells and brick table, with the arrays they point into (so it is not
+/// copied: the views would point into the original).
+struct GridTables {
+    MajorantGrid majorants;  ///< points into majorantValues
+    BrickTable bricks;       ///< points into brickCells, brickValues, tileValues (no cells: none)
+    std::vector<float> majorantValues;
+    std::vector<int32_t> brickCells;
+    std::vector<float> brickValues;
+    std::vector<float> tileValues;
+
+    GridTables() = default;
+    GridTables(const GridTables&) = delete;
+    GridTables& operator=(const GridTables&) = delete;
+};
+
+/// Majorant cells of 8 voxels, or of 16, 32, ... where more than 2^24 cells (64 MiB) would be
+/// needed; a brick table unless it would need more than 2^26 blocks (256 MiB) or its bricks
+/// more than 4 GiB, where samples descend the tree instead. Into `out`, newly made.
+void buildGridTables(const nanovdb::FloatGrid& grid, GridTables& out);
+
+}  // namespace vdbm

@@ -1,0 +1,91 @@
+// Uploading a scene to the device (device_scene.h).
+#include "core/cuda_check.h"
+#include "march/device_scene.h"
+
+#include <cstdio>
+#include <stdexcept>
+
+namespace vdbm {
+
+template <class T>
+void DeviceArray<T>::allocate(size_t count, const char* what)
+{
+    mCount = count;
+    if (count == 0) return;
+    const cudaError_t err = cudaMalloc(&mPtr, count * sizeof(T));
+    if (err == cudaErrorMemoryAllocation) {
+        cudaGetLastError();
+        mPtr = nullptr;
+        char buf[160];
+        std::snprintf(buf, sizeof buf, "CUDA: out of device memory allocating %.1f MiB for %s",
+                      double(count * sizeof(T)) / (1 << 20), what);
+        throw std::runtime_error(buf);
+    }
+    VDBM_CUDA_CHECK(err);
+}
+
+template <class T>
+void DeviceArray<T>::release()
+{
+    cudaFree(mPtr);
+    mPtr = nullptr;
+    mCount = 0;
+}
+
+template <class T>
+void DeviceArray<T>::assign(size_t count, const T* host, const char* what)
+{
+    release();
+    allocate(count, what);
+    if (count)
+        VDBM_CUDA_CHECK(cudaMemcpy(mPtr, host, count * sizeof(T), cudaMemcpyHostToDevice));
+}
+
+template class DeviceArray<char>;
+template class DeviceArray<float>;
+template class DeviceArray<float4>;
+template class DeviceArray<int32_t>;
+template class DeviceArray<uint32_t>;
+template class DeviceArray<unsigned long long>;
+template class DeviceArray<Light>;
+template class DeviceArray<BvhNode>;
+
+DeviceScene::DeviceScene(const DensitySpec& density, const RenderJob& job)
+    : grid(density.grid), bounds(density.bounds)
+{
+    mLights.assign(job.lights.size(), job.lights.data(), "the lights");
+    if (density.hasGrid) {
+        // The grid buffer only where there is no brick table: samples read the bricks, and
+        // only the tree path (BrickTable's fallback) reads the tree.
+        const BrickTable& t = density.grid.bricks;
+        const bool table = t.cells != nullptr;
+        mGridBuffer.assign(table ? 0 : size_t(density.grid.grid->gridSize()),
+                          reinterpret_cast<const char*>(density.grid.grid), "the grid");
+        const MajorantGrid& m = density.grid.majorants;
+        mMajorants.assign(m.values ? size_t(m.n[0]) * m.n[1] * m.n[2] : 0, m.values,
+                          "the grid's majorant cells");
+        mBrickCells.assign(table ? size_t(t.n[0]) * t.n[1] * t.n[2] : 0, t.cells,
+                          "the grid's brick table");
+        mBricks.assign(table ? size_t(t.brickCount) * BrickTable::kVoxels : 0,
+                          t.bricks, "the grid's bricks");
+        mTiles.assign(table ? size_t(t.tileCount) : 0, t.tiles,
+                          "the grid's tile values");
+        grid.grid = table ? nullptr : reinterpret_cast<const nanovdb::FloatGrid*>(mGridBuffer.get());
+        grid.majorants.values = m.values ? mMajorants.get() : nullptr;
+        grid.bricks.cells = table ? mBrickCells.get() : nullptr;
+        grid.bricks.bricks = mBricks.get();
+        grid.bricks.tiles = mTiles.get();
+    }
+    if (density.hasBounds) {
+        // A bounding mesh's BVH: nodes, triangles in leaf order, their ids.
+        const MeshBoundsView& b = density.bounds;
+        mNodes.assign(b.nodeCount, b.nodes, "the mesh BVH");
+        mVerts.assign(9 * size_t(b.triCount), b.verts, "the mesh triangles");
+        mTriIds.assign(b.triCount, b.triIds, "the mesh triangle ids");
+        bounds.nodes = mNodes.get();
+        bounds.verts = mVerts.get();
+        bounds.triIds = mTriIds.get();
+    }
+}
+
+}  // namespace vdbm

@@ -1,0 +1,110 @@
+// What both backends share: the job's checks, the CUDA backend's plan (so that the CPU build,
+// the tests and the benchmark read the same decision) and the flat scene view.
+#include "march/render.h"
+
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
+#include <algorithm>
+#include <cstring>
+#include <stdexcept>
+#include <string>
+
+namespace vdbm {
+
+void validateJob(const RenderJob& job)
+{
+    auto fail = [](const std::string& what) { throw std::invalid_argument(what); };
+    if (job.width <= 0 || job.height <= 0 || job.width > 65536 || job.height > 65536)
+        fail("resolution must be between 1x1 and 65536x65536");
+    const MarchSettings& m = job.march;
+    if (m.stepSize <= 0.0f && (m.steps < 1 || m.steps > 100000000))
+        fail("steps must be between 1 and 1e8");
+    if (m.shadowSteps < 0 || m.shadowSteps > 100000000)
+        fail("shadow steps must be between 0 and 1e8");
+    if (!(m.stepSize >= 0.0f) || !(m.shadowStepSize >= 0.0f)) fail("step sizes must be >= 0");
+    if (m.spp < 1 || m.spp > 65536) fail("samples per pixel must be between 1 and 65536");
+    if (!(m.cutoff >= 0.0f && m.cutoff < 1.0f)) fail("cutoff must be in [0, 1)");
+    if (!(m.minDensity >= 0.0f && m.minDensity < 1e30f)) fail("min density must be >= 0 and finite");
+    if (!(job.medium.g > -1.0f && job.medium.g < 1.0f)) fail("medium g must be in (-1, 1)");
+    if (m.estimator == Estimator::Adaptive && !(m.stepDepth >= 1e-6f && m.stepDepth <= 100.0f))
+        fail("step depth (adaptive estimator) must be between 1e-6 and 100");
+    if (isTracking(m.estimator)) {
+        const char* name = estimatorName(m.estimator);
+        if (m.cutoff > 0.0f)
+            fail(std::string(name) + " tracking is unbiased: it takes no cutoff (set cutoff 0)");
+        if (m.minDensity > 0.0f)
+            fail(std::string(name) + " tracking is unbiased: it takes no min density (set 0)");
+    }
+    if (m.estimator == Estimator::Delta) {
+        const Vec3 t = job.medium.sigmaT();
+        if (!(t.x == t.y && t.y == t.z))
+            fail("delta tracking needs a grey medium (equal sigma_t in R, G, B); use ratio");
+    }
+    const Vec3 forward = job.camera.lookAt - job.camera.position;
+    if (length(forward) == 0.0f) fail("camera position and lookat must differ");
+    if (length(cross(normalize(forward), job.camera.up)) < 1e-6f)
+        fail("camera up must not be parallel to the view direction");
+    if (minComponent(job.medium.sigmaA) < 0.0f || minComponent(job.medium.sigmaS) < 0.0f)
+        fail("sigma_a and sigma_s must be >= 0");
+    if (job.stepLanes != 4 && job.stepLanes != 8)
+        fail("step lanes (per-step shadow strategy) must be 4 or 8");
+}
+
+ShadowPlan planShadows(const DensitySpec& density, const RenderJob& job, ShadowStrategy asked,
+                       int multiprocessors)
+{
+    const int lights = int(job.lights.size());
+    const MarchSettings& m = job.march;
+    const bool march = m.estimator == Estimator::March;
+    // Auto's arms, measured on an H100 (docs/design.md, "Decisions"): only where the pixels
+    // leave the device idle.
+    const bool small = size_t(job.width) * size_t(job.height) <=
+                       size_t(2048) * size_t(std::max(1, multiprocessors));
+    const bool autoPerStep = asked == ShadowStrategy::Auto && small && march && lights > 0 &&
+                             density.hasGrid && m.stepSize <= 0.0f && m.steps >= 1000 &&
+                             m.shadowStepSize <= 0.0f && m.shadowSteps >= 100;
+    const bool autoPerLight =
+        asked == ShadowStrategy::Auto && small && march && lights >= 4 && !autoPerStep;
+    ShadowPlan plan;
+    if (asked == ShadowStrategy::PerLight || autoPerLight) {
+        if (march) {
+            plan.strategy = ShadowStrategy::PerLight;
+            plan.lanes = perLightLanes(lights);
+        } else {
+            plan.fallback = "per-light is built for the march estimator only";
+        }
+    } else if ((asked == ShadowStrategy::PerStep && lights > 0) || autoPerStep) {
+        if (march) {
+            plan.strategy = ShadowStrategy::PerStep;
+            plan.lanes = job.stepLanes;
+        } else {
+            plan.fallback = "per-step is built for the march estimator only";
+        }
+    }
+    return plan;
+}
+
+SceneView makeSceneView(const RenderJob& job, const Light* lights)
+{
+    SceneView s;
+    s.camera = CameraFrame::make(job.camera, job.width, job.height);
+    s.medium = job.medium;
+    s.march = job.march;
+    s.lights = lights;
+    s.lightCount = int(job.lights.size());
+    s.width = job.width;
+    s.height = job.height;
+    return s;
+}
+
+void copyWithAllCores(float* dst, const float* src, size_t count)
+{
+    constexpr size_t kPiece = size_t(1) << 16;  // floats a task: 256 KiB
+    tbb::parallel_for(
+        tbb::blocked_range<size_t>(0, count, kPiece), [&](const tbb::blocked_range<size_t>& r) {
+            std::memcpy(dst + r.begin(), src + r.begin(), (r.end() - r.begin()) * sizeof(float));
+        });
+}
+
+}  // namespace vdbm

@@ -1,0 +1,49 @@
+// The CUDA backend's launch interface: what render_cuda.cu hands the kernels of a field type
+// and what it gets back. The kernels themselves (render_kernel.cuh) are instantiated once per
+// field type, each in its own translation unit (render_cuda_*.cu); the declarations below keep
+// every other unit from instantiating them again.
+#pragma once
+
+#include "march/render.h"
+
+#include <cuda_runtime.h>
+
+namespace vdbm {
+
+/// Threads per block of the render kernels.
+constexpr int kRenderBlock = 128;
+
+/// What the compiler and the occupancy calculator say of a kernel (device 0).
+struct KernelInfo {
+    int registers = 0, localBytes = 0;
+    double occupancy = 0.0;  ///< resident threads per SM / the SM's maximum
+};
+
+/// One frame's launches: the view (device pointers), the plan, and where results go.
+struct RenderLaunch {
+    SceneView view;
+    ShadowPlan plan;
+    float4* frame = nullptr;                ///< width * height pixels, rows top to bottom
+    unsigned long long* counters = nullptr;  ///< [0] primary, [1] shadow samples
+    const ProgressFn* progress = nullptr;
+};
+
+/// Launches the frame's kernels for a field of type Field (device pointers); returns the
+/// kernel's compiler and occupancy figures. Defined for the types dispatchField yields.
+template <class Field>
+KernelInfo launchRender(const Field& field, const RenderLaunch& launch);
+
+/// What the compiler and the occupancy calculator say of `kernel` (device 0), launched in blocks
+/// of kRenderBlock threads.
+KernelInfo queryKernel(const void* kernel);
+
+extern template KernelInfo launchRender<GridField>(const GridField&, const RenderLaunch&);
+extern template KernelInfo launchRender<MeshBounded<GridField>>(const MeshBounded<GridField>&,
+                                                                const RenderLaunch&);
+extern template KernelInfo launchRender<NoiseCloud>(const NoiseCloud&, const RenderLaunch&);
+extern template KernelInfo launchRender<FieldLeaf>(const FieldLeaf&, const RenderLaunch&);
+extern template KernelInfo launchRender<FieldSum>(const FieldSum&, const RenderLaunch&);
+extern template KernelInfo launchRender<MeshBounded<FieldSum>>(const MeshBounded<FieldSum>&,
+                                                               const RenderLaunch&);
+
+}  // namespace vdbm
