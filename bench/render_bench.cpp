@@ -27,8 +27,8 @@
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
-#include <filesystem>
 #include <ctime>
+#include <filesystem>
 #include <fstream>
 #include <iterator>
 #include <map>
@@ -145,10 +145,10 @@ int skipTable(const std::string& outDir, const LoadedGrid& grid, bool quick)
     }
     std::ostringstream md, csv;
     const std::string date = utcNow();
-    md << "# Empty-space skipping: time with and without\n\n" << date << ", "
-       << backendName(dev)
-       << ", the data/ cloud grid (" << grid.grid()->tree().nodeCount(0) << " leaves, "
-       << grid.tables.bricks.brickCount << " bricks, "
+    md << "# Empty-space skipping: time with and without\n\n"
+       << date << ", " << backendName(dev) << ", the data/ cloud grid ("
+       << grid.grid()->tree().nodeCount(0) << " leaves, " << grid.tables.bricks.brickCount
+       << " bricks, "
        << fmt("%.1f", double(grid.tables.brickValues.size()) * sizeof(float) / (1 << 20))
        << " MiB). Written by `vdbmarch_bench OUTDIR --skip-table` "
           "(bench/render_bench.cpp). ms: best of 3 (kernels and the copy back), the settings "
@@ -200,9 +200,9 @@ int skipTable(const std::string& outDir, const LoadedGrid& grid, bool quick)
         csv << res << ',' << c.steps << ',' << c.shadow << ',' << c.lights << ','
             << best[0].seconds * 1e3 << ',' << best[1].seconds * 1e3 << ','
             << best[0].densitySamples << ',' << best[1].densitySamples << ',' << diff << '\n';
-        std::fprintf(stderr, "%-9s steps %5d shadow %3d: skipping %9.2f ms, every sample %9.2f ms\n",
-                     res.c_str(), c.steps, c.shadow, best[0].seconds * 1e3,
-                     best[1].seconds * 1e3);
+        std::fprintf(stderr,
+                     "%-9s steps %5d shadow %3d: skipping %9.2f ms, every sample %9.2f ms\n",
+                     res.c_str(), c.steps, c.shadow, best[0].seconds * 1e3, best[1].seconds * 1e3);
     }
     return writeTable(outDir, "skipping", md.str(), csv.str());
 }
@@ -226,14 +226,15 @@ int estimatorTable(const std::string& outDir, const DensitySpec& grid, const Den
     const RenderJob base = benchJob(quick ? 120 : 480, quick ? 68 : 270, 1);
     std::ostringstream md, csv;
     const std::string date = utcNow();
-    md << "# Estimators: time and error\n\n" << date << ", "
-       << backendName(dev)
-       << ", " << base.width << "x" << base.height
+    md << "# Estimators: time and error\n\n"
+       << date << ", " << backendName(dev) << ", " << base.width << "x" << base.height
        << ", one light. Written by `vdbmarch_bench OUTDIR --estimators` (bench/render_bench.cpp). "
           "RMSE over RGBA against a march of "
        << (quick ? 256 : 2048) << " steps (" << (quick ? 64 : 512)
-       << " shadow steps, pow, midpoints) on the same backend; ms: kernels and the copy back, after one warm-up render.\n\n"
-       << "| field | estimator | setting | ms | samples | RMSE |\n| --- | --- | --- | --- | --- | --- |\n";
+       << " shadow steps, pow, midpoints) on the same backend; ms: kernels and the copy back, "
+          "after one warm-up render.\n\n"
+       << "| field | estimator | setting | ms | samples | RMSE |\n| --- | --- | --- | --- | --- | "
+          "--- |\n";
     csv << "field,estimator,setting,ms,density_samples,rmse\n";
     for (int f = 0; f < 2; ++f) {
         const std::string field = f == 0 ? "grid" : "procedural";
@@ -266,9 +267,10 @@ int estimatorTable(const std::string& outDir, const DensitySpec& grid, const Den
             Image image;
             render(spec, job, image);  // warm-up
             const RenderStats st = render(spec, job, image);
-            const std::string setting = c.e == Estimator::March    ? std::to_string(c.steps) + " steps"
-                                        : c.e == Estimator::Adaptive ? fmt("depth %g", c.depth)
-                                                                     : std::to_string(c.spp) + " spp";
+            const std::string setting = c.e == Estimator::March ? std::to_string(c.steps) + " steps"
+                                        : c.e == Estimator::Adaptive
+                                            ? fmt("depth %g", c.depth)
+                                            : std::to_string(c.spp) + " spp";
             const double err = rmse(ref, image);
             md << "| " << field << " | " << estimatorName(c.e) << " | " << setting << " | "
                << fmt("%.2f", st.seconds * 1e3) << " | " << fmt("%.3g", double(st.densitySamples))
@@ -287,9 +289,10 @@ int estimatorTable(const std::string& outDir, const DensitySpec& grid, const Den
 
 int main(int argc, char** argv)
 {
-    const char* usage = "usage: vdbmarch_bench OUTDIR [--quick] [--no-cpu] [--grid FILE] "
-                        "[--max-seconds S] [--gpu-row-seconds S] [--cpu-row-seconds S] "
-                        "[--estimators] [--skip-table]\n";
+    const char* usage =
+        "usage: vdbmarch_bench OUTDIR [--quick] [--no-cpu] [--grid FILE] "
+        "[--max-seconds S] [--gpu-row-seconds S] [--cpu-row-seconds S] "
+        "[--estimators] [--skip-table]\n";
     if (argc >= 2 && (!std::strcmp(argv[1], "--help") || !std::strcmp(argv[1], "-h"))) {
         std::fputs(usage, stdout);
         return 0;
@@ -321,8 +324,9 @@ int main(int argc, char** argv)
             char* end = nullptr;
             const double seconds = std::strtod(argv[i + 1], &end);
             if (end == argv[i + 1] || *end || !(seconds >= 0.0) || !std::isfinite(seconds)) {
-                std::fprintf(stderr, "vdbmarch_bench: %s wants a number of seconds >= 0, not '%s'\n", argv[i],
-                             argv[i + 1]);
+                std::fprintf(stderr,
+                             "vdbmarch_bench: %s wants a number of seconds >= 0, not '%s'\n",
+                             argv[i], argv[i + 1]);
                 return 2;
             }
             (!std::strcmp(argv[i], "--max-seconds")       ? maxSeconds
@@ -392,7 +396,8 @@ int main(int argc, char** argv)
            << (bandwidth > 0 ? ", device-to-device copy " + fmt("%.0f", bandwidth) + " GB/s" : "")
            << ", CPU: " << cores
            << " threads. Written by `vdbmarch_bench` (bench/render_bench.cpp). GPU ms: kernels "
-              "and the copy back, after a warm-up render at 1/16 of the pixels (best of three under "
+              "and the copy back, after a warm-up render at 1/16 of the pixels (best of three "
+              "under "
               "0.5 s); kernel ms: the kernels alone (CUDA events), of the same render; copy ms: "
               "the frame's copy back after them (the CSV also has the host's time issuing the "
               "launches); samples: density look-ups, primary + shadow; regs/spill/occ: the "
@@ -407,9 +412,9 @@ int main(int argc, char** argv)
             const double ratio = r.gpuMs > 0 && r.cpuMs > 0 ? r.cpuMs / r.gpuMs : 0.0;
             csv << r.field << ',' << r.res << ',' << r.steps << ',' << r.shadow << ',' << r.lights
                 << ',' << r.strategy << ',' << r.gpuMs << ',' << r.kernelMs << ',' << r.launchMs
-                << ',' << r.copyMs << ',' << r.cpuMs << ',' << r.samples << ','
-                << r.shadowSamples << ',' << gs << ',' << ratio << ',' << r.registers << ','
-                << r.localBytes << ',' << r.occupancy << ',' << csvField(r.note) << '\n';
+                << ',' << r.copyMs << ',' << r.cpuMs << ',' << r.samples << ',' << r.shadowSamples
+                << ',' << gs << ',' << ratio << ',' << r.registers << ',' << r.localBytes << ','
+                << r.occupancy << ',' << csvField(r.note) << '\n';
             md << "| " << r.field << " | " << r.res << " | " << r.steps << " | " << r.shadow
                << " | " << r.lights << " | " << r.strategy << " | "
                << (r.gpuMs > 0 ? fmt("%.2f", r.gpuMs) : "-") << " | "
@@ -429,8 +434,7 @@ int main(int argc, char** argv)
     };
 
     auto run = [&](const std::string& fieldName, const DensitySpec& spec, Res r, int steps,
-                   int shadow, int lights, ShadowStrategy strategy,
-                   const std::string& note) {
+                   int shadow, int lights, ShadowStrategy strategy, const std::string& note) {
         RenderJob job = benchJob(r.w, r.h, lights);
         job.march.steps = steps;
         job.march.shadowSteps = shadow;

@@ -126,7 +126,8 @@ std::string statsJson(const RenderStats& stats, const Scene& scene)
     j["spp"] = job.march.spp;
     j["estimator"] = estimatorName(job.march.estimator);
     if (job.march.estimator == Estimator::Adaptive) j["step_depth"] = job.march.stepDepth;
-    j["attenuation"] = isTracking(job.march.estimator) ? "none" : attenuationName(job.march.attenuation);
+    j["attenuation"] =
+        isTracking(job.march.estimator) ? "none" : attenuationName(job.march.attenuation);
     j["jitter"] = job.march.jitter;
     j["density_samples"] = stats.densitySamples;
     j["shadow_samples"] = stats.shadowSamples;
@@ -179,18 +180,20 @@ std::vector<AttenuationResult> readAttenuationCsv(const std::string& path)
 
 /// `vdbmarch bench attenuation`: the measurement of march/attenuation_bench.h on the CPU and
 /// (where a device exists) the GPU, as a table, CSV, Markdown and a PNG chart of error vs cost.
-int runAttenuationBench(const std::string& outDir, bool quick, const std::vector<std::string>& extra)
+int runAttenuationBench(const std::string& outDir, bool quick,
+                        const std::vector<std::string>& extra)
 {
     const std::vector<int> steps = quick ? std::vector<int>{10, 1000}
                                          : std::vector<int>{10, 100, 1000, 10000, 100000, 1000000};
-    const std::vector<double> taus = quick ? std::vector<double>{1e-3, 10}
-                                           : std::vector<double>{1e-6, 1e-3, 1, 10, 80, 1e3};
+    const std::vector<double> taus =
+        quick ? std::vector<double>{1e-3, 10} : std::vector<double>{1e-6, 1e-3, 1, 10, 80, 1e3};
     std::vector<AttenuationResult> all;
     for (const std::string& f : extra) {
         const auto r = readAttenuationCsv(f);
         all.insert(all.end(), r.begin(), r.end());
     }
-    std::fprintf(stderr, "vdbmarch: timing 4 variants x %zu step counts x %zu optical depths on the CPU\n",
+    std::fprintf(stderr,
+                 "vdbmarch: timing 4 variants x %zu step counts x %zu optical depths on the CPU\n",
                  steps.size(), taus.size());
     const auto cpu = benchAttenuationCpu(steps, taus);
     all.insert(all.end(), cpu.begin(), cpu.end());
@@ -230,7 +233,8 @@ int runRender(const RenderOptions& o)
         isGridFile(o.input) ? sceneForGrid(o.input, o.gridName, so) : loadScene(o.input, so);
     printWarnings(o.input, scene.warnings, o.quiet);
     if (scene.mesh && !o.quiet)
-        std::fprintf(stderr, "vdbmarch: bounded by a mesh of %zu triangles (BVH of %zu nodes, depth %d)\n",
+        std::fprintf(stderr,
+                     "vdbmarch: bounded by a mesh of %zu triangles (BVH of %zu nodes, depth %d)\n",
                      scene.meshReport.triangles, scene.mesh->nodes.size(), scene.mesh->depth);
     try {
         applyOverrides(o, scene);
@@ -415,10 +419,14 @@ int main(int argc, char** argv)
     std::vector<std::string> benchCsv;
     CLI::App* bench = app.add_subcommand("bench", "microbenchmarks");
     CLI::App* benchAtt = bench->add_subcommand(
-        "attenuation", "cost per step and error against the closed form of every attenuation variant");
-    benchAtt->add_option("--out", benchOut, "folder for attenuation.csv/.md/.png (default out/bench)");
+        "attenuation",
+        "cost per step and error against the closed form of every attenuation variant");
+    benchAtt->add_option("--out", benchOut,
+                         "folder for attenuation.csv/.md/.png (default out/bench)");
     benchAtt->add_flag("--quick", benchQuick, "two step counts and two optical depths");
-    benchAtt->add_option("--csv", benchCsv, "attenuation.csv of another run (e.g. the GPU machine) to include")
+    benchAtt
+        ->add_option("--csv", benchCsv,
+                     "attenuation.csv of another run (e.g. the GPU machine) to include")
         ->check(CLI::ExistingFile);
     bench->require_subcommand(1);
 
@@ -426,21 +434,28 @@ int main(int argc, char** argv)
     std::string sweepJitter = "both", sweepEstimators = "march", sweepDepths, sweepSpp;
     SweepOptions so;
     CLI::App* sweep = app.add_subcommand(
-        "sweep", "error against a reference vs time over estimators, steps, attenuation, jitter (CPU)");
+        "sweep",
+        "error against a reference vs time over estimators, steps, attenuation, jitter (CPU)");
     sweep->add_option("scene", sweepScene, "scene file (.json)")->required();
-    sweep->add_option("--steps", sweepSteps, "primary step counts, comma-separated (shadow steps scale alike)");
+    sweep->add_option("--steps", sweepSteps,
+                      "primary step counts, comma-separated (shadow steps scale alike)");
     sweep->add_option("--attenuation", sweepAtt, "all, or a comma-separated list of variants");
     sweep->add_option("--estimators", sweepEstimators,
                       "comma-separated: march, adaptive, ratio, delta (default march)");
     sweep->add_option("--step-depths", sweepDepths,
                       "adaptive step depths, comma-separated (default 0.8,0.4,0.2,0.1,0.05)");
-    sweep->add_option("--spp", sweepSpp,
-                      "samples per pixel of the tracking runs, comma-separated (default 1,4,16,64)");
-    sweep->add_option("--jitter", sweepJitter, "off | on | both")->check(CLI::IsMember({"off", "on", "both"}));
-    sweep->add_option("--reference-steps", so.referenceSteps, "reference steps (default 8 x the most)")
+    sweep->add_option(
+        "--spp", sweepSpp,
+        "samples per pixel of the tracking runs, comma-separated (default 1,4,16,64)");
+    sweep->add_option("--jitter", sweepJitter, "off | on | both")
+        ->check(CLI::IsMember({"off", "on", "both"}));
+    sweep
+        ->add_option("--reference-steps", so.referenceSteps,
+                     "reference steps (default 8 x the most)")
         ->check(CLI::Range(1, 100000000));
     sweep->add_option("--res", sweepRes, "resolution WxH (default: the scene's)");
-    sweep->add_option("--threads", so.threads, "CPU threads (0: all cores)")->check(CLI::Range(0, 4096));
+    sweep->add_option("--threads", so.threads, "CPU threads (0: all cores)")
+        ->check(CLI::Range(0, 4096));
     sweep->add_option("--out", so.outDir, "folder for sweep.csv/.md/.png (default out/sweep)");
     sweep->add_flag("-q,--quiet", so.quiet, "print nothing but errors");
 
@@ -502,7 +517,8 @@ int main(int argc, char** argv)
                 char* end = nullptr;
                 const long v = std::strtol(s.c_str(), &end, 10);
                 if (*end || v < 1 || v > 10000000)
-                    throw std::invalid_argument("--steps: '" + s + "' is not a step count (1..1e7)");
+                    throw std::invalid_argument("--steps: '" + s +
+                                                "' is not a step count (1..1e7)");
                 so.steps.push_back(int(v));
             }
             if (sweepAtt != "all") {
@@ -530,7 +546,8 @@ int main(int argc, char** argv)
                     char* end = nullptr;
                     const long v = std::strtol(s.c_str(), &end, 10);
                     if (*end || v < 1 || v > 65536)
-                        throw std::invalid_argument("--spp: '" + s + "' is not a sample count (1..65536)");
+                        throw std::invalid_argument("--spp: '" + s +
+                                                    "' is not a sample count (1..65536)");
                     so.spp.push_back(int(v));
                 }
             }
@@ -546,7 +563,8 @@ int main(int argc, char** argv)
             }
             const Scene scene = loadScene(sweepScene);
             runSweep(scene, so);
-            if (!so.quiet) std::fprintf(stderr, "vdbmarch: %s/sweep.{csv,md,png}\n", so.outDir.c_str());
+            if (!so.quiet)
+                std::fprintf(stderr, "vdbmarch: %s/sweep.{csv,md,png}\n", so.outDir.c_str());
             return 0;
         }
         if (*info) {
@@ -556,13 +574,14 @@ int main(int argc, char** argv)
                 size_t dropped = 0;
                 const TriangleMesh mesh = loadMesh(infoFile, Affine{}, &dropped);
                 const MeshReport r = analyzeMesh(mesh);
-                std::printf("mesh %s\n  triangles: %zu (%zu degenerate dropped), vertices: %zu "
-                            "(welded)\n  bbox: [%g, %g, %g] .. [%g, %g, %g]\n  closed: %s, "
-                            "manifold: %s (%zu boundary edges, %zu non-manifold edges)\n",
-                            infoFile.c_str(), r.triangles, dropped, r.vertices, r.bounds.lo.x,
-                            r.bounds.lo.y, r.bounds.lo.z, r.bounds.hi.x, r.bounds.hi.y,
-                            r.bounds.hi.z, r.closed() ? "yes" : "no", r.manifold() ? "yes" : "no",
-                            r.boundaryEdges, r.nonManifoldEdges);
+                std::printf(
+                    "mesh %s\n  triangles: %zu (%zu degenerate dropped), vertices: %zu "
+                    "(welded)\n  bbox: [%g, %g, %g] .. [%g, %g, %g]\n  closed: %s, "
+                    "manifold: %s (%zu boundary edges, %zu non-manifold edges)\n",
+                    infoFile.c_str(), r.triangles, dropped, r.vertices, r.bounds.lo.x,
+                    r.bounds.lo.y, r.bounds.lo.z, r.bounds.hi.x, r.bounds.hi.y, r.bounds.hi.z,
+                    r.closed() ? "yes" : "no", r.manifold() ? "yes" : "no", r.boundaryEdges,
+                    r.nonManifoldEdges);
                 if (!r.closed())
                     std::printf("  as bounds: refused unless the scene sets \"parity\": true\n");
             }

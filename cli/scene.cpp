@@ -348,9 +348,9 @@ void readBounds(const Reader& r, const std::string& sceneFile, Scene& scene)
     const std::filesystem::path base = std::filesystem::path(sceneFile).parent_path();
     const std::string path =
         std::filesystem::path(file).is_absolute() ? file : (base / file).string();
-    const Affine toWorld =
-        r.has("transform") ? readTransform(r.sub(r.raw("transform"), r.child("transform")))
-                           : Affine{};
+    const Affine toWorld = r.has("transform")
+                               ? readTransform(r.sub(r.raw("transform"), r.child("transform")))
+                               : Affine{};
     const bool parity = r.boolean("parity", false);
     TriangleMesh mesh;
     size_t dropped = 0;

@@ -8,8 +8,8 @@
 #include "mesh/bvh.h"
 
 #include <memory>
-#include <utility>
 #include <stdexcept>
+#include <utility>
 #include <vector>
 
 namespace vdbm {

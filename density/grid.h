@@ -63,13 +63,14 @@ struct GridField {
 
     VDBM_HOSTDEV Vec3 toIndex(Vec3 w) const
     {
-        const nanovdb::Vec3f i =
-            nanovdb::matMult(invMat, nanovdb::Vec3f(w.x - offset[0], w.y - offset[1], w.z - offset[2]));
+        const nanovdb::Vec3f i = nanovdb::matMult(
+            invMat, nanovdb::Vec3f(w.x - offset[0], w.y - offset[1], w.z - offset[2]));
         return Vec3(i[0], i[1], i[2]);
     }
     VDBM_HOSTDEV Ray indexRay(const Ray& r) const
     {
-        const nanovdb::Vec3f d = nanovdb::matMult(invMat, nanovdb::Vec3f(r.dir.x, r.dir.y, r.dir.z));
+        const nanovdb::Vec3f d =
+            nanovdb::matMult(invMat, nanovdb::Vec3f(r.dir.x, r.dir.y, r.dir.z));
         return {toIndex(r.origin), Vec3(d[0], d[1], d[2])};
     }
     VDBM_HOSTDEV bool clip(const Ray& r, float tmin, float tmax, Interval& out) const
@@ -179,8 +180,8 @@ public:
     {
         for (int a = 0; a < 3; ++a) mInv[a] = mRay.dir[a] != 0.0f ? 1.0f / mRay.dir[a] : 0.0f;
         const MajorantGrid& m = s.field().majorants;
-        mCrossings = (fabsf(mRay.dir.x) + fabsf(mRay.dir.y) + fabsf(mRay.dir.z)) /
-                     float(1 << m.shift);
+        mCrossings =
+            (fabsf(mRay.dir.x) + fabsf(mRay.dir.y) + fabsf(mRay.dir.z)) / float(1 << m.shift);
     }
 
     VDBM_HOSTDEV float operator()(float t) const { return mS.atIndex(mRay.at(t)); }

@@ -194,8 +194,7 @@ void buildBrickTable(const nanovdb::FloatGrid& grid, GridTables& out)
         float* out = &bricks[k * BrickTable::kVoxels];
         for (int x = 0; x < S; ++x)
             for (int y = 0; y < S; ++y)
-                for (int z = 0; z < S; ++z)
-                    *out++ = voxel(8 * bx + x, 8 * by + y, 8 * bz + z);
+                for (int z = 0; z < S; ++z) *out++ = voxel(8 * bx + x, 8 * by + y, 8 * bz + z);
     });
     t.cells = cells.data();
     t.bricks = bricks.data();

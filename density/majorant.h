@@ -50,8 +50,8 @@ public:
             const float inv = invDir[a];
             const float local = (p[a] - float(m.origin[a])) * invSize;
             // Clamped one cell beyond the array: outside, every cell bounds 0.
-            const float cell = clampf(inv < 0.0f ? ceilf(local) - 1.0f : floorf(local), -1.0f,
-                                      float(m.n[a]));
+            const float cell =
+                clampf(inv < 0.0f ? ceilf(local) - 1.0f : floorf(local), -1.0f, float(m.n[a]));
             mCell[a] = int(cell);
             mStep[a] = inv > 0.0f ? 1 : (inv < 0.0f ? -1 : 0);
             const float face = float(m.origin[a]) + size * (cell + (inv > 0.0f ? 1.0f : 0.0f));
@@ -69,8 +69,8 @@ public:
     VDBM_HOSTDEV void advance()
     {
         if (mDone) return;
-        const int a = mNext[0] < mNext[1] ? (mNext[0] < mNext[2] ? 0 : 2)
-                                          : (mNext[1] < mNext[2] ? 1 : 2);
+        const int a =
+            mNext[0] < mNext[1] ? (mNext[0] < mNext[2] ? 0 : 2) : (mNext[1] < mNext[2] ? 1 : 2);
         mCell[a] += mStep[a];
         mNext[a] += mDelta[a];
         load();

@@ -13,8 +13,9 @@ VDBM_HOSTDEV VDBM_FORCEINLINE float lerpf(float a, float b, float t) { return a 
 
 /// Dot product of the lattice point's pseudo-random gradient (one of 12 cube edges, as in
 /// Perlin's improved noise) with the offset (x, y, z) from that point.
-VDBM_HOSTDEV VDBM_FORCEINLINE VDBM_ALWAYS_INLINE float gradDot(int ix, int iy, int iz, uint32_t seed,
-                                                                float x, float y, float z)
+VDBM_HOSTDEV VDBM_FORCEINLINE VDBM_ALWAYS_INLINE float gradDot(int ix, int iy, int iz,
+                                                               uint32_t seed, float x, float y,
+                                                               float z)
 {
     const uint32_t h = pcgHash(uint32_t(ix) * 73856093u ^ uint32_t(iy) * 19349663u ^
                                uint32_t(iz) * 83492791u ^ seed) %

@@ -5,8 +5,8 @@
 //   bool clip(ray, tmin, tmax, out)  the part of the ray where density may be non-zero
 #pragma once
 
-#include "density/noise.h"
 #include "core/math.h"
+#include "density/noise.h"
 
 namespace vdbm {
 

@@ -1,8 +1,8 @@
 // Attenuation variants: four ways to carry transmittance T along a march of fixed steps.
 //
 // A segment is marched with a constant step dt (begin() starts a segment; T carries over from
-// the previous one, so a ray may be marched over several inside intervals); the per-step factor for density rho is
-// b^rho with b = exp(-sigma_t dt), so after steps of densities rho_1..rho_n
+// the previous one, so a ray may be marched over several inside intervals); the per-step factor for
+// density rho is b^rho with b = exp(-sigma_t dt), so after steps of densities rho_1..rho_n
 //     T = T_0 * exp(-sigma_t * dt * sum rho_j).
 // The variants compute that number differently (design.md, "Attenuation variants"):
 //   incremental     T *= exp(-sigma_t rho dt) every step. T is carried as two floats
@@ -59,8 +59,8 @@ struct Transmittance<Attenuation::Incremental> {
     VDBM_HOSTDEV void begin(Vec3 sigmaT, float dt)
     {
         sigmaDt = sigmaT * dt;
-        grey = sigmaDt.x == sigmaDt.y && sigmaDt.y == sigmaDt.z && hi.x == hi.y &&
-               hi.y == hi.z && lo.x == lo.y && lo.y == lo.z;
+        grey = sigmaDt.x == sigmaDt.y && sigmaDt.y == sigmaDt.z && hi.x == hi.y && hi.y == hi.z &&
+               lo.x == lo.y && lo.y == lo.z;
     }
     VDBM_HOSTDEV VDBM_FORCEINLINE void add(float rho)
     {
@@ -98,7 +98,7 @@ struct Transmittance<Attenuation::Incremental> {
 
 template <>
 struct Transmittance<Attenuation::Powf> {
-    Vec3 t0{1.0f};  // T at the start of the segment
+    Vec3 t0{1.0f};        // T at the start of the segment
     Vec3 base{1.0f};      // b = exp(-sigma_t dt)
     Vec3 residual{0.0f};  // log(b) + sigma_t dt: what rounding b lost
     CompensatedSum s;

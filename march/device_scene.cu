@@ -37,8 +37,7 @@ void DeviceArray<T>::assign(size_t count, const T* host, const char* what)
 {
     release();
     allocate(count, what);
-    if (count)
-        VDBM_CUDA_CHECK(cudaMemcpy(mPtr, host, count * sizeof(T), cudaMemcpyHostToDevice));
+    if (count) VDBM_CUDA_CHECK(cudaMemcpy(mPtr, host, count * sizeof(T), cudaMemcpyHostToDevice));
 }
 
 template class DeviceArray<char>;
@@ -60,17 +59,17 @@ DeviceScene::DeviceScene(const DensitySpec& density, const RenderJob& job)
         const BrickTable& t = density.grid.bricks;
         const bool table = t.cells != nullptr;
         mGridBuffer.assign(table ? 0 : size_t(density.grid.grid->gridSize()),
-                          reinterpret_cast<const char*>(density.grid.grid), "the grid");
+                           reinterpret_cast<const char*>(density.grid.grid), "the grid");
         const MajorantGrid& m = density.grid.majorants;
         mMajorants.assign(m.values ? size_t(m.n[0]) * m.n[1] * m.n[2] : 0, m.values,
                           "the grid's majorant cells");
         mBrickCells.assign(table ? size_t(t.n[0]) * t.n[1] * t.n[2] : 0, t.cells,
-                          "the grid's brick table");
-        mBricks.assign(table ? size_t(t.brickCount) * BrickTable::kVoxels : 0,
-                          t.bricks, "the grid's bricks");
-        mTiles.assign(table ? size_t(t.tileCount) : 0, t.tiles,
-                          "the grid's tile values");
-        grid.grid = table ? nullptr : reinterpret_cast<const nanovdb::FloatGrid*>(mGridBuffer.get());
+                           "the grid's brick table");
+        mBricks.assign(table ? size_t(t.brickCount) * BrickTable::kVoxels : 0, t.bricks,
+                       "the grid's bricks");
+        mTiles.assign(table ? size_t(t.tileCount) : 0, t.tiles, "the grid's tile values");
+        grid.grid =
+            table ? nullptr : reinterpret_cast<const nanovdb::FloatGrid*>(mGridBuffer.get());
         grid.majorants.values = m.values ? mMajorants.get() : nullptr;
         grid.bricks.cells = table ? mBrickCells.get() : nullptr;
         grid.bricks.bricks = mBricks.get();

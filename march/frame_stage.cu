@@ -43,8 +43,8 @@ public:
         const auto issue = [&](size_t k) {
             const int slot = int(k % kSlots);
             VDBM_CUDA_CHECK(cudaMemcpyAsync(mSlots[slot],
-                                            static_cast<const char*>(device) + k * piece,
-                                            length(k), cudaMemcpyDeviceToHost, 0));
+                                            static_cast<const char*>(device) + k * piece, length(k),
+                                            cudaMemcpyDeviceToHost, 0));
             VDBM_CUDA_CHECK(cudaEventRecord(mDone[slot], 0));
         };
         for (size_t k = 0; k < std::min(pieces, size_t(kSlots)); ++k) issue(k);

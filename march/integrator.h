@@ -33,8 +33,7 @@ template <class D, class = void>
 struct SkipsEmptySpace : std::false_type {
 };
 template <class D>
-struct SkipsEmptySpace<D,
-                       std::void_t<decltype(std::declval<const D&>().emptyUntil(0.0f, 0.0f))>>
+struct SkipsEmptySpace<D, std::void_t<decltype(std::declval<const D&>().emptyUntil(0.0f, 0.0f))>>
     : std::true_type {
 };
 
@@ -107,8 +106,8 @@ template <class A, class = void>
 struct ClipsItself : std::false_type {
 };
 template <class A>
-struct ClipsItself<A, std::void_t<decltype(std::declval<const A&>().clip(0.0f, 0.0f,
-                                                                         std::declval<Interval&>()))>>
+struct ClipsItself<
+    A, std::void_t<decltype(std::declval<const A&>().clip(0.0f, 0.0f, std::declval<Interval&>()))>>
     : std::true_type {
 };
 
@@ -200,7 +199,8 @@ VDBM_HOSTDEV inline Vec3 lightArriving(const Density& density, const SceneView& 
                 tr.add(rho);
                 ++j;
                 // The (biased) cutoff ends shadow rays too.
-                if (cutoff && transmittanceBelow(tr, s.march.cutoff, logInverseCutoff)) return false;
+                if (cutoff && transmittanceBelow(tr, s.march.cutoff, logInverseCutoff))
+                    return false;
             } else {
                 j = nextSample(along, t0, dt, u, j, minDensity);
             }
@@ -244,7 +244,7 @@ struct InlineInscatter {
         for (int l = first; l < s.lightCount; l += stride) {
             Vec3 toLight;
             const Vec3 e = lightArriving<A, E>(density, s, s.lights[l], x,
-                                            hashCombine(key, uint32_t(l)), toLight, samples);
+                                               hashCombine(key, uint32_t(l)), toLight, samples);
             sum += e * phaseHG(dot(toLight, rayDir), s.medium.g);
         }
         return sum;
@@ -265,7 +265,8 @@ struct NoInscatter {
 
 /// Marches one primary ray with fixed steps per segment (march) or majorant-sized steps
 /// (adaptive). `key` seeds the jitter hash of this ray.
-template <Attenuation A, Estimator E = Estimator::March, class Density, class Inscatter = InlineInscatter>
+template <Attenuation A, Estimator E = Estimator::March, class Density,
+          class Inscatter = InlineInscatter>
 VDBM_HOSTDEV inline RaySample marchRay(const Density& density, const SceneView& s, const Ray& ray,
                                        uint32_t key, const Inscatter& inscatter = Inscatter{})
 {
@@ -302,7 +303,8 @@ VDBM_HOSTDEV inline RaySample marchRay(const Density& density, const SceneView& 
             }
             taken += known ? 0 : 1;
             const bool empty = known || !(rho > s.march.minDensity);
-            const int next = advance(along, t0, dt, u, i, empty, s.march.minDensity, together, skipTo);
+            const int next =
+                advance(along, t0, dt, u, i, empty, s.march.minDensity, together, skipTo);
             if (empty) {
                 i = next;
                 continue;
@@ -414,7 +416,8 @@ struct PixelSample {
 
 /// The colour of one pixel: RGBA with alpha = 1 - mean transmittance, averaged over spp samples
 /// (pixel centre for one sample, hashed sub-pixel positions for more).
-template <Attenuation A, Estimator E = Estimator::March, class Density, class Inscatter = InlineInscatter>
+template <Attenuation A, Estimator E = Estimator::March, class Density,
+          class Inscatter = InlineInscatter>
 VDBM_HOSTDEV inline PixelSample shadePixel(const Density& density, const SceneView& s, int x, int y,
                                            const Inscatter& inscatter = Inscatter{})
 {
@@ -429,7 +432,8 @@ VDBM_HOSTDEV inline PixelSample shadePixel(const Density& density, const SceneVi
             oy = hashToUnit(hashCombine(key, 0xa7u));
         }
         const RaySample r = traceRay<A, E>(
-            density, s, s.camera.ray(float(x) + ox, float(y) + oy, s.width, s.height), key, inscatter);
+            density, s, s.camera.ray(float(x) + ox, float(y) + oy, s.width, s.height), key,
+            inscatter);
         sumL += r.radiance;
         sumT += r.transmittance;
         out.primarySamples += r.primarySamples;

@@ -116,10 +116,9 @@ enum class LaneWork : uint8_t { Lights, Steps };
 /// The policy of a kernel with G lanes a pixel: per-light's or per-step's for G > 1, else the
 /// scene's own (Scene: InlineInscatter, or NoInscatter without lights).
 template <int G, LaneWork W, class Scene>
-using LanePolicy =
-    std::conditional_t<(G == 1), Scene,
-                       std::conditional_t<W == LaneWork::Steps, PerStepInscatter<G>,
-                                          PerLightInscatter<G>>>;
+using LanePolicy = std::conditional_t<
+    (G == 1), Scene,
+    std::conditional_t<W == LaneWork::Steps, PerStepInscatter<G>, PerLightInscatter<G>>>;
 
 /// Lane `lane`'s policy in its group.
 template <int G, LaneWork W, class Scene>

@@ -25,7 +25,8 @@ void validateJob(const RenderJob& job)
     if (!(m.stepSize >= 0.0f) || !(m.shadowStepSize >= 0.0f)) fail("step sizes must be >= 0");
     if (m.spp < 1 || m.spp > 65536) fail("samples per pixel must be between 1 and 65536");
     if (!(m.cutoff >= 0.0f && m.cutoff < 1.0f)) fail("cutoff must be in [0, 1)");
-    if (!(m.minDensity >= 0.0f && m.minDensity < 1e30f)) fail("min density must be >= 0 and finite");
+    if (!(m.minDensity >= 0.0f && m.minDensity < 1e30f))
+        fail("min density must be >= 0 and finite");
     if (!(job.medium.g > -1.0f && job.medium.g < 1.0f)) fail("medium g must be in (-1, 1)");
     if (m.estimator == Estimator::Adaptive && !(m.stepDepth >= 1e-6f && m.stepDepth <= 100.0f))
         fail("step depth (adaptive estimator) must be between 1e-6 and 100");

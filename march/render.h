@@ -34,15 +34,15 @@ struct RenderStats {
     std::string device;
     uint64_t densitySamples = 0;  ///< primary + shadow
     uint64_t shadowSamples = 0;
-    double seconds = 0.0;       ///< rendering (CUDA: kernels and the copy back)
-    double setupSeconds = 0.0;  ///< CUDA: device allocation and upload
-    double kernelSeconds = 0.0; ///< CUDA: the kernels alone (events around them)
-    double launchSeconds = 0.0; ///< CUDA: the host's time issuing the launches
-    double copySeconds = 0.0;   ///< CUDA: the frame's copy back, after the kernels ended
+    double seconds = 0.0;        ///< rendering (CUDA: kernels and the copy back)
+    double setupSeconds = 0.0;   ///< CUDA: device allocation and upload
+    double kernelSeconds = 0.0;  ///< CUDA: the kernels alone (events around them)
+    double launchSeconds = 0.0;  ///< CUDA: the host's time issuing the launches
+    double copySeconds = 0.0;    ///< CUDA: the frame's copy back, after the kernels ended
     // CUDA: what the compiler and the occupancy calculator say of the kernel that ran.
-    int registers = 0;        ///< registers per thread
-    int localBytes = 0;       ///< local memory (spills) per thread
-    double occupancy = 0.0;   ///< resident warps per SM / the SM's maximum
+    int registers = 0;       ///< registers per thread
+    int localBytes = 0;      ///< local memory (spills) per thread
+    double occupancy = 0.0;  ///< resident warps per SM / the SM's maximum
 };
 
 /// Called with the finished fraction in [0, 1]; from one thread at a time.

@@ -4,8 +4,9 @@
 namespace vdbm {
 
 template SampleCounts renderCpuField<GridField>(const GridField&, const SceneView&, Image&,
-                                          const ProgressFn&);
-template SampleCounts renderCpuField<MeshBounded<GridField>>(const MeshBounded<GridField>&, const SceneView&, Image&,
-                                          const ProgressFn&);
+                                                const ProgressFn&);
+template SampleCounts renderCpuField<MeshBounded<GridField>>(const MeshBounded<GridField>&,
+                                                             const SceneView&, Image&,
+                                                             const ProgressFn&);
 
 }  // namespace vdbm

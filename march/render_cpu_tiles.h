@@ -89,8 +89,8 @@ extern template SampleCounts renderCpuField<GridField>(const GridField&, const S
 extern template SampleCounts renderCpuField<MeshBounded<GridField>>(const MeshBounded<GridField>&,
                                                                     const SceneView&, Image&,
                                                                     const ProgressFn&);
-extern template SampleCounts renderCpuField<NoiseCloud>(const NoiseCloud&, const SceneView&,
-                                                        Image&, const ProgressFn&);
+extern template SampleCounts renderCpuField<NoiseCloud>(const NoiseCloud&, const SceneView&, Image&,
+                                                        const ProgressFn&);
 extern template SampleCounts renderCpuField<FieldLeaf>(const FieldLeaf&, const SceneView&, Image&,
                                                        const ProgressFn&);
 extern template SampleCounts renderCpuField<FieldSum>(const FieldSum&, const SceneView&, Image&,

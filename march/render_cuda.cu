@@ -133,9 +133,9 @@ RenderStats renderCuda(const DensitySpec& density, const RenderJob& job, Image& 
     launch.progress = &progress;
     const auto start = std::chrono::steady_clock::now();
     VDBM_CUDA_CHECK(cudaEventRecord(timer.start));
-    const KernelInfo info = dispatchField(density, scene.grid, scene.bounds, [&](const auto& field) {
-        return launchRender(field, launch);
-    });
+    const KernelInfo info =
+        dispatchField(density, scene.grid, scene.bounds,
+                      [&](const auto& field) { return launchRender(field, launch); });
     const auto launched = std::chrono::steady_clock::now();
     VDBM_CUDA_CHECK(cudaEventRecord(timer.stop));
     // While the kernels run: a new Image's memory is zeroed here, not after them.

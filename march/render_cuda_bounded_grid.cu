@@ -3,6 +3,7 @@
 
 namespace vdbm {
 
-template KernelInfo launchRender<MeshBounded<GridField>>(const MeshBounded<GridField>&, const RenderLaunch&);
+template KernelInfo launchRender<MeshBounded<GridField>>(const MeshBounded<GridField>&,
+                                                         const RenderLaunch&);
 
 }  // namespace vdbm

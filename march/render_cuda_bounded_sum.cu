@@ -3,6 +3,7 @@
 
 namespace vdbm {
 
-template KernelInfo launchRender<MeshBounded<FieldSum>>(const MeshBounded<FieldSum>&, const RenderLaunch&);
+template KernelInfo launchRender<MeshBounded<FieldSum>>(const MeshBounded<FieldSum>&,
+                                                        const RenderLaunch&);
 
 }  // namespace vdbm

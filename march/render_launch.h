@@ -23,7 +23,7 @@ struct KernelInfo {
 struct RenderLaunch {
     SceneView view;
     ShadowPlan plan;
-    float4* frame = nullptr;                ///< width * height pixels, rows top to bottom
+    float4* frame = nullptr;                 ///< width * height pixels, rows top to bottom
     unsigned long long* counters = nullptr;  ///< [0] primary, [1] shadow samples
     const ProgressFn* progress = nullptr;
 };

@@ -2,9 +2,9 @@
 // march settings. Built on the host from a scene file; nothing here allocates.
 #pragma once
 
-#include "march/attenuation.h"
 #include "core/math.h"
 #include "core/names.h"
+#include "march/attenuation.h"
 
 namespace vdbm {
 
@@ -101,8 +101,8 @@ VDBM_HOSTDEV inline float phaseHG(float cosTheta, float g)
 ///   delta      delta tracking: unbiased, binary transmittance, grey media only
 enum class Estimator : uint8_t { March, Adaptive, Ratio, Delta };
 
-inline constexpr Estimator kEstimators[] = {Estimator::March, Estimator::Adaptive,
-                                            Estimator::Ratio, Estimator::Delta};
+inline constexpr Estimator kEstimators[] = {Estimator::March, Estimator::Adaptive, Estimator::Ratio,
+                                            Estimator::Delta};
 
 /// The estimators' names in scenes, flags and results.
 inline constexpr EnumName<Estimator> kEstimatorNames[] = {{"march", Estimator::March},
@@ -131,7 +131,7 @@ struct MarchSettings {
     float cutoff = 0.0f;  ///< stop a ray when every channel of T falls below this (0: never)
     float minDensity = 0.0f;  ///< samples at or below this density count as empty (vdb_render's
                               ///< density cutoff; 0: only zero is empty)
-    int spp = 1;          ///< samples per pixel
+    int spp = 1;              ///< samples per pixel
     uint32_t seed = 0;
 
     /// Whether lit samples march shadow rays (else lights arrive unshadowed).

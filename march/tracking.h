@@ -14,9 +14,9 @@
 // are played by Russian roulette (survivors divided by their odds), which keeps the mean.
 #pragma once
 
-#include "march/attenuation.h"
 #include "core/math.h"
 #include "density/majorant.h"
+#include "march/attenuation.h"
 #include "march/scene.h"
 
 namespace vdbm {
@@ -111,8 +111,7 @@ VDBM_HOSTDEV inline bool realCollision(HashStream& rng, float sigma, float sigma
 
 /// Ratio tracking: T times the null-collision weight 1 - sigma_t rho / sigmaBar per channel,
 /// then Russian roulette; false when the ray stops.
-VDBM_HOSTDEV inline bool ratioStep(Vec3& T, Vec3 sigmaT, float rho, float sigmaBar,
-                                   HashStream& rng)
+VDBM_HOSTDEV inline bool ratioStep(Vec3& T, Vec3 sigmaT, float rho, float sigmaBar, HashStream& rng)
 {
     T = T * (Vec3(1.0f) - sigmaT * (rho / sigmaBar));
     return rouletteSurvives(T, rng);

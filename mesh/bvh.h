@@ -26,7 +26,8 @@ namespace vdbm {
 
 struct BvhNode {
     float lo[3], hi[3];
-    uint32_t first;  ///< interior: index of the left child (right = first + 1); leaf: first triangle
+    uint32_t
+        first;  ///< interior: index of the left child (right = first + 1); leaf: first triangle
     uint32_t count;  ///< triangles in a leaf; 0 for an interior node
 };
 static_assert(sizeof(BvhNode) == 32, "BVH nodes are 32 bytes");
@@ -114,7 +115,7 @@ VDBM_HOSTDEV inline bool intersectTriangle(const ShearedRay& r, const float* v, 
 /// A BVH and its triangles, wherever they live (host or device memory).
 struct MeshBoundsView {
     const BvhNode* nodes = nullptr;
-    const float* verts = nullptr;     ///< 9 floats per triangle, in leaf order
+    const float* verts = nullptr;      ///< 9 floats per triangle, in leaf order
     const uint32_t* triIds = nullptr;  ///< original triangle id of each leaf-order triangle
     uint32_t nodeCount = 0, triCount = 0;
     Bounds box;  ///< the mesh's bounds

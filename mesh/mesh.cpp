@@ -3,9 +3,9 @@
 
 #include "core/isolate.h"
 
-#include <assimp/Importer.hpp>
 #include <assimp/postprocess.h>
 #include <assimp/scene.h>
+#include <assimp/Importer.hpp>
 
 #include <algorithm>
 #include <cmath>
@@ -42,8 +42,7 @@ PositionKey keyOf(Vec3 p)
     return k;
 }
 
-void collect(const aiScene* scene, const aiNode* node, const aiMatrix4x4& parent,
-             TriangleMesh& out)
+void collect(const aiScene* scene, const aiNode* node, const aiMatrix4x4& parent, TriangleMesh& out)
 {
     const aiMatrix4x4 m = parent * node->mTransformation;
     for (unsigned i = 0; i < node->mNumMeshes; ++i) {
@@ -73,7 +72,8 @@ std::string readWithAssimp(const std::string& path)
 {
     Assimp::Importer importer;
     // Points and lines are dropped at import; only triangles bound a volume.
-    importer.SetPropertyInteger(AI_CONFIG_PP_SBP_REMOVE, aiPrimitiveType_POINT | aiPrimitiveType_LINE);
+    importer.SetPropertyInteger(AI_CONFIG_PP_SBP_REMOVE,
+                                aiPrimitiveType_POINT | aiPrimitiveType_LINE);
     const aiScene* scene =
         // No aiProcess_JoinIdenticalVertices: it merges NaN vertices away; cleanMesh welds.
         importer.ReadFile(path, aiProcess_Triangulate | aiProcess_SortByPType);
@@ -87,8 +87,10 @@ std::string readWithAssimp(const std::string& path)
     collect(scene, scene->mRootNode, aiMatrix4x4(), raw);
     const uint64_t counts[2] = {raw.vertices.size(), raw.indices.size()};
     std::string out(reinterpret_cast<const char*>(counts), sizeof counts);
-    out.append(reinterpret_cast<const char*>(raw.vertices.data()), raw.vertices.size() * sizeof(Vec3));
-    out.append(reinterpret_cast<const char*>(raw.indices.data()), raw.indices.size() * sizeof(uint32_t));
+    out.append(reinterpret_cast<const char*>(raw.vertices.data()),
+               raw.vertices.size() * sizeof(Vec3));
+    out.append(reinterpret_cast<const char*>(raw.indices.data()),
+               raw.indices.size() * sizeof(uint32_t));
     return out;
 }
 
@@ -110,7 +112,8 @@ TriangleMesh loadMesh(const std::string& path, const Affine& toWorld, size_t* dr
                                          (2ull << 30) + 64 * size, unsigned(30 + size / (4 << 20)));
     if (!r.ok) {
         const bool impossible = r.error.find("bad_alloc") != std::string::npos;
-        throw MeshError(path + ": " + (impossible ? "corrupt mesh file (an impossible size was read)" : r.error));
+        throw MeshError(path + ": " +
+                        (impossible ? "corrupt mesh file (an impossible size was read)" : r.error));
     }
     uint64_t counts[2];
     if (r.data.size() < sizeof counts) throw MeshError(path + ": the reader's answer is short");
@@ -204,12 +207,13 @@ MeshReport analyzeMesh(const TriangleMesh& mesh)
 TriangleMesh makeIcosphere(Vec3 center, float radius, int subdivisions)
 {
     const float p = (1.0f + std::sqrt(5.0f)) / 2.0f;
-    std::vector<Vec3> v = {{-1, p, 0}, {1, p, 0}, {-1, -p, 0}, {1, -p, 0}, {0, -1, p}, {0, 1, p},
-                           {0, -1, -p}, {0, 1, -p}, {p, 0, -1}, {p, 0, 1}, {-p, 0, -1}, {-p, 0, 1}};
+    std::vector<Vec3> v = {{-1, p, 0}, {1, p, 0}, {-1, -p, 0}, {1, -p, 0},
+                           {0, -1, p}, {0, 1, p}, {0, -1, -p}, {0, 1, -p},
+                           {p, 0, -1}, {p, 0, 1}, {-p, 0, -1}, {-p, 0, 1}};
     for (Vec3& x : v) x = normalize(x);
-    std::vector<uint32_t> f = {0, 11, 5, 0, 5,  1,  0, 1, 7, 0, 7,  10, 0, 10, 11, 1, 5, 9, 5, 11,
-                               4, 11, 10, 2, 10, 7, 6, 7, 1, 8, 3,  9,  4, 3, 4,  2, 3, 2, 6, 3,
-                               6, 8,  3, 8, 9,  4, 9, 5, 2, 4, 11, 6,  2, 10, 8, 6, 7, 9, 8, 1};
+    std::vector<uint32_t> f = {0, 11, 5,  0, 5,  1, 0, 1, 7, 0, 7,  10, 0, 10, 11, 1, 5, 9, 5, 11,
+                               4, 11, 10, 2, 10, 7, 6, 7, 1, 8, 3,  9,  4, 3,  4,  2, 3, 2, 6, 3,
+                               6, 8,  3,  8, 9,  4, 9, 5, 2, 4, 11, 6,  2, 10, 8,  6, 7, 9, 8, 1};
     for (int s = 0; s < subdivisions; ++s) {
         std::unordered_map<uint64_t, uint32_t> mid;
         const auto middle = [&](uint32_t a, uint32_t b) {
@@ -291,9 +295,8 @@ std::vector<MeshHit> allHits(const TriangleMesh& mesh, const Ray& ray, float tmi
         float th;
         if (intersectTriangle(r, v, tmin, tmax, th)) hits.push_back({th, uint32_t(t)});
     }
-    std::sort(hits.begin(), hits.end(), [](const MeshHit& a, const MeshHit& b) {
-        return hitBefore(a.t, a.tri, b.t, b.tri);
-    });
+    std::sort(hits.begin(), hits.end(),
+              [](const MeshHit& a, const MeshHit& b) { return hitBefore(a.t, a.tri, b.t, b.tri); });
     return hits;
 }
 

@@ -123,18 +123,18 @@ TEST_F(Cli, MissingSceneAndBadFlagsFail)
                   (dir / "no/such/dir/out.exr").string() + " --res 4x4 -q"),
               0);
     EXPECT_NE(err.find("does not exist"), std::string::npos) << err;
-    EXPECT_NE(run("render " + data("scenes/cloud.json") + " -o " + exr.string() +
-                  " --min-density -1"),
-              0);
+    EXPECT_NE(
+        run("render " + data("scenes/cloud.json") + " -o " + exr.string() + " --min-density -1"),
+        0);
     EXPECT_NE(err.find("--min-density"), std::string::npos) << err;
     // Delta tracking on the cloud's coloured medium: refused naming the scene, no output.
     EXPECT_NE(run("render " + data("scenes/cloud.json") + " -o " + exr.string() +
                   " --res 4x4 --estimator delta"),
               0);
     EXPECT_NE(err.find("cloud.json: delta tracking needs a grey medium"), std::string::npos) << err;
-    EXPECT_NE(run("render " + data("scenes/cloud.json") + " -o " + exr.string() +
-                  " --estimator guess"),
-              0);
+    EXPECT_NE(
+        run("render " + data("scenes/cloud.json") + " -o " + exr.string() + " --estimator guess"),
+        0);
     EXPECT_NE(run("render " + data("scenes/cloud.json") + " -o " + exr.string() +
                   " --res 4x4 --shadow-strategy per-step --step-lanes 5"),
               0);
@@ -255,15 +255,15 @@ TEST_F(Cli, PngEncodesSrgb)
     Image image;
     image.width = 3;
     image.height = 2;
-    image.rgba = {0, 0.5f, 1, 1,  0.25f, 2, -1, 1,  NAN, INFINITY, 0.0031308f, 1,
-                  1, 1, 1, 1,     0, 0, 0, 0,           0.5f, 0.5f, 0.5f, 1};
+    image.rgba = {0, 0.5f, 1, 1, 0.25f, 2, -1, 1, NAN,  INFINITY, 0.0031308f, 1,
+                  1, 1,    1, 1, 0,     0, 0,  0, 0.5f, 0.5f,     0.5f,       1};
     writePng((dir / "p.png").string(), image, 0.0f);
     uint32_t w = 0, h = 0;
     const std::vector<unsigned char> rgb = decodeRgbPng(dir / "p.png", w, h);
     EXPECT_EQ(w, 3u);
     EXPECT_EQ(h, 2u);
-    const std::vector<unsigned char> expected = {0, 188, 255, 137, 255, 0, 0, 0, 10,
-                                                 255, 255, 255, 0, 0, 0, 188, 188, 188};
+    const std::vector<unsigned char> expected = {0,   188, 255, 137, 255, 0, 0,   0,   10,
+                                                 255, 255, 255, 0,   0,   0, 188, 188, 188};
     EXPECT_EQ(rgb, expected);
     writePng((dir / "q.png").string(), image, -1.0f);  // exposure halves: 1 -> 0.5
     EXPECT_EQ(decodeRgbPng(dir / "q.png", w, h)[2], 188);
@@ -286,7 +286,8 @@ TEST_F(Cli, CompareMeasuresDifferencesAndRefusesMismatchedImages)
     EXPECT_EQ(compareImages(a, a).rmse, 0.0);
     writeExr((dir / "a.exr").string(), a);
     writeExr((dir / "b.exr").string(), b);
-    EXPECT_EQ(run("compare " + (dir / "a.exr").string() + " " + (dir / "b.exr").string()), 0) << err;
+    EXPECT_EQ(run("compare " + (dir / "a.exr").string() + " " + (dir / "b.exr").string()), 0)
+        << err;
     Image c = a;
     c.width = 1;
     c.height = 2;
@@ -312,18 +313,22 @@ TEST_F(Cli, PreviewPngIsWritten)
 }
 
 // The sweep renders a reference and every (estimator x steps x attenuation x jitter) run, and
-// its error falls as the steps (step depths, samples per pixel) grow; the attenuation microbenchmark writes its table; bad lists fail.
+// its error falls as the steps (step depths, samples per pixel) grow; the attenuation
+// microbenchmark writes its table; bad lists fail.
 TEST_F(Cli, SweepAndAttenuationBench)
 {
     const std::string out = (dir / "sweep").string();
-    ASSERT_EQ(run("sweep " + data("scenes/cloud.json") + " --res 48x27 --steps 4,16,64 "
-                  "--attenuation optical-depth,powf --jitter off --out " + out + " -q"),
+    ASSERT_EQ(run("sweep " + data("scenes/cloud.json") +
+                  " --res 48x27 --steps 4,16,64 "
+                  "--attenuation optical-depth,powf --jitter off --out " +
+                  out + " -q"),
               0)
         << err;
     std::ifstream csv(out + "/sweep.csv");
     std::string line;
     std::getline(csv, line);
-    EXPECT_EQ(line.rfind("estimator,steps,shadow_steps,step_depth,spp,attenuation,", 0), 0u) << line;
+    EXPECT_EQ(line.rfind("estimator,steps,shadow_steps,step_depth,spp,attenuation,", 0), 0u)
+        << line;
     // Per run label (estimator and attenuation), the RMSE in the order the runs were made.
     const auto readRmse = [&]() {
         std::map<std::string, std::vector<double>> rmse;
@@ -343,9 +348,11 @@ TEST_F(Cli, SweepAndAttenuationBench)
         EXPECT_GT(e[1], e[2]) << variant;
     }
     // Adaptive steps (error falls with the step depth) and ratio tracking (falls with spp).
-    ASSERT_EQ(run("sweep " + data("scenes/cloud.json") + " --res 48x27 --steps 64 --estimators "
+    ASSERT_EQ(run("sweep " + data("scenes/cloud.json") +
+                  " --res 48x27 --steps 64 --estimators "
                   "adaptive,ratio --step-depths 3.2,0.8 --spp 1,16 --attenuation optical-depth "
-                  "--jitter off --out " + out + " -q"),
+                  "--jitter off --out " +
+                  out + " -q"),
               0)
         << err;
     csv = std::ifstream(out + "/sweep.csv");
@@ -358,8 +365,10 @@ TEST_F(Cli, SweepAndAttenuationBench)
         EXPECT_GT(e[0], 1.5 * e[1]) << variant;
     }
     // Delta tracking needs a grey medium, and the cloud's is not: refused before any render.
-    EXPECT_NE(run("sweep " + data("scenes/cloud.json") + " --estimators march,delta --out " + out), 0);
-    EXPECT_NE(err.find("sweep: delta: delta tracking needs a grey medium"), std::string::npos) << err;
+    EXPECT_NE(run("sweep " + data("scenes/cloud.json") + " --estimators march,delta --out " + out),
+              0);
+    EXPECT_NE(err.find("sweep: delta: delta tracking needs a grey medium"), std::string::npos)
+        << err;
     EXPECT_NE(run("sweep " + data("scenes/cloud.json") + " --estimators nope --out " + out), 0);
     EXPECT_NE(run("sweep " + data("scenes/cloud.json") + " --steps 4,x --out " + out), 0);
     EXPECT_NE(err.find("--steps: 'x' is not a step count"), std::string::npos) << err;

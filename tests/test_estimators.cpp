@@ -34,9 +34,8 @@ MeanSe meanSe(const std::vector<double>& v)
 
 /// Transmittance estimates of one ray by estimator E, one per key.
 template <Estimator E, class Density>
-std::vector<double> trackedTransmittance(const Density& density, const SceneView& s,
-                                         const Ray& ray, int keys, int channel = 0,
-                                         uint64_t* samples = nullptr)
+std::vector<double> trackedTransmittance(const Density& density, const SceneView& s, const Ray& ray,
+                                         int keys, int channel = 0, uint64_t* samples = nullptr)
 {
     std::vector<double> out;
     for (int k = 0; k < keys; ++k) {
@@ -62,7 +61,7 @@ TEST(Estimators, TrackingMatchesTheLinearRampClosedForm)
     const Vec3 p0 = ray.at(seg.t0);
     const double a = ramp.offset + dot(ramp.gradient, p0), b = dot(ramp.gradient, ray.dir);
     const double depth = a * L + b * L * L / 2.0;  // per unit sigma_t
-    ASSERT_GT(b * L, 0.3);                          // the density changes along the ray
+    ASSERT_GT(b * L, 0.3);                         // the density changes along the ray
     SceneView s = test::transmittanceView(1, Vec3(0.5f, 1.2f, 2.5f));
     const int keys = 40000;
     for (int c = 0; c < 3; ++c) {
@@ -92,8 +91,9 @@ TEST(Estimators, HomogeneousChordInTheMeanNearAndFar)
         const Ray ray{Vec3(offset - 4.0f, offset + 0.3f, offset - 0.2f), Vec3(1.0f, 0.0f, 0.0f)};
         const SceneView s = test::transmittanceView(1, Vec3(1.0f));
         const double exact = std::exp(-0.7 * 2.0);
-        for (const MeanSe& r : {meanSe(trackedTransmittance<Estimator::Ratio>(field, s, ray, 20000)),
-                                meanSe(trackedTransmittance<Estimator::Delta>(field, s, ray, 20000))})
+        for (const MeanSe& r :
+             {meanSe(trackedTransmittance<Estimator::Ratio>(field, s, ray, 20000)),
+              meanSe(trackedTransmittance<Estimator::Delta>(field, s, ray, 20000))})
             EXPECT_NEAR(r.mean, exact, 4.0 * r.se) << "offset " << offset;
     }
 }
@@ -125,7 +125,8 @@ TEST(Estimators, TrackingOnTheCloudGridMatchesAConvergedMarch)
             const MeanSe r = meanSe(
                 delta ? trackedTransmittance<Estimator::Delta>(sl, s, ray, 3000, 0, &localSamples)
                       : trackedTransmittance<Estimator::Ratio>(sl, s, ray, 3000, 0, &localSamples));
-            EXPECT_NEAR(r.mean, ref, 4.5 * r.se + 1e-4) << "ray " << k << (delta ? " delta" : " ratio");
+            EXPECT_NEAR(r.mean, ref, 4.5 * r.se + 1e-4)
+                << "ray " << k << (delta ? " delta" : " ratio");
         }
         const MeanSe g =
             meanSe(trackedTransmittance<Estimator::Ratio>(sg, s, ray, 3000, 0, &globalSamples));
@@ -145,7 +146,8 @@ TEST(Estimators, SingleScatteringSlabInTheMean)
     DensitySpec spec;
     spec.leaves.resize(2);
     spec.leaves[0].kind = FieldKind::ConstantBox;
-    spec.leaves[0].box = ConstantBox{Bounds{Vec3(-50.0f, -50.0f, -D), Vec3(50.0f, 50.0f, 0.0f)}, density};
+    spec.leaves[0].box =
+        ConstantBox{Bounds{Vec3(-50.0f, -50.0f, -D), Vec3(50.0f, 50.0f, 0.0f)}, density};
     spec.leaves[1].kind = FieldKind::ConstantBox;
     spec.leaves[1].box = ConstantBox{Bounds{Vec3(60.0f), Vec3(61.0f)}, 1.5f};
     RenderJob job = test::slabJob(sigmaT, albedo, E, 24, 24);

@@ -92,7 +92,8 @@ TEST(Extremes, GrazingRaysAndZeroLengthSegments)
     for (const Ray& ray : rays)
         for (Attenuation a : kAllVariants) {
             const SceneView s = test::transmittanceView(64);
-            for (const Vec3 t : {test::transmittance(box, s, ray, a), test::transmittance(sphere, s, ray, a)})
+            for (const Vec3 t :
+                 {test::transmittance(box, s, ray, a), test::transmittance(sphere, s, ray, a)})
                 for (int ch = 0; ch < 3; ++ch) {
                     EXPECT_TRUE(std::isfinite(t[ch]));
                     EXPECT_GE(t[ch], 0.0f);

@@ -135,13 +135,19 @@ TEST(Gpu, ExtremesAgreeWithTheCpu)
     std::vector<Case> cases;
     const Ray through{Vec3(0.1f, 0.5f, 5.0f), normalize(Vec3(0.0f, -0.05f, -1.0f))};
     for (float sigma : {1e-3f, 1.0f, 10.0f})
-        cases.push_back({"a million steps", sphere(Vec3(0.1f, 0.2f, -0.3f), 1.0f, 1.0f),
-                         test::transmittanceView(1000000, Vec3(sigma)), {through}});
+        cases.push_back({"a million steps",
+                         sphere(Vec3(0.1f, 0.2f, -0.3f), 1.0f, 1.0f),
+                         test::transmittanceView(1000000, Vec3(sigma)),
+                         {through}});
     const Ray axis{Vec3(0.0f, 0.0f, 5.0f), Vec3(0.0f, 0.0f, -1.0f)};  // chord 2
-    cases.push_back({"sigma dt 50", sphere(Vec3(0.0f), 1.0f, 1.0f),
-                     test::transmittanceView(1, Vec3(25.0f)), {axis}});
-    cases.push_back({"sigma dt 1e4", sphere(Vec3(0.0f), 1.0f, 1.0f),
-                     test::transmittanceView(4, Vec3(2e4f)), {axis}});
+    cases.push_back({"sigma dt 50",
+                     sphere(Vec3(0.0f), 1.0f, 1.0f),
+                     test::transmittanceView(1, Vec3(25.0f)),
+                     {axis}});
+    cases.push_back({"sigma dt 1e4",
+                     sphere(Vec3(0.0f), 1.0f, 1.0f),
+                     test::transmittanceView(4, Vec3(2e4f)),
+                     {axis}});
     const Vec3 far(1.0e6f, -2.0e5f, 5.0e5f);
     cases.push_back({"1e6 from the origin", sphere(far, 100.0f, 1.0f),
                      test::transmittanceView(1000, Vec3(0.01f)), test::raysToward(far)});
@@ -318,8 +324,8 @@ TEST(Gpu, GridRenderMatchesCpu)
                 Image cpu, gpu;
                 const RenderStats cs = renderCpu(spec, job, cpu);
                 const RenderStats gs = renderCuda(spec, job, gpu, sc.strategy);
-                const std::string what = "variant " + std::to_string(int(a)) +
-                                         (jitter ? " jitter " : " ") + sc.name();
+                const std::string what =
+                    "variant " + std::to_string(int(a)) + (jitter ? " jitter " : " ") + sc.name();
                 expectParity(cpu, gpu, 1e-4, what);
                 EXPECT_EQ(cs.densitySamples, gs.densitySamples) << what;
                 EXPECT_EQ(cs.shadowSamples, gs.shadowSamples) << what;
@@ -407,8 +413,8 @@ TEST(Gpu, FramesOverSeveralBandsMatchCpu)
 {
     REQUIRE_CUDA();
     const DensitySpec spec = cloudGridSpec();
-    for (const StrategyCase& sc : {StrategyCase{ShadowStrategy::Inline, 8},
-                                   StrategyCase{ShadowStrategy::PerStep, 4}}) {
+    for (const StrategyCase& sc :
+         {StrategyCase{ShadowStrategy::Inline, 8}, StrategyCase{ShadowStrategy::PerStep, 4}}) {
         RenderJob job = parityJob();
         job.width = 1500, job.height = 800;
         job.march.steps = 24;

@@ -123,7 +123,8 @@ struct HeldSteps : InlineInscatter {
     void endRay(const Density& d, const SceneView& s, Vec3 dir, Vec3& radiance, uint64_t& samples)
     {
         for (int i = 0; i < held; ++i)
-            radiance += weight[i] * InlineInscatter::operator()<A, E>(d, s, at[i], dir, key[i], samples);
+            radiance +=
+                weight[i] * InlineInscatter::operator()<A, E>(d, s, at[i], dir, key[i], samples);
         *batches += held > 0;
         held = 0;
     }
@@ -135,8 +136,8 @@ TEST(Integrator, StepsDealtOutAddUpToInline)
     const Light lights[2] = {Light{LightType::Directional, Vec3(0, 1, 0), Vec3(), Vec3(1.0f), 1.0f},
                              Light{LightType::Point, Vec3(), Vec3(0, 3, 1), Vec3(1.0f), 2.0f}};
     for (int steps : {1, 3, 7, 8, 9, 100}) {
-        for (auto [cutoff, jitter] : {std::pair{0.0f, false}, std::pair{0.2f, false},
-                                      std::pair{0.0f, true}}) {
+        for (auto [cutoff, jitter] :
+             {std::pair{0.0f, false}, std::pair{0.2f, false}, std::pair{0.0f, true}}) {
             SceneView s = test::transmittanceView(steps);
             s.march.shadowSteps = 5;
             s.march.cutoff = cutoff;
@@ -258,9 +259,8 @@ TEST(Render, ShadowPlanPerStrategy)
         const std::string what = d->hasGrid ? "grid" : "procedural";
         EXPECT_EQ(plan(job(480, 270, 1), S::Inline, *d), "inline 1") << what;
         EXPECT_EQ(plan(job(480, 270, 4, 1000, 100), S::Inline, *d), "inline 1") << what;
-        for (const auto& [lights, lanes] :
-             std::vector<std::pair<int, int>>{{0, 1}, {1, 1}, {2, 2}, {3, 4}, {4, 4}, {5, 8},
-                                              {8, 8}, {9, 32}, {32, 32}})
+        for (const auto& [lights, lanes] : std::vector<std::pair<int, int>>{
+                 {0, 1}, {1, 1}, {2, 2}, {3, 4}, {4, 4}, {5, 8}, {8, 8}, {9, 32}, {32, 32}})
             EXPECT_EQ(plan(job(1920, 1080, lights), S::PerLight, *d),
                       "per-light " + std::to_string(lanes))
                 << what << ", " << lights << " lights";

@@ -125,7 +125,8 @@ TEST(Mesh, WatertightOnEdgesAndVertices)
                                          {Vec3(target.x, target.y, 7.0f), Vec3(0, 0, -1)}};
                     for (const Ray& ray : rays) {
                         const size_t n = bvhHits(v, ray).size();
-                        ASSERT_EQ(n % 2, 0u) << c.name << " tri " << t << " edge " << k << " f " << f;
+                        ASSERT_EQ(n % 2, 0u)
+                            << c.name << " tri " << t << " edge " << k << " f " << f;
                         ASSERT_LE(n, 2u) << c.name << " tri " << t << " edge " << k;
                         ++even;
                         twice += n == 2;
@@ -171,7 +172,8 @@ TEST(Mesh, InsideIntervalsMatchChords)
         Interval want;
         const double boxChord = clipRay(ray, box, 0.0f, kInf, want) ? want.length : 0.0;
         EXPECT_NEAR(insideLength(cube.view(), ray, 0.0f, kInf), boxChord, 2e-6 * (1 + boxChord));
-        const double sphereChord = clipSphere(ray, Vec3(0), 1.0f, 0.0f, kInf, want) ? want.length : 0.0;
+        const double sphereChord =
+            clipSphere(ray, Vec3(0), 1.0f, 0.0f, kInf, want) ? want.length : 0.0;
         const double got = insideLength(sphere.view(), ray, 0.0f, kInf);
         // A chord near tangency changes fast with the radius: compare against the chords of
         // the spheres of radius 1 and 1 - sag.
@@ -294,7 +296,8 @@ TEST(Mesh, BoundedHomogeneousMediumMatchesIntervalLengths)
                 const double len = insideLength(bvh.view(), ray, 0.0f, kInf);
                 crossing += len > 0.0;
                 dispatchAttenuation(Attenuation(i % 4), [&](auto a) {
-                    const RaySample r = marchRay<decltype(a)::value>(density, view, ray, 1u, NoInscatter{});
+                    const RaySample r =
+                        marchRay<decltype(a)::value>(density, view, ray, 1u, NoInscatter{});
                     for (int ch = 0; ch < 3; ++ch) {
                         const double want = std::exp(-double(view.medium.sigmaS[ch]) * len);
                         EXPECT_NEAR(r.transmittance[ch], want, 1e-5 * want + 1e-7)

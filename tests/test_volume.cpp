@@ -32,9 +32,9 @@ namespace fs = std::filesystem;
             return ::testing::AssertionFailure()
                    << "radiance[" << c << "] " << a.radiance[c] << " vs " << b.radiance[c];
         if (a.transmittance[c] != b.transmittance[c])
-            return ::testing::AssertionFailure() << "transmittance[" << c << "] "
-                                                 << a.transmittance[c] << " vs "
-                                                 << b.transmittance[c];
+            return ::testing::AssertionFailure()
+                   << "transmittance[" << c << "] " << a.transmittance[c] << " vs "
+                   << b.transmittance[c];
     }
     return ::testing::AssertionSuccess();
 }
@@ -313,8 +313,8 @@ TEST_F(Volume, ShadowClipAgreesWithTheDoubleClip)
     for (int k = 0; k < 3000; ++k) {
         const Vec3 p = b.lo + (b.hi - b.lo) * Vec3(u(rng), u(rng), u(rng));
         Vec3 d = test::randomUnit(rng);
-        if (k % 3 == 1) d[k % 2] = 0.0f;      // parallel to a slab
-        if (k % 3 == 2) d[k % 2] = 1e-41f;    // parallel but for a denormal
+        if (k % 3 == 1) d[k % 2] = 0.0f;    // parallel to a slab
+        if (k % 3 == 2) d[k % 2] = 1e-41f;  // parallel but for a denormal
         const Ray ray{p, d};
         const float tmax = k % 5 == 0 ? 0.1f : kInf;  // a point light's distance, or none
         Interval exact, fast;
@@ -346,7 +346,8 @@ TEST_F(Volume, NoSampleExceedsItsCellMajorant)
             c[a] = std::min(m.n[a] - 1, int(u(rng) * float(m.n[a])));
             // A third of the points on the cell's low face or in its last voxel layer.
             const float r = u(rng);
-            const float f = k % 3 == 0 ? 0.0f : (k % 3 == 1 ? (size - std::max(r, 1e-3f)) / size : r);
+            const float f =
+                k % 3 == 0 ? 0.0f : (k % 3 == 1 ? (size - std::max(r, 1e-3f)) / size : r);
             p[a] = float(m.origin[a]) + size * (float(c[a]) + f);
         }
         const float bound = m.at(c[0], c[1], c[2]);
@@ -384,7 +385,7 @@ TEST_F(Volume, MajorantsCoverTheTrilinearStencil)
     auto g = openvdb::FloatGrid::create(0.0f);
     g->setGridClass(openvdb::GRID_FOG_VOLUME);
     g->tree().setValue(openvdb::Coord(16, 20, 21), 0.5f);  // on the low x face of a cell
-    g->tree().setValue(openvdb::Coord(3, 4, 5), 0.25f);     // inside a cell
+    g->tree().setValue(openvdb::Coord(3, 4, 5), 0.25f);    // inside a cell
     write(path("two.vdb"), {g});
     const auto grid = loadGrid(path("two.vdb"));
     const MajorantGrid& m = grid->tables.majorants;
@@ -416,8 +417,7 @@ TEST_F(Volume, BrickTableReadsWhatTheTreeHolds)
     auto g = openvdb::FloatGrid::create(0.0f);
     g->setGridClass(openvdb::GRID_FOG_VOLUME);
     g->fill(openvdb::CoordBBox(openvdb::Coord(-40), openvdb::Coord(23)), 0.5f, true);  // tiles
-    g->fill(openvdb::CoordBBox(openvdb::Coord(24, -8, -8), openvdb::Coord(39, 7, 7)), 0.25f,
-            true);
+    g->fill(openvdb::CoordBBox(openvdb::Coord(24, -8, -8), openvdb::Coord(39, 7, 7)), 0.25f, true);
     std::mt19937 rng(11);
     std::uniform_int_distribution<int> coord(-45, 45);
     std::uniform_real_distribution<float> value(0.0f, 1.0f);
@@ -447,7 +447,8 @@ TEST_F(Volume, BrickTableReadsWhatTheTreeHolds)
     EXPECT_GT(filled, 60000);
     std::uniform_real_distribution<float> u(0.0f, 1.0f);
     for (int k = 0; k < 200000; ++k) {
-        const Vec3 p = b.lo - Vec3(2.0f) + (b.hi - b.lo + Vec3(4.0f)) * Vec3(u(rng), u(rng), u(rng));
+        const Vec3 p =
+            b.lo - Vec3(2.0f) + (b.hi - b.lo + Vec3(4.0f)) * Vec3(u(rng), u(rng), u(rng));
         ASSERT_EQ(viaTable.atIndex(p), viaTree.atIndex(p)) << p.x << " " << p.y << " " << p.z;
     }
     // Stencils based in a block's last voxel layer read its neighbours' first (7 of 8 axes

@@ -16,7 +16,6 @@
 
 #include "core/isolate.h"
 
-
 #include <filesystem>
 
 #include <algorithm>
@@ -292,9 +291,8 @@ std::shared_ptr<LoadedGrid> loadOpenVdb(const std::string& path, const LoadOptio
     fillInfo(out->info, *grid);
     checkExtent(path, out->info);
     try {
-        out->handle =
-            nanovdb::openToNanoVDB(*grid, nanovdb::StatsMode::MinMax,
-                                   nanovdb::ChecksumMode::Disable);
+        out->handle = nanovdb::openToNanoVDB(*grid, nanovdb::StatsMode::MinMax,
+                                             nanovdb::ChecksumMode::Disable);
     } catch (const std::exception& e) {
         fail(path, std::string("cannot convert grid '") + name + "' to NanoVDB: " + e.what());
     }
