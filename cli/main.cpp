@@ -7,8 +7,12 @@
 #include "march/attenuation_bench.h"
 
 #include <CLI/CLI.hpp>
+
+#include <sys/resource.h>
+#include <unistd.h>
 #include <nlohmann/json.hpp>
 
+#include <chrono>
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
@@ -112,7 +116,20 @@ void applyOverrides(const RenderOptions& o, Scene& scene)
     if (o.exposure) scene.exposure = *o.exposure;
 }
 
-std::string statsJson(const RenderStats& stats, const Scene& scene)
+/// The run's phases outside the render: wall seconds.
+struct RunTimes {
+    double load = 0;   ///< the scene and its files, up to a render-ready density
+    double write = 0;  ///< the EXR (and PNG) written
+};
+
+/// The process's peak resident memory in bytes (0 where it cannot be asked).
+uint64_t peakHostBytes()
+{
+    rusage u{};
+    return getrusage(RUSAGE_SELF, &u) == 0 ? uint64_t(u.ru_maxrss) * 1024 : 0;
+}
+
+std::string statsJson(const RenderStats& stats, const Scene& scene, const RunTimes& times)
 {
     const RenderJob& job = scene.job;
     nlohmann::json j;
@@ -139,6 +156,17 @@ std::string statsJson(const RenderStats& stats, const Scene& scene)
     }
     j["samples_per_second"] =
         stats.seconds > 0 ? double(stats.densitySamples) / stats.seconds : 0.0;
+    j["load_seconds"] = times.load;
+    j["write_seconds"] = times.write;
+    if (scene.grid) {
+        const LoadPhases& p = scene.grid->phases;
+        j["load"] = {{"validate_seconds", p.validate}, {"read_seconds", p.read},
+                     {"sanitize_seconds", p.sanitize}, {"convert_seconds", p.convert},
+                     {"tables_seconds", p.tables},     {"file_bytes", p.fileBytes},
+                     {"grid_bytes", p.gridBytes},      {"majorant_bytes", p.majorantBytes},
+                     {"brick_bytes", p.brickBytes}};
+    }
+    j["peak_host_bytes"] = peakHostBytes();
     return j.dump(2) + "\n";
 }
 
@@ -229,8 +257,11 @@ int runAttenuationBench(const std::string& outDir, bool quick,
 int runRender(const RenderOptions& o)
 {
     const SceneOptions so = sceneOptions(o.nanToZero, o.noSkip);
+    RunTimes times;
+    auto start = std::chrono::steady_clock::now();
     Scene scene =
         isGridFile(o.input) ? sceneForGrid(o.input, o.gridName, so) : loadScene(o.input, so);
+    times.load = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     printWarnings(o.input, scene.warnings, o.quiet);
     if (scene.mesh && !o.quiet)
         std::fprintf(stderr,
@@ -275,10 +306,21 @@ int runRender(const RenderOptions& o)
             throw std::runtime_error(o.input + what);
         }
     }
+    start = std::chrono::steady_clock::now();
     writeExr(o.output, image);
     if (!o.png.empty()) writePng(o.png, image, scene.exposure);
-    if (!o.statsJson.empty()) writeTextFile(o.statsJson, statsJson(stats, scene));
+    times.write = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    if (!o.statsJson.empty()) writeTextFile(o.statsJson, statsJson(stats, scene, times));
     if (!o.quiet) {
+        if (scene.grid) {
+            const LoadPhases& p = scene.grid->phases;
+            std::fprintf(stderr,
+                         "vdbmarch: loaded in %.3f s (validate %.3f, read %.3f, sanitize %.3f, "
+                         "convert %.3f, tables %.3f); grid %.1f MiB, tables %.1f MiB\n",
+                         times.load, p.validate, p.read, p.sanitize, p.convert, p.tables,
+                         double(p.gridBytes) / (1 << 20),
+                         double(p.majorantBytes + p.brickBytes) / (1 << 20));
+        }
         std::fprintf(stderr, "vdbmarch: %s (%dx%d, %s, %s) in %.3f s, %.1f M samples/s\n",
                      o.output.c_str(), image.width, image.height, stats.backend.c_str(),
                      stats.device.c_str(), stats.seconds,
@@ -316,8 +358,25 @@ void printInfo(const GridInfo& g)
 
 }  // namespace
 
+/// Starts this process again, once, with glibc's malloc on transparent huge pages where the
+/// kernel offers them and the user set no malloc tunables (glibc reads them only at start). A
+/// grid's load touches hundreds of MB of fresh memory: on 4 KiB pages its page faults took
+/// most of it (docs/results/load.md). VDBMARCH_SMALL_PAGES=1 keeps the process as it is.
+void restartOnHugePages(char** argv)
+{
+    if (std::getenv("GLIBC_TUNABLES") || std::getenv("VDBMARCH_SMALL_PAGES")) return;
+    std::ifstream thp("/sys/kernel/mm/transparent_hugepage/enabled");
+    std::string modes;
+    std::getline(thp, modes);
+    if (modes.find("[never]") != std::string::npos || modes.empty()) return;
+    setenv("GLIBC_TUNABLES", "glibc.malloc.hugetlb=1", 1);
+    execv("/proc/self/exe", argv);
+    unsetenv("GLIBC_TUNABLES");  // the exec failed: carry on as we are
+}
+
 int main(int argc, char** argv)
 {
+    restartOnHugePages(argv);
     CLI::App app{"vdbmarch: volumetric ray marching of VDB grids and procedural media"};
     app.require_subcommand(0, 1);
     bool version = false;

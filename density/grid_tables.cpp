@@ -182,19 +182,25 @@ void buildBrickTable(const nanovdb::FloatGrid& grid, GridTables& out)
     }
     std::vector<float>& bricks = out.brickValues;
     bricks.resize(brickBlocks.size() * BrickTable::kVoxels);
-    const auto voxel = [&](int x, int y, int z) {  // block-array voxel coordinates
-        const int32_t e = entry(x >> 3, y >> 3, z >> 3);
-        return e >= 0 ? leaves[e].data()->mValues[((x & 7) << 6) | ((y & 7) << 3) | (z & 7)]
-                      : tiles[~e];
-    };
     tbb::parallel_for(size_t(0), brickBlocks.size(), [&](size_t k) {
         const size_t i = brickBlocks[k];
         const int bz = int(i % size_t(t.n[2])), by = int(i / size_t(t.n[2]) % size_t(t.n[1])),
                   bx = int(i / (size_t(t.n[2]) * size_t(t.n[1])));
+        // The block's entry and its seven high neighbours': voxel (x, y, z) of the brick lies
+        // in neighbour (x >> 3, y >> 3, z >> 3).
+        int32_t source[8];
+        for (int n = 0; n < 8; ++n)
+            source[n] = entry(bx + (n >> 2), by + ((n >> 1) & 1), bz + (n & 1));
         float* out = &bricks[k * BrickTable::kVoxels];
         for (int x = 0; x < S; ++x)
             for (int y = 0; y < S; ++y)
-                for (int z = 0; z < S; ++z) *out++ = voxel(8 * bx + x, 8 * by + y, 8 * bz + z);
+                for (int z = 0; z < S; ++z) {
+                    const int32_t e = source[((x >> 3) << 2) | ((y >> 3) << 1) | (z >> 3)];
+                    *out++ =
+                        e >= 0
+                            ? leaves[e].data()->mValues[((x & 7) << 6) | ((y & 7) << 3) | (z & 7)]
+                            : tiles[~e];
+                }
     });
     t.cells = cells.data();
     t.bricks = bricks.data();

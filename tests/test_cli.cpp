@@ -94,6 +94,49 @@ TEST_F(Cli, RendersTheDefaultSceneToASaneExr)
     EXPECT_EQ(j["resolution"][0], 64);
     EXPECT_GT(j["density_samples"].get<double>(), 64.0 * 36.0);
     EXPECT_GT(j["samples_per_second"].get<double>(), 0.0);
+    EXPECT_GE(j["load_seconds"].get<double>(), 0.0);
+    EXPECT_GE(j["write_seconds"].get<double>(), 0.0);
+    EXPECT_GT(j["peak_host_bytes"].get<double>(), 1e6);
+    EXPECT_FALSE(j.contains("load")) << "a procedural scene loads no grid";
+}
+
+/// A grid's load is reported phase by phase: a .vdb is validated in a child, read, sanitized,
+/// converted and its tables built, each phase timed and the phases within the whole load; the
+/// sizes of the file, the NanoVDB grid and its tables are given. A .nvdb is read, its checksum
+/// validated, and not converted.
+TEST_F(Cli, StatsReportTheGridsLoadPhaseByPhase)
+{
+    const fs::path nvdb = dir / "cloud.nvdb";
+    ASSERT_EQ(run("convert " + data("grids/cloud.vdb") + " " + nvdb.string()), 0) << err;
+    for (const std::string& grid : {data("grids/cloud.vdb"), nvdb.string()}) {
+        const fs::path exr = dir / "grid.exr", stats = dir / "grid.json";
+        ASSERT_EQ(
+            run("render " + grid + " -o " + exr.string() +
+                " --res 16x9 --steps 16 --shadow-steps 4 --quiet --stats-json " + stats.string()),
+            0)
+            << err;
+        std::ifstream in(stats);
+        const auto j = nlohmann::json::parse(in);
+        ASSERT_TRUE(j.contains("load")) << grid;
+        const auto& load = j["load"];
+        const bool openVdb = grid.size() > 4 && grid.substr(grid.size() - 4) == ".vdb";
+        double phases = 0.0;
+        for (const char* k : {"validate_seconds", "read_seconds", "sanitize_seconds",
+                              "convert_seconds", "tables_seconds"}) {
+            ASSERT_GE(load[k].get<double>(), 0.0) << grid << " " << k;
+            phases += load[k].get<double>();
+        }
+        EXPECT_LE(phases, j["load_seconds"].get<double>()) << grid;
+        EXPECT_GT(load["read_seconds"].get<double>(), 0.0) << grid;
+        EXPECT_GT(load["tables_seconds"].get<double>(), 0.0) << grid;
+        EXPECT_GT(load["validate_seconds"].get<double>(), 0.0) << grid;
+        EXPECT_EQ(load["convert_seconds"].get<double>() > 0.0, openVdb) << grid;
+        EXPECT_EQ(load["file_bytes"].get<uint64_t>(), fs::file_size(grid)) << grid;
+        EXPECT_GT(load["grid_bytes"].get<uint64_t>(), 1u << 20) << grid;
+        EXPECT_GT(load["majorant_bytes"].get<uint64_t>(), 0u) << grid;
+        EXPECT_GT(load["brick_bytes"].get<uint64_t>(), load["majorant_bytes"].get<uint64_t>())
+            << grid;
+    }
 }
 
 TEST_F(Cli, BadSceneExitsNonZeroAndWritesNothing)

@@ -19,6 +19,7 @@
 #include <filesystem>
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <cstring>
@@ -180,13 +181,33 @@ void parseInChild(const std::string& path, uint64_t fileSize)
     fail(path, r.error);
 }
 
-openvdb::GridPtrVecPtr readAllGrids(const std::string& path)
+/// Seconds since `start`.
+double secondsSince(std::chrono::steady_clock::time_point start)
+{
+    return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+}
+
+openvdb::GridPtrVecPtr readAllGrids(const std::string& path, LoadPhases* phases = nullptr)
 {
     initOpenVdb();
     std::error_code ec;
     const uint64_t size = std::filesystem::file_size(path, ec);
     if (ec) fail(path, "cannot open the file: " + ec.message());
+    auto start = std::chrono::steady_clock::now();
     parseInChild(path, size);
+    if (phases) {
+        phases->validate = secondsSince(start);
+        phases->fileBytes = size;
+        start = std::chrono::steady_clock::now();
+    }
+    struct ReadTime {
+        LoadPhases* phases;
+        std::chrono::steady_clock::time_point start;
+        ~ReadTime()
+        {
+            if (phases) phases->read = secondsSince(start);
+        }
+    } readTime{phases, start};
     try {
         std::ifstream in(path, std::ios::binary);
         in.exceptions(std::ios::failbit | std::ios::badbit);
@@ -258,7 +279,8 @@ void checkExtent(const std::string& path, const GridInfo& info)
 
 std::shared_ptr<LoadedGrid> loadOpenVdb(const std::string& path, const LoadOptions& options)
 {
-    const openvdb::GridPtrVecPtr grids = readAllGrids(path);
+    LoadPhases phases;
+    const openvdb::GridPtrVecPtr grids = readAllGrids(path, &phases);
     if (grids->empty()) fail(path, "the file holds no grids");
     openvdb::GridBase::Ptr chosen;
     if (!options.gridName.empty()) {
@@ -279,8 +301,10 @@ std::shared_ptr<LoadedGrid> loadOpenVdb(const std::string& path, const LoadOptio
     const std::string name = grid->getName();
     checkTransform(path, name, grid->constTransform());
     auto out = std::make_shared<LoadedGrid>();
+    out->phases = phases;
     if (grid->activeVoxelCount() == 0)
         fail(path, "grid '" + name + "' is empty (no active voxels)");
+    auto start = std::chrono::steady_clock::now();
     if (grid->getGridClass() == openvdb::GRID_LEVEL_SET) {
         openvdb::tools::sdfToFogVolume(*grid);
         out->warnings.push_back("level set '" + name + "' converted to a fog volume");
@@ -290,12 +314,15 @@ std::shared_ptr<LoadedGrid> loadOpenVdb(const std::string& path, const LoadOptio
         fail(path, "grid '" + name + "' is empty (no active voxels)");
     fillInfo(out->info, *grid);
     checkExtent(path, out->info);
+    out->phases.sanitize = secondsSince(start);
+    start = std::chrono::steady_clock::now();
     try {
         out->handle = nanovdb::openToNanoVDB(*grid, nanovdb::StatsMode::MinMax,
                                              nanovdb::ChecksumMode::Disable);
     } catch (const std::exception& e) {
         fail(path, std::string("cannot convert grid '") + name + "' to NanoVDB: " + e.what());
     }
+    out->phases.convert = secondsSince(start);
     out->info.memoryBytes = out->handle.size();
     return out;
 }
@@ -303,6 +330,7 @@ std::shared_ptr<LoadedGrid> loadOpenVdb(const std::string& path, const LoadOptio
 std::shared_ptr<LoadedGrid> loadNanoVdb(const std::string& path, const LoadOptions& options)
 {
     auto out = std::make_shared<LoadedGrid>();
+    auto start = std::chrono::steady_clock::now();
     try {
         if (options.gridName.empty()) {
             // The first float grid.
@@ -336,8 +364,12 @@ std::shared_ptr<LoadedGrid> loadNanoVdb(const std::string& path, const LoadOptio
         fail(path, std::string("grid '") + meta->shortGridName() + "' holds " +
                        nanovdb::toStr(meta->gridType()) + " values; expected a float grid");
     const std::string name = grid->gridName();
+    out->phases.read = secondsSince(start);
+    start = std::chrono::steady_clock::now();
     if (!nanovdb::isValid(*grid, true, false))
         fail(path, "grid '" + name + "' is corrupt (NanoVDB validation or checksum failed)");
+    out->phases.validate = secondsSince(start);
+    start = std::chrono::steady_clock::now();
     if (grid->activeVoxelCount() == 0)
         fail(path, "grid '" + name + "' is empty (no active voxels)");
     const nanovdb::Map& map = grid->map();
@@ -376,6 +408,7 @@ std::shared_ptr<LoadedGrid> loadNanoVdb(const std::string& path, const LoadOptio
         nanovdb::gridStats(*grid, nanovdb::StatsMode::All);
         nanovdb::updateChecksum(*grid, nanovdb::ChecksumMode::Full);
     }
+    out->phases.sanitize = secondsSince(start);
     GridInfo& info = out->info;
     info.name = name;
     info.type = "float";
@@ -405,9 +438,22 @@ std::shared_ptr<LoadedGrid> loadNanoVdb(const std::string& path, const LoadOptio
 std::shared_ptr<LoadedGrid> loadGrid(const std::string& path, const LoadOptions& options)
 {
     try {
-        auto loaded = sniff(path) == FileKind::OpenVdb ? loadOpenVdb(path, options)
-                                                       : loadNanoVdb(path, options);
+        auto start = std::chrono::steady_clock::now();
+        const bool openVdb = sniff(path) == FileKind::OpenVdb;
+        auto loaded = openVdb ? loadOpenVdb(path, options) : loadNanoVdb(path, options);
+        LoadPhases& p = loaded->phases;
+        if (!openVdb) {
+            std::error_code ec;
+            p.fileBytes = std::filesystem::file_size(path, ec);
+        }
+        start = std::chrono::steady_clock::now();
         buildGridTables(*loaded->grid(), loaded->tables);
+        p.tables = secondsSince(start);
+        const GridTables& t = loaded->tables;
+        p.gridBytes = loaded->handle.size();
+        p.majorantBytes = t.majorantValues.size() * sizeof(float);
+        p.brickBytes = t.brickCells.size() * sizeof(int32_t) +
+                       t.brickValues.size() * sizeof(float) + t.tileValues.size() * sizeof(float);
         return loaded;
     } catch (const VolumeError&) {
         throw;

@@ -42,12 +42,24 @@ struct GridInfo {
     uint64_t memoryBytes = 0;  ///< in memory as NanoVDB (or OpenVDB's estimate for non-float grids)
 };
 
+/// Where a grid's load went: wall seconds of each phase (0 where a phase did not run: .nvdb
+/// files are not converted) and the bytes of what it built.
+struct LoadPhases {
+    double validate = 0;  ///< .vdb: the crash-isolated parse in a child; .nvdb: its checksum
+    double read = 0;      ///< reading the file (.vdb: parsing it again in this process)
+    double sanitize = 0;  ///< NaN, negative and inactive values, level set to fog
+    double convert = 0;   ///< OpenVDB to NanoVDB
+    double tables = 0;    ///< majorant cells and brick table
+    uint64_t fileBytes = 0, gridBytes = 0, majorantBytes = 0, brickBytes = 0;
+};
+
 /// A float grid ready to render: a NanoVDB buffer on the host.
 struct LoadedGrid {
     nanovdb::GridHandle<nanovdb::HostBuffer> handle;
     GridTables tables;  ///< majorant cells and brick table (density/grid_tables.h)
     GridInfo info;
     std::vector<std::string> warnings;  ///< what was changed on load (level set, NaN, negatives)
+    LoadPhases phases;
     const nanovdb::FloatGrid* grid() const { return handle.grid<float>(); }
 };
 
