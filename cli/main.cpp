@@ -38,6 +38,8 @@ struct RenderOptions {
     bool jitter = false, quiet = false, nanToZero = false, noSkip = false;
     int threads = 0;
     int stepLanes = 8;
+    std::string frames;   ///< a sequence: "A", "A-B" or "A-B:STEP" (empty: one frame)
+    bool resume = false;  ///< a sequence: keep frames whose outputs are already complete
 };
 
 bool isGridFile(const std::string& path)
@@ -254,9 +256,13 @@ int runAttenuationBench(const std::string& outDir, bool quick,
     return 0;
 }
 
-int runRender(const RenderOptions& o)
+/// Renders one frame: the scene or grid o.input into o.output (and o.png, o.statsJson), grid
+/// files' frame patterns filled with `frame` (>= 0). `progress`, where given, takes the frame's
+/// finished fraction instead of a progress bar of its own.
+void renderFrame(const RenderOptions& o, int frame = -1, const ProgressFn& progress = {})
 {
-    const SceneOptions so = sceneOptions(o.nanToZero, o.noSkip);
+    SceneOptions so = sceneOptions(o.nanToZero, o.noSkip);
+    so.frame = frame;
     RunTimes times;
     auto start = std::chrono::steady_clock::now();
     Scene scene =
@@ -277,8 +283,9 @@ int runRender(const RenderOptions& o)
     Image image;
     RenderStats stats;
     {
-        ProgressBar bar("rendering", !o.quiet);
-        const auto progress = [&](double f) { bar.update(f); };
+        std::optional<ProgressBar> bar;
+        if (!progress) bar.emplace("rendering", !o.quiet);
+        const ProgressFn report = progress ? progress : [&](double f) { bar->update(f); };
         bool cuda = o.backend == "cuda";
         if (o.backend == "auto") {
             const CudaDevice dev = probeCuda();
@@ -292,8 +299,8 @@ int runRender(const RenderOptions& o)
         ShadowStrategy strategy = ShadowStrategy::Auto;
         valueIn(kShadowStrategyNames, o.shadowStrategy, strategy);
         try {
-            stats = cuda ? renderCuda(scene.density, scene.job, image, strategy, progress)
-                         : renderCpu(scene.density, scene.job, image, progress, o.threads);
+            stats = cuda ? renderCuda(scene.density, scene.job, image, strategy, report)
+                         : renderCpu(scene.density, scene.job, image, report, o.threads);
         } catch (const std::bad_alloc&) {
             // A frame the host cannot hold: say how large it is rather than "std::bad_alloc".
             const double bytes = double(4 * sizeof(float)) * scene.job.width * scene.job.height;
@@ -327,6 +334,102 @@ int runRender(const RenderOptions& o)
                      stats.seconds > 0 ? 1e-6 * double(stats.densitySamples) / stats.seconds : 0.0);
         if (!o.png.empty()) std::fprintf(stderr, "vdbmarch: preview %s\n", o.png.c_str());
     }
+}
+
+/// A sequence's frames: first to last (inclusive) every step.
+struct FrameRange {
+    int first = 0, last = 0, step = 1;
+    int count() const { return (last - first) / step + 1; }
+};
+
+/// "A", "A-B" or "A-B:STEP" (frames >= 0, A <= B, STEP >= 1); throws std::invalid_argument.
+FrameRange parseFrames(const std::string& text)
+{
+    FrameRange r;
+    char tail = 0;
+    const auto bad = [&] {
+        return std::invalid_argument("--frames: '" + text +
+                                     "' is not a frame range (A, A-B or A-B:STEP, frames >= 0)");
+    };
+    if (std::sscanf(text.c_str(), "%d-%d:%d%c", &r.first, &r.last, &r.step, &tail) == 3) {
+    } else if (std::sscanf(text.c_str(), "%d-%d%c", &r.first, &r.last, &tail) == 2) {
+        r.step = 1;
+    } else if (std::sscanf(text.c_str(), "%d%c", &r.first, &tail) == 1) {
+        r.last = r.first, r.step = 1;
+    } else {
+        throw bad();
+    }
+    if (r.first < 0 || r.last < r.first || r.step < 1 || r.count() > 1000000) throw bad();
+    return r;
+}
+
+/// Whether a frame's outputs are all there and whole (EXRs are written whole or not at all;
+/// one that cannot be read is rendered again).
+bool frameComplete(const RenderOptions& o)
+{
+    namespace fs = std::filesystem;
+    try {
+        readExr(o.output);
+    } catch (const std::exception&) {
+        return false;
+    }
+    return (o.png.empty() || fs::exists(o.png)) && (o.statsJson.empty() || fs::exists(o.statsJson));
+}
+
+/// Renders the frames of o.frames: every frame pattern in the input, its grid files and the
+/// outputs filled with the frame's number. A frame that fails says why and the rest go on;
+/// exits 1 where any failed, naming them.
+int runSequence(const RenderOptions& o)
+{
+    const FrameRange range = parseFrames(o.frames);
+    for (const std::string* out : {&o.output, &o.png, &o.statsJson})
+        if (!out->empty() && !hasFramePattern(*out))
+            throw std::invalid_argument(*out +
+                                        ": a sequence's outputs need a frame number "
+                                        "pattern (e.g. %04d)");
+    if (isGridFile(o.input) && !hasFramePattern(o.input))
+        throw std::invalid_argument(o.input +
+                                    ": a sequence of grid files needs a frame number "
+                                    "pattern (e.g. smoke.%04d.vdb)");
+    ProgressBar bar("frames", !o.quiet);
+    int rendered = 0, kept = 0, done = 0;
+    std::vector<int> failed;
+    for (int frame = range.first; frame <= range.last; frame += range.step, ++done) {
+        RenderOptions f = o;
+        f.input = withFrame(o.input, frame);
+        f.output = withFrame(o.output, frame);
+        f.png = withFrame(o.png, frame);
+        f.statsJson = withFrame(o.statsJson, frame);
+        f.quiet = true;
+        if (o.resume && frameComplete(f)) {
+            ++kept;
+            continue;
+        }
+        try {
+            renderFrame(f, frame,
+                        [&](double x) { bar.update((double(done) + x) / range.count()); });
+            ++rendered;
+        } catch (const std::exception& e) {
+            bar.finish();
+            std::fprintf(stderr, "vdbmarch: frame %d: %s\n", frame, e.what());
+            failed.push_back(frame);
+        }
+        bar.update(double(done + 1) / range.count());
+    }
+    bar.finish();
+    std::string list;
+    for (size_t i = 0; i < failed.size(); ++i) list += (i ? ", " : "") + std::to_string(failed[i]);
+    if (!o.quiet || !failed.empty())
+        std::fprintf(stderr, "vdbmarch: %d frames: %d rendered, %d kept (complete), %zu failed%s\n",
+                     range.count(), rendered, kept, failed.size(),
+                     failed.empty() ? "" : (" (" + list + ")").c_str());
+    return failed.empty() ? 0 : 1;
+}
+
+int runRender(const RenderOptions& o)
+{
+    if (!o.frames.empty()) return runSequence(o);
+    renderFrame(o);
     return 0;
 }
 
@@ -457,6 +560,11 @@ int main(int argc, char** argv)
                      "lanes per pixel of the per-step shadow strategy: 4 or 8 (default 8)")
         ->check(CLI::IsMember({4, 8}));
     render->add_flag("-q,--quiet", ro.quiet, "print nothing but errors");
+    render->add_option("--frames", ro.frames,
+                       "render a sequence, frames A-B[:STEP]: the frame number fills the "
+                       "%04d-style pattern of the input (or its grid files) and of every output");
+    render->add_flag("--resume", ro.resume,
+                     "with --frames: keep frames whose outputs are already complete");
 
     std::string infoFile;
     CLI::App* info = app.add_subcommand(

@@ -2,11 +2,15 @@
 
 #include <nlohmann/json.hpp>
 
+#include <cctype>
 #include <cmath>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <initializer_list>
 #include <sstream>
+#include <utility>
+#include <vector>
 
 namespace vdbm {
 
@@ -279,8 +283,14 @@ void readGridField(const Reader& r, const std::string& sceneFile, const SceneOpt
     const std::string file = r.string("file", "");
     if (file.empty()) r.fail("missing key 'file'");
     const std::filesystem::path base = std::filesystem::path(sceneFile).parent_path();
-    const std::string path =
-        std::filesystem::path(file).is_absolute() ? file : (base / file).string();
+    std::string path = std::filesystem::path(file).is_absolute() ? file : (base / file).string();
+    if (options.frame >= 0) {
+        try {
+            path = withFrame(path, options.frame);
+        } catch (const std::invalid_argument& e) {
+            r.failAt(r.child("file"), e.what());
+        }
+    }
     LoadOptions lo = options.grid;
     lo.gridName = r.string("grid", "");
     const float scale = float(r.number("scale", 1.0, 0.0, 1e12));
@@ -346,8 +356,7 @@ void readBounds(const Reader& r, const std::string& sceneFile, Scene& scene)
     const std::string file = r.string("mesh", "");
     if (file.empty()) r.fail("missing key 'mesh'");
     const std::filesystem::path base = std::filesystem::path(sceneFile).parent_path();
-    const std::string path =
-        std::filesystem::path(file).is_absolute() ? file : (base / file).string();
+    std::string path = std::filesystem::path(file).is_absolute() ? file : (base / file).string();
     const Affine toWorld = r.has("transform")
                                ? readTransform(r.sub(r.raw("transform"), r.child("transform")))
                                : Affine{};
@@ -526,6 +535,39 @@ Scene loadScene(const std::string& path, const SceneOptions& options)
     text << in.rdbuf();
     if (in.bad()) throw SceneError(path + ": read error");
     return parseScene(text.str(), path, options);
+}
+
+namespace {
+
+/// Where `text`'s frame patterns (%d, %0Nd) begin and how long each is.
+std::vector<std::pair<size_t, size_t>> framePatterns(const std::string& text)
+{
+    std::vector<std::pair<size_t, size_t>> found;
+    for (size_t i = 0; i < text.size(); ++i) {
+        if (text[i] != '%') continue;
+        size_t j = i + 1;
+        while (j < text.size() && std::isdigit(static_cast<unsigned char>(text[j]))) ++j;
+        if (j < text.size() && text[j] == 'd') found.emplace_back(i, j + 1 - i);
+    }
+    return found;
+}
+
+}  // namespace
+
+bool hasFramePattern(const std::string& path) { return !framePatterns(path).empty(); }
+
+std::string withFrame(const std::string& pattern, int frame)
+{
+    const auto found = framePatterns(pattern);
+    if (found.empty()) return pattern;
+    if (found.size() > 1)
+        throw std::invalid_argument(pattern + ": more than one frame number pattern");
+    const auto [at, length] = found.front();
+    const std::string spec = pattern.substr(at, length);
+    const int width = length > 2 ? std::atoi(spec.c_str() + 1) : 0;
+    std::string number = std::to_string(frame);
+    if (int(number.size()) < width) number.insert(0, size_t(width) - number.size(), '0');
+    return pattern.substr(0, at) + number + pattern.substr(at + length);
 }
 
 Attenuation attenuationFromName(const std::string& name)

@@ -27,7 +27,7 @@ struct Scene {
     float exposure = 0.0f;             ///< stops applied to the PNG preview
     float stepVoxels = 0.0f;           ///< primary step in voxels (0: not given in voxels)
     float shadowStepVoxels = 0.0f;
-    std::shared_ptr<MeshBvh> mesh;      ///< the "bounds" mesh's BVH, if any
+    std::shared_ptr<MeshBvh> mesh;  ///< the "bounds" mesh's BVH, if any
     MeshReport meshReport;
     std::vector<std::string> warnings;  ///< from loading the grid or the mesh
 };
@@ -36,7 +36,15 @@ struct Scene {
 struct SceneOptions {
     LoadOptions grid;       ///< NaN policy (the grid name comes from the scene)
     bool skipEmpty = true;  ///< empty-space skipping on grid densities
+    int frame = -1;         ///< >= 0: the frame number put into a grid file's pattern (%04d)
 };
+
+/// Whether `path` holds a frame number pattern: one printf-style %d or %0Nd.
+bool hasFramePattern(const std::string& path);
+
+/// `pattern` with its frame number pattern replaced by `frame` (%04d and 7: 0007); `pattern`
+/// itself where it has none. Throws std::invalid_argument naming it where it has two or more.
+std::string withFrame(const std::string& pattern, int frame);
 
 /// Reads and validates a scene file. Grid files are found relative to the scene's folder.
 Scene loadScene(const std::string& path, const SceneOptions& options = {});

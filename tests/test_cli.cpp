@@ -139,6 +139,69 @@ TEST_F(Cli, StatsReportTheGridsLoadPhaseByPhase)
     }
 }
 
+/// A sequence: the frame number fills the grid files' and the outputs' patterns; a broken frame
+/// in the middle fails with its file named while the others render; --resume keeps complete
+/// frames and renders only the rest; a STEP takes every STEP-th frame; a scene's grid file may
+/// hold the pattern; bad ranges and outputs without a pattern are refused before any frame.
+TEST_F(Cli, FrameSequencesRenderEveryFrameAndResume)
+{
+    for (int f = 1; f <= 4; ++f) {
+        char name[32];
+        std::snprintf(name, sizeof name, "f.%02d.vdb", f);
+        ASSERT_EQ(run("bake " + data("scenes/cloud.json") + " " + (dir / name).string() +
+                      " --voxel-size 0.08 -q"),
+                  0)
+            << err;
+    }
+    fs::copy_file(dir / "f.03.vdb", dir / "good.vdb");
+    {
+        std::ifstream in(dir / "good.vdb", std::ios::binary);
+        std::string bytes(std::istreambuf_iterator<char>(in), {});
+        std::ofstream(dir / "f.03.vdb", std::ios::binary) << bytes.substr(0, bytes.size() / 3);
+    }
+    const std::string grids = (dir / "f.%02d.vdb").string(), outs = (dir / "o.%02d.exr").string();
+    const std::string common = " -o " + outs + " --res 16x9 --steps 16 --shadow-steps 4";
+    EXPECT_EQ(run("render " + grids + " --frames 1-4" + common), 1);
+    for (int f : {1, 2, 4}) EXPECT_TRUE(fs::exists(dir / ("o.0" + std::to_string(f) + ".exr")));
+    EXPECT_FALSE(fs::exists(dir / "o.03.exr"));
+    EXPECT_NE(err.find("frame 3: " + (dir / "f.03.vdb").string() + ": truncated or corrupt"),
+              std::string::npos)
+        << err;
+    EXPECT_NE(err.find("4 frames: 3 rendered, 0 kept (complete), 1 failed (3)"), std::string::npos)
+        << err;
+
+    fs::copy_file(dir / "good.vdb", dir / "f.03.vdb", fs::copy_options::overwrite_existing);
+    const auto written = fs::last_write_time(dir / "o.01.exr");
+    EXPECT_EQ(run("render " + grids + " --frames 1-4 --resume" + common), 0) << err;
+    EXPECT_NE(err.find("4 frames: 1 rendered, 3 kept (complete), 0 failed"), std::string::npos)
+        << err;
+    EXPECT_TRUE(fs::exists(dir / "o.03.exr"));
+    EXPECT_EQ(fs::last_write_time(dir / "o.01.exr"), written) << "a kept frame was rendered again";
+
+    // Every second frame, from a scene whose grid file holds the pattern.
+    const fs::path scene = dir / "seq.json";
+    std::ofstream(scene) << R"({"density": {"type": "grid", "file": "f.%02d.vdb"}})";
+    const std::string stepOuts = (dir / "s.%d.exr").string();
+    EXPECT_EQ(run("render " + scene.string() + " --frames 1-4:2 -o " + stepOuts +
+                  " --res 16x9 --steps 16"),
+              0)
+        << err;
+    EXPECT_TRUE(fs::exists(dir / "s.1.exr"));
+    EXPECT_FALSE(fs::exists(dir / "s.2.exr"));
+    EXPECT_TRUE(fs::exists(dir / "s.3.exr"));
+    EXPECT_NE(err.find("2 frames: 2 rendered"), std::string::npos) << err;
+
+    for (const char* frames : {"4-1", "1-4:0", "-2", "1-x", "a"}) {
+        EXPECT_NE(run("render " + grids + " --frames " + std::string(frames) + common), 0)
+            << frames;
+        EXPECT_NE(err.find("is not a frame range"), std::string::npos) << frames << ": " << err;
+    }
+    EXPECT_NE(run("render " + grids + " --frames 1-4 -o " + (dir / "one.exr").string()), 0);
+    EXPECT_NE(err.find("a sequence's outputs need a frame number pattern"), std::string::npos)
+        << err;
+    EXPECT_FALSE(fs::exists(dir / "one.exr"));
+}
+
 TEST_F(Cli, BadSceneExitsNonZeroAndWritesNothing)
 {
     const fs::path scene = dir / "bad.json", exr = dir / "out.exr";
