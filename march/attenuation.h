@@ -6,10 +6,11 @@
 //     T = T_0 * exp(-sigma_t * dt * sum rho_j).
 // The variants compute that number differently (design.md, "Attenuation variants"):
 //   incremental     T *= exp(-sigma_t rho dt) every step. T is carried as two floats
-//                   (hi + lo, with the exact product and sum errors from fma), and a factor
-//                   near 1 is applied as T -= T * a with a = -expm1(-sigma_t rho dt), so the
-//                   per-step rounding does not build up: plain float `T *= expf(..)` drifts
-//                   by up to N * 2^-24 (2.8e-5 measured at 1024 steps), this form by ~1e-6.
+//                   (hi + lo, with the exact product and sum errors from fma, folded back into
+//                   hi every step), and a factor near 1 is applied as T -= T * a with
+//                   a = -expm1(-sigma_t rho dt), so the per-step rounding does not build up:
+//                   plain float `T *= expf(..)` drifts by up to N * 2^-24 (2.8e-5 measured at
+//                   1024 steps), this form stays within ~2e-6 to millions of steps.
 //   powf            T = T_0 * powf(b, S), S = sum rho (compensated float sum). The rounding of
 //                   b itself would be raised to the power S (error S * 2^-24); its residual
 //                   e = log(b) + sigma_t dt is taken once per segment and folded back in.
@@ -75,14 +76,12 @@ struct Transmittance<Attenuation::Incremental> {
                 const float e1 = fmaf(h, a, -d);  // h * a = d + e1 exactly
                 const float nh = h - d;
                 const float e2 = (h - nh) - d;  // h - d = nh + e2 exactly (h >= d)
-                lo[c] = (lo[c] - lo[c] * a) + (e2 - e1);
-                hi[c] = nh;
+                renormalize(nh, (lo[c] - lo[c] * a) + (e2 - e1), hi[c], lo[c]);
             } else {
                 // A small factor is exact to an ulp as it is; 1 - a would round to 0.
                 const float f = expf(-x);
                 const float nh = mulRn(h, f);
-                lo[c] = fmaf(lo[c], f, fmaf(h, f, -nh));
-                hi[c] = nh;
+                renormalize(nh, fmaf(lo[c], f, fmaf(h, f, -nh)), hi[c], lo[c]);
             }
         }
         if (grey) {
@@ -93,6 +92,18 @@ struct Transmittance<Attenuation::Incremental> {
     VDBM_HOSTDEV VDBM_FORCEINLINE Vec3 value() const
     {
         return {flushTiny(hi.x + lo.x), flushTiny(hi.y + lo.y), flushTiny(hi.z + lo.z)};
+    }
+
+private:
+    /// h + l as hi + lo with |lo| at most half an ulp of hi (Fast2Sum, |h| >= |l|): the low
+    /// part holds this step's rounding alone, never a sum of every step's, whose own rounding
+    /// would grow with the step count.
+    VDBM_HOSTDEV VDBM_FORCEINLINE static void renormalize(float h, float l, float& hiOut,
+                                                          float& loOut)
+    {
+        const float s = h + l;
+        loOut = l - (s - h);
+        hiOut = s;
     }
 };
 
@@ -118,9 +129,10 @@ struct Transmittance<Attenuation::Powf> {
         const float sum = s.value();
         Vec3 t;
         for (int c = 0; c < 3; ++c) {
-            // exp(-u) to second order; u is below 2^-24 * sum unless b rounded to 1 exactly.
+            // exp(-u) to second order where |u| is small enough for that to be exact in float
+            // (the third-order term u^3 / 6 below 2e-10); u has either sign.
             const float u = sum * residual[c];
-            const float corr = u < 1e-2f ? 1.0f - u * (1.0f - 0.5f * u) : expf(-u);
+            const float corr = fabsf(u) < 1e-3f ? 1.0f - u * (1.0f - 0.5f * u) : expf(-u);
             t[c] = flushTiny(t0[c] * powf(base[c], sum) * corr);
         }
         return t;

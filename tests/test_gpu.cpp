@@ -109,6 +109,28 @@ TEST(Gpu, TransmittanceStaysBoundedAndUnderflowsToZero)
             }
 }
 
+/// Constant density over a million steps on the device (tests/test_transmittance.cpp's drift
+/// test, through a box): every variant within 1e-5 of exp(-tau) and within 2e-6 of the CPU's
+/// march of the same ray.
+TEST(Gpu, ConstantDensityDoesNotDriftOverMillionsOfSteps)
+{
+    REQUIRE_CUDA();
+    const Ray ray{Vec3(0.1f, 0.2f, -5.0f), Vec3(0, 0, 1)};
+    for (Attenuation a : test::kAllVariants)
+        for (int steps : {1000, 1000000})
+            for (double tau : {0.03, 1.0, 10.0}) {
+                FieldLeaf leaf;
+                leaf.box = ConstantBox{Bounds{Vec3(-1.0f), Vec3(1.0f)}, float(tau / 2.0)};
+                const SceneView view = test::transmittanceView(steps);
+                const float gpu = test::deviceTransmittance(leaf, view, {ray}, a)[0];
+                const float cpu = test::transmittance(leaf.box, view, ray, a).x;
+                const std::string what = std::string(attenuationName(a)) + " steps " +
+                                         std::to_string(steps) + " tau " + std::to_string(tau);
+                EXPECT_NEAR(gpu / std::exp(-tau), 1.0, 1e-5) << what;
+                EXPECT_NEAR(gpu / cpu, 1.0, 2e-6) << what;
+            }
+}
+
 /// The extremes of tests/test_extremes.cpp on the device (issue 6 asks for both backends): a
 /// million steps, sigma_t * dt of 50 and of 2e4 in one step, a sphere 1e6 units from the
 /// origin, rays grazing a box's face, edge and corners or tangent to a sphere, a zero-length

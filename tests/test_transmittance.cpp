@@ -12,11 +12,7 @@ namespace {
 
 using test::kAllVariants;
 
-std::string nameOf(Attenuation a)
-{
-    const char* names[] = {"incremental", "powf", "pow", "optical-depth"};
-    return names[int(a)];
-}
+std::string nameOf(Attenuation a) { return attenuationName(a); }
 
 /// Relative error of T against exp(-tau) computed in long double.
 double relativeError(float t, long double tau)
@@ -97,6 +93,32 @@ TEST(Transmittance, HomogeneousBoxMatchesSlabChordForEveryVariant)
             EXPECT_LT(worst, 1e-5) << nameOf(a) << " tau=" << tau;
         }
     }
+}
+
+/// Constant density over many steps, where every step rounds the same way: each variant, marched
+/// directly for 10 to 4 million steps through thin to thick media (optical depth 1e-3 to 50),
+/// ends within 2e-6 + 2e-7 tau (relative) of exp(-sigma_t dt n), computed from the same float
+/// sigma_t dt in long double. The bound is what float inputs allow: sigma_t * dt itself rounds
+/// by 2^-24, which tau carries. (A two-float T whose low part is never folded back into its
+/// high part drifted by up to 6.6e-4 here at a million steps.)
+TEST(Transmittance, ConstantDensityDoesNotDriftOverMillionsOfSteps)
+{
+    for (Attenuation a : kAllVariants)
+        for (long steps : {10L, 1000L, 100000L, 1000000L, 4000000L})
+            for (double tau : {1e-3, 0.03, 1.0, 10.0, 50.0}) {
+                const float dt = float(tau / double(steps));
+                const float sigma = 1.0f;
+                const long double exact =
+                    std::exp(-(long double)sigma * (long double)dt * (long double)steps);
+                dispatchAttenuation(a, [&](auto tag) {
+                    Transmittance<decltype(tag)::value> tr;
+                    tr.begin(Vec3(sigma), dt);
+                    for (long i = 0; i < steps; ++i) tr.add(1.0f);
+                    const double err = double(std::fabs((long double)tr.value().x - exact) / exact);
+                    EXPECT_LT(err, 2e-6 + 2e-7 * tau)
+                        << nameOf(a) << " steps " << steps << " tau " << tau;
+                });
+            }
 }
 
 /// sigma_t * dt up to 1e4 and optical depth up to 1e4: T stays in [0, 1], never NaN, and is
