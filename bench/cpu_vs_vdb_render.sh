@@ -56,6 +56,7 @@ once() {
 stat() { python3 -c "import json; print(json.load(open('$1'))['$2'])"; }
 ours() { "$exe" render "$tmp/scene.json" --res "$res" --threads "$threads" -q "$@"; }
 matched=(--min-density 0.005 --cutoff 0.0408)
+roulette=${ROULETTE:-0.05}
 peer=(vdb_render "$grid" "$tmp/peer.exr" -res "$res" -translate 0,0.3,4.2 -lookat 0,0,0 -fov 42
   -step "$step" -shadowstep "$shadow" -cpus "$threads" -absorb 0.1,0.1,0.1 -scatter 1.5,1.5,1.5
   -light 0.3,0.3,0,0.7,0.7,0.7 -gain 0 -cutoff 0.005 -compression zip)
@@ -68,12 +69,20 @@ for _ in $(seq "$repeats"); do
   once match_noskip ours -o "$tmp/match_noskip.exr" "${matched[@]}" --no-skip
   once unbiased ours -o "$tmp/unbiased.exr"
   once unbiased_noskip ours -o "$tmp/unbiased_noskip.exr" --no-skip
+  once roulette ours -o "$tmp/roulette.exr" --roulette "$roulette"
   once start "$exe" render "$tmp/scene.json" --res 8x8 --threads "$threads" -q -o "$tmp/tiny.exr"
 done
-for name in peer match match_noskip unbiased unbiased_noskip start; do
+for name in peer match match_noskip unbiased unbiased_noskip roulette start; do
   printf -v "t_$name" '%s' "$(best <"$tmp/$name.wall")"
   printf -v "r_$name" '%s' "$(best <"$tmp/$name.render")"
   [ "$name" = peer ] || printf -v "samples_$name" '%s' "$(stat "$tmp/$name.json" density_samples)"
+done
+# The reference: a quarter of the steps' length, double-precision attenuation, no cutoffs.
+ours -o "$tmp/reference.exr" --step-voxels "$(python3 -c "print($step / 4)")" \
+  --shadow-step-voxels "$(python3 -c "print($shadow / 4)")" --attenuation pow
+rmse() { "$exe" compare "$tmp/reference.exr" "$1" | awk '/^rmse/ {print $2}'; }
+for name in peer match match_noskip unbiased unbiased_noskip roulette; do
+  printf -v "e_$name" '%s' "$(rmse "$tmp/$name.exr")"
 done
 diff_match=$("$exe" compare "$tmp/peer.exr" "$tmp/match.exr")
 diff_skip=$("$exe" compare "$tmp/match_noskip.exr" "$tmp/match.exr" | head -1)
@@ -81,10 +90,10 @@ diff_skip_u=$("$exe" compare "$tmp/unbiased_noskip.exr" "$tmp/unbiased.exr" | he
 
 ratio() { python3 -c "print(f'{$t_peer / $1:.2f}')"; }
 row() {  # settings, name
-  local t r n
-  t="t_$2" r="r_$2" n="samples_$2"
-  printf '| vdbmarch | %s | %.3f | %.3f | %s | %s |\n' "$1" "${!t}" "${!r}" \
-    "$(python3 -c "print(f'{${!n} / 1e6:.1f} M')")" "$(ratio "${!t}")"
+  local t r n e
+  t="t_$2" r="r_$2" n="samples_$2" e="e_$2"
+  printf '| vdbmarch | %s | %.3f | %.3f | %s | %s | %.4f |\n' "$1" "${!t}" "${!r}" \
+    "$(python3 -c "print(f'{${!n} / 1e6:.1f} M')")" "$(ratio "${!t}")" "${!e}"
 }
 out=$root/docs/results/cpu-vs-vdb_render.md
 mkdir -p "$(dirname "$out")"
@@ -98,14 +107,17 @@ mkdir -p "$(dirname "$out")"
   echo "each the fastest of $repeats runs taken in turns (this machine is shared: single runs vary by up to 30%)."
   echo "The scene is the same for both: see the script's header for how vdb_render's units map to ours."
   echo
-  echo "| renderer | settings | wall s | render s | density samples | vdb_render / this (wall) |"
-  echo "| --- | --- | --- | --- | --- | --- |"
-  printf '| vdb_render (OpenVDB %s) | -cutoff 0.005 -gain 0 | %.3f | %.3f | - | 1.00 |\n' \
-    "$(vdb_render -version 2>&1 | grep -o '[0-9.]*' | head -1)" "$t_peer" "$r_peer"
+  echo "RMSE: all RGBA values against a reference march of a quarter of the step lengths, pow, no cutoffs."
+  echo
+  echo "| renderer | settings | wall s | render s | density samples | vdb_render / this (wall) | RMSE |"
+  echo "| --- | --- | --- | --- | --- | --- | --- |"
+  printf '| vdb_render (OpenVDB %s) | -cutoff 0.005 -gain 0 | %.3f | %.3f | - | 1.00 | %.4f |\n' \
+    "$(vdb_render -version 2>&1 | grep -o '[0-9.]*' | head -1)" "$t_peer" "$r_peer" "$e_peer"
   row "as vdb_render: --min-density 0.005 --cutoff 0.0408" match
   row "as vdb_render, no empty-space skipping" match_noskip
   row "unbiased: no cutoffs" unbiased
   row "unbiased, no empty-space skipping" unbiased_noskip
+  row "unbiased, Russian roulette below T = $roulette: --roulette $roulette" roulette
   echo
   printf 'vdbmarch start-up (an 8x8 render: process start, crash-isolated VDB parse, NanoVDB conversion, majorant cells, EXR write): %.3f s.\n' "$t_start"
   echo

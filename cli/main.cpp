@@ -31,7 +31,7 @@ struct RenderOptions {
     std::string input, output, png, statsJson;
     std::string resolution, attenuation, estimator, camera, translate, lookat, up;
     std::optional<int> steps, shadowSteps, spp, seed;
-    std::optional<float> fov, frame, exposure, cutoff, minDensity, stepDepth;
+    std::optional<float> fov, frame, exposure, cutoff, roulette, minDensity, stepDepth;
     std::optional<float> stepVoxels, shadowStepVoxels;
     std::string gridName;
     std::string backend = "auto", shadowStrategy = "auto";
@@ -102,6 +102,7 @@ void applyOverrides(const RenderOptions& o, Scene& scene)
     if (o.spp) job.march.spp = *o.spp;
     if (o.seed) job.march.seed = uint32_t(*o.seed);
     if (o.cutoff) job.march.cutoff = *o.cutoff;
+    if (o.roulette) job.march.roulette = *o.roulette;
     if (o.minDensity) job.march.minDensity = *o.minDensity;
     if (o.jitter) job.march.jitter = true;
     if (!o.attenuation.empty()) job.march.attenuation = attenuationFromName(o.attenuation);
@@ -148,6 +149,8 @@ std::string statsJson(const RenderStats& stats, const Scene& scene, const RunTim
     j["attenuation"] =
         isTracking(job.march.estimator) ? "none" : attenuationName(job.march.attenuation);
     j["jitter"] = job.march.jitter;
+    j["cutoff"] = job.march.cutoff;
+    j["roulette"] = job.march.roulette;
     j["density_samples"] = stats.densitySamples;
     j["shadow_samples"] = stats.shadowSamples;
     j["seconds"] = stats.seconds;
@@ -515,6 +518,11 @@ int main(int argc, char** argv)
     render
         ->add_option("--cutoff", ro.cutoff,
                      "stop rays whose transmittance falls below this (biased; 0: off)")
+        ->check(CLI::Range(0.0, 0.999));
+    render
+        ->add_option("--roulette", ro.roulette,
+                     "Russian roulette once T falls below this (unbiased: rays end early at "
+                     "random, the survivors reweighted; march and adaptive; 0: off)")
         ->check(CLI::Range(0.0, 0.999));
     render
         ->add_option("--min-density", ro.minDensity,

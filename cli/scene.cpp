@@ -394,7 +394,7 @@ void readRender(const Reader& r, Scene& scene)
 {
     r.allow({"resolution", "steps", "step_size", "step_size_voxels", "shadow_steps",
              "shadow_step_size", "shadow_step_size_voxels", "attenuation", "jitter", "spp", "seed",
-             "cutoff", "min_density", "exposure", "estimator", "step_depth"});
+             "cutoff", "roulette", "min_density", "exposure", "estimator", "step_depth"});
     RenderJob& job = scene.job;
     if (r.has("resolution")) {
         const json& res = r.raw("resolution");
@@ -428,6 +428,7 @@ void readRender(const Reader& r, Scene& scene)
     m.spp = r.integer("spp", 1, 1, 65536);
     m.seed = uint32_t(r.integer("seed", 0, 0, 1 << 30));
     m.cutoff = float(r.number("cutoff", 0.0, 0.0, 0.999));
+    m.roulette = float(r.number("roulette", 0.0, 0.0, 0.999));
     m.minDensity = float(r.number("min_density", 0.0, 0.0, 1e30));
     scene.exposure = float(r.number("exposure", 0.0, -50.0, 50.0));
 }

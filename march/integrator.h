@@ -132,6 +132,38 @@ struct RaySample {
     uint64_t shadowSamples = 0;   ///< density evaluations on shadow rays
 };
 
+/// Russian roulette on a march's transmittance (MarchSettings::roulette, threshold t > 0):
+/// once weight * T falls below t (every channel), the march goes on with probability
+/// q = weight * max_c T_c / t, its weight divided by q, or ends with weight 0. E[weight] stays
+/// 1 at every step, so the expected radiance and transmittance are the plain march's, and an
+/// opaque region costs a few steps instead of all of them; the price is noise where rays end.
+/// With t = 0 the weight stays exactly 1 and nothing is drawn.
+struct Roulette {
+    float threshold = 0.0f, weight = 1.0f;
+    float limit = 0.0f, logInverseLimit = kInf;  ///< t / weight, and -ln of it
+
+    VDBM_HOSTDEV explicit Roulette(float t)
+        : threshold(t), limit(t), logInverseLimit(t > 0.0f ? -logf(t) : kInf)
+    {
+    }
+
+    /// After a step that left transmittance `tr`: whether the march goes on (`key` draws).
+    template <Attenuation A>
+    VDBM_HOSTDEV VDBM_FORCEINLINE bool survives(const Transmittance<A>& tr, uint32_t key)
+    {
+        if (!(threshold > 0.0f) || !transmittanceBelow(tr, limit, logInverseLimit)) return true;
+        const float q = maxComponent(tr.value()) / limit;
+        if (hashToUnit(key) < q) {
+            weight /= q;
+            limit = threshold / weight;
+            logInverseLimit = -logf(limit);
+            return true;
+        }
+        weight = 0.0f;
+        return false;
+    }
+};
+
 /// Shadow transmittance by ratio or delta tracking over [0, tmax] of the shadow ray.
 template <Estimator E, class Density, class Along>
 VDBM_HOSTDEV inline Vec3 trackShadow(const Density& density, const Along& along, const Ray& shadow,
@@ -186,6 +218,8 @@ VDBM_HOSTDEV inline Vec3 lightArriving(const Density& density, const SceneView& 
     Transmittance<A> tr;
     const bool cutoff = s.march.cutoff > 0.0f;
     const float logInverseCutoff = cutoff ? -logf(s.march.cutoff) : kInf;
+    Roulette roulette(s.march.roulette);
+    const uint32_t rouletteKey = hashCombine(key, 0x73726cu);
     uint64_t taken = 0;
     const float minDensity = s.march.minDensity;
     // n steps over [t0, t0 + length]: a segment (march) or a majorant span (adaptive).
@@ -200,6 +234,8 @@ VDBM_HOSTDEV inline Vec3 lightArriving(const Density& density, const SceneView& 
                 ++j;
                 // The (biased) cutoff ends shadow rays too.
                 if (cutoff && transmittanceBelow(tr, s.march.cutoff, logInverseCutoff))
+                    return false;
+                if (!roulette.survives(tr, hashCombine(rouletteKey, uint32_t(taken))))
                     return false;
             } else {
                 j = nextSample(along, t0, dt, u, j, minDensity);
@@ -217,7 +253,7 @@ VDBM_HOSTDEV inline Vec3 lightArriving(const Density& density, const SceneView& 
                               stepsFor(seg.length, s.march.shadowSteps, s.march.shadowStepSize));
     });
     samples += taken;
-    return e * tr.value();
+    return e * (tr.value() * roulette.weight);
 }
 
 /// How a primary ray gathers the light in-scattered at its lit steps: an Inscatter policy.
@@ -278,6 +314,8 @@ VDBM_HOSTDEV inline RaySample marchRay(const Density& density, const SceneView& 
     const bool cutoff = s.march.cutoff > 0.0f;
     const float logInverseCutoff = cutoff ? -logf(s.march.cutoff) : kInf;
     Transmittance<A> tr;
+    Roulette roulette(s.march.roulette);
+    const uint32_t rouletteKey = hashCombine(key, 0x70726cu);
     Vec3 radiance{0.0f};
     const auto along = alongRay(density, ray);
     uint64_t taken = 0;
@@ -316,17 +354,21 @@ VDBM_HOSTDEV inline RaySample marchRay(const Density& density, const SceneView& 
                          : Vec3(-expm1f(-sigmaT.x * rho * dt), -expm1f(-sigmaT.y * rho * dt),
                                 -expm1f(-sigmaT.z * rho * dt));
                 const uint32_t stepKey = hashCombine(key, stepBase + uint32_t(i) + 1u);
+                // weight * T: the roulette's weight is exactly 1 until it plays.
+                const Vec3 weightT = tr.value() * roulette.weight;
                 if constexpr (Inscatter::kDealsSteps) {
                     dealt.template addStep<A, E>(density, s, ray.at(ti), ray.dir, stepKey,
-                                                 tr.value() * stepAlpha * albedo, radiance,
+                                                 weightT * stepAlpha * albedo, radiance,
                                                  out.shadowSamples);
                 } else {
                     const Vec3 light = inscatter.template operator()<A, E>(
                         density, s, ray.at(ti), ray.dir, stepKey, out.shadowSamples);
-                    radiance += tr.value() * stepAlpha * albedo * light;
+                    radiance += weightT * stepAlpha * albedo * light;
                 }
             }
             tr.add(rho);
+            if (!roulette.survives(tr, hashCombine(rouletteKey, stepBase + uint32_t(i))))
+                return false;
             i = next;
         }
         stepBase += uint32_t(n);
@@ -343,7 +385,7 @@ VDBM_HOSTDEV inline RaySample marchRay(const Density& density, const SceneView& 
     });
     if constexpr (Inscatter::kDealsSteps)
         dealt.template endRay<A, E>(density, s, ray.dir, radiance, out.shadowSamples);
-    out.transmittance = tr.value();
+    out.transmittance = tr.value() * roulette.weight;
     out.primarySamples += taken;
     out.radiance = radiance;
     return out;

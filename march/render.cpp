@@ -25,6 +25,7 @@ void validateJob(const RenderJob& job)
     if (!(m.stepSize >= 0.0f) || !(m.shadowStepSize >= 0.0f)) fail("step sizes must be >= 0");
     if (m.spp < 1 || m.spp > 65536) fail("samples per pixel must be between 1 and 65536");
     if (!(m.cutoff >= 0.0f && m.cutoff < 1.0f)) fail("cutoff must be in [0, 1)");
+    if (!(m.roulette >= 0.0f && m.roulette < 1.0f)) fail("roulette must be in [0, 1)");
     if (!(m.minDensity >= 0.0f && m.minDensity < 1e30f))
         fail("min density must be >= 0 and finite");
     if (!(job.medium.g > -1.0f && job.medium.g < 1.0f)) fail("medium g must be in (-1, 1)");
@@ -34,6 +35,8 @@ void validateJob(const RenderJob& job)
         const char* name = estimatorName(m.estimator);
         if (m.cutoff > 0.0f)
             fail(std::string(name) + " tracking is unbiased: it takes no cutoff (set cutoff 0)");
+        if (m.roulette > 0.0f)
+            fail(std::string(name) + " tracking plays its own roulette: set roulette 0");
         if (m.minDensity > 0.0f)
             fail(std::string(name) + " tracking is unbiased: it takes no min density (set 0)");
     }

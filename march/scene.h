@@ -129,6 +129,10 @@ struct MarchSettings {
     Attenuation attenuation = Attenuation::OpticalDepth;
     bool jitter = false;  ///< hashed per-ray offset of the sample positions instead of midpoints
     float cutoff = 0.0f;  ///< stop a ray when every channel of T falls below this (0: never)
+    /// Russian roulette on T (march and adaptive): once every channel of T, times the weight,
+    /// falls below this, a ray goes on with probability weight * T / roulette, reweighted, or
+    /// ends (integrator.h, Roulette). Unbiased; 0: off.
+    float roulette = 0.0f;
     float minDensity = 0.0f;  ///< samples at or below this density count as empty (vdb_render's
                               ///< density cutoff; 0: only zero is empty)
     int spp = 1;              ///< samples per pixel
