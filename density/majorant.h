@@ -42,10 +42,11 @@ public:
     /// `invDir`: the ray's inverse direction per axis, 0 where the direction is 0.
     VDBM_HOSTDEV MajorantIterator(const MajorantGrid& m, float scale, const Ray& ray, Vec3 invDir,
                                   float t)
-        : mGrid(&m), mScale(scale)
+        : mValues(m.values), mScale(scale)
     {
         const Vec3 p = ray.at(t);
         const float size = float(1 << m.shift), invSize = 1.0f / size;
+        const int stride[3] = {m.n[1] * m.n[2], m.n[2], 1};
         for (int a = 0; a < 3; ++a) {
             const float inv = invDir[a];
             const float local = (p[a] - float(m.origin[a])) * invSize;
@@ -53,11 +54,18 @@ public:
             const float cell =
                 clampf(inv < 0.0f ? ceilf(local) - 1.0f : floorf(local), -1.0f, float(m.n[a]));
             mCell[a] = int(cell);
+            mN[a] = m.n[a];
             mStep[a] = inv > 0.0f ? 1 : (inv < 0.0f ? -1 : 0);
+            mStride[a] = mStep[a] * stride[a];
             const float face = float(m.origin[a]) + size * (cell + (inv > 0.0f ? 1.0f : 0.0f));
             mNext[a] = inv != 0.0f ? t + (face - p[a]) * inv : kInf;
             mDelta[a] = inv != 0.0f ? size * fabsf(inv) : kInf;
+            const bool below = mCell[a] < 0, above = mCell[a] >= m.n[a];
+            if (below || above) mOutside |= 1u << a;
+            // Outside on an axis the ray does not move back across: it never enters again.
+            if ((below && mStep[a] <= 0) || (above && mStep[a] >= 0)) mDone = true;
         }
+        mIndex = (int64_t(mCell[0]) * m.n[1] + mCell[1]) * int64_t(m.n[2]) + mCell[2];
         load();
     }
 
@@ -72,27 +80,31 @@ public:
         const int a =
             mNext[0] < mNext[1] ? (mNext[0] < mNext[2] ? 0 : 2) : (mNext[1] < mNext[2] ? 1 : 2);
         mCell[a] += mStep[a];
+        mIndex += mStride[a];
         mNext[a] += mDelta[a];
+        // Only axis a moved: it entered the array, or left it for good.
+        if (mCell[a] < 0 || mCell[a] >= mN[a]) {
+            mOutside |= 1u << a;
+            mDone = true;
+        } else {
+            mOutside &= ~(1u << a);
+        }
         load();
     }
 
 private:
-    VDBM_HOSTDEV void load()
+    VDBM_HOSTDEV VDBM_FORCEINLINE void load()
     {
-        bool inside = true;
-        for (int a = 0; a < 3; ++a) {
-            const bool below = mCell[a] < 0, above = mCell[a] >= mGrid->n[a];
-            // Outside on an axis the ray does not move back across: it never enters again.
-            if ((below && mStep[a] <= 0) || (above && mStep[a] >= 0)) mDone = true;
-            inside = inside && !below && !above;
-        }
-        mBound = inside ? mGrid->at(mCell[0], mCell[1], mCell[2]) * mScale : 0.0f;
+        mBound = mOutside || mDone ? 0.0f : mValues[mIndex] * mScale;
     }
 
-    const MajorantGrid* mGrid = nullptr;
+    const float* mValues = nullptr;
     float mScale = 1.0f, mBound = 0.0f;
     bool mDone = false;
-    int mCell[3] = {0, 0, 0}, mStep[3] = {0, 0, 0};
+    unsigned mOutside = 0;  ///< axes on which the current cell lies outside the array
+    int64_t mIndex = 0;     ///< the current cell's index in the array (where inside)
+    int mCell[3] = {0, 0, 0}, mStep[3] = {0, 0, 0}, mN[3] = {0, 0, 0};
+    int64_t mStride[3] = {0, 0, 0};  ///< index change of one step along each axis
     float mNext[3] = {kInf, kInf, kInf}, mDelta[3] = {kInf, kInf, kInf};
 };
 
