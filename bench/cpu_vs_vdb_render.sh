@@ -100,7 +100,7 @@ mkdir -p "$(dirname "$out")"
 {
   echo "# vdbmarch vs vdb_render on the CPU"
   echo
-  echo "Written by \`bench/cpu_vs_vdb_render.sh\` on $(date -u +%Y-%m-%d) ($(nproc) cores: $(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2 | xargs))."
+  echo "Written by \`bench/cpu_vs_vdb_render.sh\` on $(date -u +%Y-%m-%d) at commit $(git -C "$root" rev-parse --short HEAD 2>/dev/null || echo unknown) ($(nproc) cores: $(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2 | xargs))."
   echo "Grid \`data/grids/cloud.vdb\` ($(du -h "$grid" | cut -f1), voxel $voxel), $res, primary step $step voxel(s), shadow step $shadow voxels,"
   echo "one directional light, absorb 0.1 / scatter 1.5 per voxel (vdb_render's defaults), $threads threads;"
   echo "wall seconds of the whole run (start-up, grid load, render, EXR write) and render seconds alone,"
