@@ -13,6 +13,7 @@
 #include <nlohmann/json.hpp>
 
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
@@ -464,6 +465,17 @@ void printInfo(const GridInfo& g)
 
 }  // namespace
 
+/// Numeric options refuse NaN and infinities: CLI11's ranges let NaN through.
+const CLI::Validator kFinite(
+    [](std::string& text) -> std::string {
+        char* end = nullptr;
+        const double v = std::strtod(text.c_str(), &end);
+        if (end != text.c_str() && !std::isfinite(v))
+            return "'" + text + "' is not a finite number";
+        return {};
+    },
+    "FINITE");
+
 /// Starts this process again, once, with glibc's malloc on transparent huge pages where the
 /// kernel offers them and the user set no malloc tunables (glibc reads them only at start). A
 /// grid's load touches hundreds of MB of fresh memory: on 4 KiB pages its page faults took
@@ -498,8 +510,10 @@ int main(int argc, char** argv)
     render->add_option("--png", ro.png, "also write an sRGB PNG preview");
     render->add_option("--res", ro.resolution, "resolution WxH");
     render->add_option("--steps", ro.steps, "primary steps per ray segment")
+        ->check(kFinite)
         ->check(CLI::Range(1, 100000000));
     render->add_option("--shadow-steps", ro.shadowSteps, "steps per shadow ray (0: no shadows)")
+        ->check(kFinite)
         ->check(CLI::Range(0, 100000000));
     render->add_option("--attenuation", ro.attenuation, "incremental | powf | pow | optical-depth")
         ->check(CLI::IsMember(namesIn(kAttenuationNames)));
@@ -511,25 +525,34 @@ int main(int argc, char** argv)
     render
         ->add_option("--step-depth", ro.stepDepth,
                      "adaptive: the most optical depth one step may hold (default 0.1)")
+        ->check(kFinite)
         ->check(CLI::Range(1e-6, 100.0));
-    render->add_option("--spp", ro.spp, "samples per pixel")->check(CLI::Range(1, 65536));
-    render->add_option("--seed", ro.seed, "seed of the jitter hash")->check(CLI::Range(0, 1 << 30));
+    render->add_option("--spp", ro.spp, "samples per pixel")
+        ->check(kFinite)
+        ->check(CLI::Range(1, 65536));
+    render->add_option("--seed", ro.seed, "seed of the jitter hash")
+        ->check(kFinite)
+        ->check(CLI::Range(0, 1 << 30));
     render->add_flag("--jitter", ro.jitter, "jittered sample positions instead of midpoints");
     render
         ->add_option("--cutoff", ro.cutoff,
                      "stop rays whose transmittance falls below this (biased; 0: off)")
+        ->check(kFinite)
         ->check(CLI::Range(0.0, 0.999));
     render
         ->add_option("--roulette", ro.roulette,
                      "Russian roulette once T falls below this (unbiased: rays end early at "
                      "random, the survivors reweighted; march and adaptive; 0: off)")
+        ->check(kFinite)
         ->check(CLI::Range(0.0, 0.999));
     render
         ->add_option("--min-density", ro.minDensity,
                      "treat samples at or below this density as empty (biased, as vdb_render's "
                      "-cutoff; 0: off)")
+        ->check(kFinite)
         ->check(CLI::Range(0.0, 1e30));
     render->add_option("--threads", ro.threads, "CPU threads (0: all cores)")
+        ->check(kFinite)
         ->check(CLI::Range(0, 4096));
     render->add_option("--camera", ro.camera, "persp | ortho")
         ->check(CLI::IsMember({"persp", "ortho"}));
@@ -537,16 +560,22 @@ int main(int argc, char** argv)
     render->add_option("--lookat", ro.lookat, "camera target X,Y,Z");
     render->add_option("--up", ro.up, "camera up vector X,Y,Z");
     render->add_option("--fov", ro.fov, "horizontal field of view in degrees")
+        ->check(kFinite)
         ->check(CLI::Range(0.01, 179.0));
-    render->add_option("--frame", ro.frame, "orthographic frame width")->check(CLI::PositiveNumber);
+    render->add_option("--frame", ro.frame, "orthographic frame width")
+        ->check(kFinite)
+        ->check(CLI::PositiveNumber);
     render->add_option("--exposure", ro.exposure, "PNG preview exposure in stops")
+        ->check(kFinite)
         ->check(CLI::Range(-50.0, 50.0));
     render->add_option("--stats-json", ro.statsJson, "write run statistics as JSON");
     render->add_option("--step-voxels", ro.stepVoxels, "primary step length in voxels (grids)")
+        ->check(kFinite)
         ->check(CLI::Range(1e-6, 1e9));
     render
         ->add_option("--shadow-step-voxels", ro.shadowStepVoxels,
                      "shadow step length in voxels (grids)")
+        ->check(kFinite)
         ->check(CLI::Range(1e-6, 1e9));
     render->add_option("--grid", ro.gridName,
                        "grid to render from a .vdb/.nvdb file (default: first float grid)");
@@ -627,9 +656,11 @@ int main(int argc, char** argv)
     sweep
         ->add_option("--reference-steps", so.referenceSteps,
                      "reference steps (default 8 x the most)")
+        ->check(kFinite)
         ->check(CLI::Range(1, 100000000));
     sweep->add_option("--res", sweepRes, "resolution WxH (default: the scene's)");
     sweep->add_option("--threads", so.threads, "CPU threads (0: all cores)")
+        ->check(kFinite)
         ->check(CLI::Range(0, 4096));
     sweep->add_option("--out", so.outDir, "folder for sweep.csv/.md/.png (default out/sweep)");
     sweep->add_flag("-q,--quiet", so.quiet, "print nothing but errors");
@@ -649,6 +680,7 @@ int main(int argc, char** argv)
     bake->add_option("output", bakeOut, ".vdb file")->required();
     bake->add_option("--voxel-size", voxelSize, "voxel size in world units")
         ->required()
+        ->check(kFinite)
         ->check(CLI::PositiveNumber);
     bake->add_flag("-q,--quiet", bakeQuiet, "print nothing but errors");
 

@@ -202,6 +202,25 @@ TEST_F(Cli, FrameSequencesRenderEveryFrameAndResume)
     EXPECT_FALSE(fs::exists(dir / "one.exr"));
 }
 
+/// Numeric flags refuse NaN and infinities (ranges alone let NaN through), naming the flag,
+/// and write nothing.
+TEST_F(Cli, NumericFlagsRefuseNanAndInfinity)
+{
+    const fs::path exr = dir / "out.exr";
+    for (const char* flag : {"--fov", "--frame", "--exposure", "--cutoff", "--roulette",
+                             "--min-density", "--step-depth", "--step-voxels"})
+        for (const char* value : {"nan", "inf", "-inf", "1e400"}) {
+            EXPECT_NE(run("render " + data("scenes/cloud.json") + " -o " + exr.string() +
+                          " --res 8x8 " + flag + " " + value),
+                      0)
+                << flag << " " << value;
+            EXPECT_NE(err.find(std::string(flag) + ": '" + value + "' is not a finite number"),
+                      std::string::npos)
+                << flag << " " << value << ": " << err;
+            EXPECT_FALSE(fs::exists(exr)) << flag << " " << value;
+        }
+}
+
 TEST_F(Cli, BadSceneExitsNonZeroAndWritesNothing)
 {
     const fs::path scene = dir / "bad.json", exr = dir / "out.exr";
