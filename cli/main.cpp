@@ -267,6 +267,10 @@ void renderFrame(const RenderOptions& o, int frame = -1, const ProgressFn& progr
 {
     SceneOptions so = sceneOptions(o.nanToZero, o.noSkip);
     so.frame = frame;
+    if (!o.gridName.empty() && !isGridFile(o.input))
+        throw std::invalid_argument(o.input +
+                                    ": --grid picks a grid of a .vdb or .nvdb input; in a scene, "
+                                    "name it in the density's \"grid\" key");
     RunTimes times;
     auto start = std::chrono::steady_clock::now();
     Scene scene =

@@ -202,6 +202,24 @@ TEST_F(Cli, FrameSequencesRenderEveryFrameAndResume)
     EXPECT_FALSE(fs::exists(dir / "one.exr"));
 }
 
+/// A NanoVDB file that holds only its magic number has no grids: `info` says so and fails; a
+/// --grid given with a scene (which names its grids itself) is refused, not ignored.
+TEST_F(Cli, InfoOfAnEmptyNanoVdbAndGridFlagOnASceneFail)
+{
+    const fs::path magic = dir / "magic.nvdb";
+    std::ofstream(magic, std::ios::binary) << "NanoVDB0";
+    EXPECT_NE(run("info " + magic.string()), 0);
+    EXPECT_NE(err.find("magic.nvdb: the file holds no grids"), std::string::npos) << err;
+    const fs::path exr = dir / "out.exr";
+    EXPECT_NE(run("render " + data("scenes/cloud.json") + " -o " + exr.string() +
+                  " --res 8x8 --grid density"),
+              0);
+    EXPECT_NE(err.find("cloud.json: --grid picks a grid of a .vdb or .nvdb input"),
+              std::string::npos)
+        << err;
+    EXPECT_FALSE(fs::exists(exr));
+}
+
 /// Numeric flags refuse NaN and infinities (ranges alone let NaN through), naming the flag,
 /// and write nothing.
 TEST_F(Cli, NumericFlagsRefuseNanAndInfinity)

@@ -472,6 +472,7 @@ std::vector<GridInfo> describeFile(const std::string& path)
         } catch (const std::exception& e) {
             fail(path, std::string("cannot read NanoVDB file: ") + e.what());
         }
+        if (meta.empty()) fail(path, "the file holds no grids (truncated, or only a header)");
         for (const auto& m : meta) {
             if (m.gridType == nanovdb::GridType::Float) {
                 LoadOptions o;
@@ -498,6 +499,7 @@ std::vector<GridInfo> describeFile(const std::string& path)
         return out;
     }
     const openvdb::GridPtrVecPtr grids = readAllGrids(path);
+    if (grids->empty()) fail(path, "the file holds no grids");
     for (const auto& g : *grids) {
         GridInfo info;
         fillInfo(info, *g);
