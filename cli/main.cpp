@@ -469,7 +469,7 @@ void printInfo(const GridInfo& g)
 
 }  // namespace
 
-/// Numeric options refuse NaN and infinities: CLI11's ranges let NaN through.
+/// Floating-point options refuse NaN and infinities: CLI11's ranges let NaN through.
 const CLI::Validator kFinite(
     [](std::string& text) -> std::string {
         char* end = nullptr;
@@ -513,11 +513,13 @@ int main(int argc, char** argv)
         ->required();
     render->add_option("--png", ro.png, "also write an sRGB PNG preview");
     render->add_option("--res", ro.resolution, "resolution WxH");
-    render->add_option("--steps", ro.steps, "primary steps per ray segment")
-        ->check(kFinite)
+    render
+        ->add_option("--steps", ro.steps, "primary steps per ray segment")
+
         ->check(CLI::Range(1, 100000000));
-    render->add_option("--shadow-steps", ro.shadowSteps, "steps per shadow ray (0: no shadows)")
-        ->check(kFinite)
+    render
+        ->add_option("--shadow-steps", ro.shadowSteps, "steps per shadow ray (0: no shadows)")
+
         ->check(CLI::Range(0, 100000000));
     render->add_option("--attenuation", ro.attenuation, "incremental | powf | pow | optical-depth")
         ->check(CLI::IsMember(namesIn(kAttenuationNames)));
@@ -531,11 +533,13 @@ int main(int argc, char** argv)
                      "adaptive: the most optical depth one step may hold (default 0.1)")
         ->check(kFinite)
         ->check(CLI::Range(1e-6, 100.0));
-    render->add_option("--spp", ro.spp, "samples per pixel")
-        ->check(kFinite)
+    render
+        ->add_option("--spp", ro.spp, "samples per pixel")
+
         ->check(CLI::Range(1, 65536));
-    render->add_option("--seed", ro.seed, "seed of the jitter hash")
-        ->check(kFinite)
+    render
+        ->add_option("--seed", ro.seed, "seed of the jitter hash")
+
         ->check(CLI::Range(0, 1 << 30));
     render->add_flag("--jitter", ro.jitter, "jittered sample positions instead of midpoints");
     render
@@ -555,8 +559,9 @@ int main(int argc, char** argv)
                      "-cutoff; 0: off)")
         ->check(kFinite)
         ->check(CLI::Range(0.0, 1e30));
-    render->add_option("--threads", ro.threads, "CPU threads (0: all cores)")
-        ->check(kFinite)
+    render
+        ->add_option("--threads", ro.threads, "CPU threads (0: all cores)")
+
         ->check(CLI::Range(0, 4096));
     render->add_option("--camera", ro.camera, "persp | ortho")
         ->check(CLI::IsMember({"persp", "ortho"}));
@@ -660,11 +665,12 @@ int main(int argc, char** argv)
     sweep
         ->add_option("--reference-steps", so.referenceSteps,
                      "reference steps (default 8 x the most)")
-        ->check(kFinite)
+
         ->check(CLI::Range(1, 100000000));
     sweep->add_option("--res", sweepRes, "resolution WxH (default: the scene's)");
-    sweep->add_option("--threads", so.threads, "CPU threads (0: all cores)")
-        ->check(kFinite)
+    sweep
+        ->add_option("--threads", so.threads, "CPU threads (0: all cores)")
+
         ->check(CLI::Range(0, 4096));
     sweep->add_option("--out", so.outDir, "folder for sweep.csv/.md/.png (default out/sweep)");
     sweep->add_flag("-q,--quiet", so.quiet, "print nothing but errors");

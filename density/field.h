@@ -242,6 +242,12 @@ decltype(auto) dispatchField(const DensitySpec& spec, const GridField& grid,
     return f(sumOfLeaves(spec.leaves));
 }
 
+/// Every type dispatchField yields, as X(type) once each: the backends declare and instantiate
+/// their per-field code from this list.
+#define VDBM_FIELD_TYPES(X) \
+    X(GridField)            \
+    X(MeshBounded<GridField>) X(NoiseCloud) X(FieldLeaf) X(FieldSum) X(MeshBounded<FieldSum>)
+
 /// dispatchField with the spec's own (host) grid and bounds.
 template <class F>
 decltype(auto) dispatchField(const DensitySpec& spec, F&& f)

@@ -195,9 +195,6 @@ VDBM_HOSTDEV VDBM_FORCEINLINE bool transmittanceBelow(const Transmittance<A>& tr
         return maxComponent(tr.value()) < cutoff;
 }
 
-inline constexpr Attenuation kAttenuations[] = {Attenuation::Incremental, Attenuation::Powf,
-                                                Attenuation::Pow, Attenuation::OpticalDepth};
-
 /// The variants' names in scenes, flags and results.
 inline constexpr EnumName<Attenuation> kAttenuationNames[] = {
     {"incremental", Attenuation::Incremental},

@@ -36,7 +36,8 @@ double timePerCall(F&& f)
         do {
             f();
             ++reps;
-            elapsed = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+            elapsed =
+                std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
         } while (elapsed < 0.02);
         best = std::min(best, elapsed / double(reps));
     }
@@ -59,17 +60,19 @@ std::vector<AttenuationResult> benchAttenuationCpu(const std::vector<int>& steps
         for (double tau : taus) {
             const float sdt = sigmaDtFor(n, tau);
             const double exact = exactTransmittance(n, sdt);
-            for (Attenuation a : kAttenuations) {
-                dispatchAttenuation(a, [&](auto v) {
+            for (const auto& variant : kAttenuationNames) {
+                dispatchAttenuation(variant.value, [&](auto v) {
                     constexpr Attenuation A = decltype(v)::value;
                     AttenuationResult r = attenuationCase(A, "cpu", n, tau, exact);
                     float check = 0.0f;
                     r.t = benchMarch<A>(n, sdt, false, check);
                     r.relError = attenuationRelError(r.t, exact);
                     r.nsAccumulate =
-                        timePerCall([&] { sink = sink + benchMarch<A>(n, sdt, false, check); }) * 1e9 / n;
+                        timePerCall([&] { sink = sink + benchMarch<A>(n, sdt, false, check); }) *
+                        1e9 / n;
                     r.nsReadEveryStep =
-                        timePerCall([&] { sink = sink + benchMarch<A>(n, sdt, true, check); }) * 1e9 / n;
+                        timePerCall([&] { sink = sink + benchMarch<A>(n, sdt, true, check); }) *
+                        1e9 / n;
                     sink = sink + check;
                     out.push_back(r);
                     return 0;
@@ -86,9 +89,9 @@ std::string attenuationCsv(const std::vector<AttenuationResult>& rs)
     os << "backend,variant,steps,tau,ns_per_step_accumulate,ns_per_step_read_every_step,t,exact,"
           "rel_error\n";
     for (const AttenuationResult& r : rs)
-        os << r.backend << ',' << attenuationName(r.variant) << ',' << r.steps << ',' << r.tau << ','
-           << r.nsAccumulate << ',' << r.nsReadEveryStep << ',' << r.t << ',' << r.exact << ','
-           << r.relError << '\n';
+        os << r.backend << ',' << attenuationName(r.variant) << ',' << r.steps << ',' << r.tau
+           << ',' << r.nsAccumulate << ',' << r.nsReadEveryStep << ',' << r.t << ',' << r.exact
+           << ',' << r.relError << '\n';
     return os.str();
 }
 
@@ -100,8 +103,8 @@ std::string attenuationMarkdown(const std::vector<AttenuationResult>& rs)
     char buf[256];
     for (const AttenuationResult& r : rs) {
         std::snprintf(buf, sizeof buf, "| %s | %s | %d | %g | %.3g | %.3g | %.2e |\n",
-                      r.backend.c_str(), attenuationName(r.variant), r.steps, r.tau,
-                      r.nsAccumulate, r.nsReadEveryStep, r.relError);
+                      r.backend.c_str(), attenuationName(r.variant), r.steps, r.tau, r.nsAccumulate,
+                      r.nsReadEveryStep, r.relError);
         os << buf;
     }
     return os.str();

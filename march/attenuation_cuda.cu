@@ -46,17 +46,18 @@ std::vector<AttenuationResult> benchAttenuationCuda(const std::vector<int>& step
         for (double tau : taus) {
             const float sdt = sigmaDtFor(n, tau);
             const double exact = exactTransmittance(n, sdt);
-            const int threads = int(std::clamp(double(1 << 28) / n, double(1 << 14), double(1 << 22)));
-            for (Attenuation v : kAttenuations) {
-                dispatchAttenuation(v, [&](auto tag) {
+            const int threads =
+                int(std::clamp(double(1 << 28) / n, double(1 << 14), double(1 << 22)));
+            for (const auto& variant : kAttenuationNames) {
+                dispatchAttenuation(variant.value, [&](auto tag) {
                     constexpr Attenuation A = decltype(tag)::value;
                     AttenuationResult r = attenuationCase(A, "cuda", n, tau, exact);
                     for (int mode = 0; mode < 2; ++mode) {
                         float best = 1e30f;
                         for (int rep = 0; rep < 3; ++rep) {
                             cudaEventRecord(a);
-                            attenuationKernel<A><<<(threads + 127) / 128, 128>>>(n, sdt, mode == 1,
-                                                                                 threads, dOut);
+                            attenuationKernel<A>
+                                <<<(threads + 127) / 128, 128>>>(n, sdt, mode == 1, threads, dOut);
                             cudaEventRecord(b);
                             cudaEventSynchronize(b);
                             float ms = 0.0f;

@@ -141,19 +141,24 @@ struct RaySample {
 struct Roulette {
     float threshold = 0.0f, weight = 1.0f;
     float limit = 0.0f, logInverseLimit = kInf;  ///< t / weight, and -ln of it
+    uint32_t key = 0, salt = 0;                  ///< draw n is hash(hash(key, salt), n)
 
-    VDBM_HOSTDEV explicit Roulette(float t)
-        : threshold(t), limit(t), logInverseLimit(t > 0.0f ? -logf(t) : kInf)
+    VDBM_HOSTDEV Roulette(float t, uint32_t rayKey, uint32_t raySalt)
+        : threshold(t),
+          limit(t),
+          logInverseLimit(t > 0.0f ? -logf(t) : kInf),
+          key(rayKey),
+          salt(raySalt)
     {
     }
 
-    /// After a step that left transmittance `tr`: whether the march goes on (`key` draws).
+    /// After step n, which left transmittance `tr`: whether the march goes on.
     template <Attenuation A>
-    VDBM_HOSTDEV VDBM_FORCEINLINE bool survives(const Transmittance<A>& tr, uint32_t key)
+    VDBM_HOSTDEV VDBM_FORCEINLINE bool survives(const Transmittance<A>& tr, uint32_t n)
     {
         if (!(threshold > 0.0f) || !transmittanceBelow(tr, limit, logInverseLimit)) return true;
         const float q = maxComponent(tr.value()) / limit;
-        if (hashToUnit(key) < q) {
+        if (hashToUnit(hashCombine(hashCombine(key, salt), n)) < q) {
             weight /= q;
             limit = threshold / weight;
             logInverseLimit = -logf(limit);
@@ -218,8 +223,7 @@ VDBM_HOSTDEV inline Vec3 lightArriving(const Density& density, const SceneView& 
     Transmittance<A> tr;
     const bool cutoff = s.march.cutoff > 0.0f;
     const float logInverseCutoff = cutoff ? -logf(s.march.cutoff) : kInf;
-    Roulette roulette(s.march.roulette);
-    const uint32_t rouletteKey = hashCombine(key, 0x73726cu);
+    Roulette roulette(s.march.roulette, key, 0x73726cu);
     uint64_t taken = 0;
     const float minDensity = s.march.minDensity;
     // n steps over [t0, t0 + length]: a segment (march) or a majorant span (adaptive).
@@ -235,8 +239,7 @@ VDBM_HOSTDEV inline Vec3 lightArriving(const Density& density, const SceneView& 
                 // The (biased) cutoff ends shadow rays too.
                 if (cutoff && transmittanceBelow(tr, s.march.cutoff, logInverseCutoff))
                     return false;
-                if (!roulette.survives(tr, hashCombine(rouletteKey, uint32_t(taken))))
-                    return false;
+                if (!roulette.survives(tr, uint32_t(taken))) return false;
             } else {
                 j = nextSample(along, t0, dt, u, j, minDensity);
             }
@@ -314,8 +317,7 @@ VDBM_HOSTDEV inline RaySample marchRay(const Density& density, const SceneView& 
     const bool cutoff = s.march.cutoff > 0.0f;
     const float logInverseCutoff = cutoff ? -logf(s.march.cutoff) : kInf;
     Transmittance<A> tr;
-    Roulette roulette(s.march.roulette);
-    const uint32_t rouletteKey = hashCombine(key, 0x70726cu);
+    Roulette roulette(s.march.roulette, key, 0x70726cu);
     Vec3 radiance{0.0f};
     const auto along = alongRay(density, ray);
     uint64_t taken = 0;
@@ -367,8 +369,7 @@ VDBM_HOSTDEV inline RaySample marchRay(const Density& density, const SceneView& 
                 }
             }
             tr.add(rho);
-            if (!roulette.survives(tr, hashCombine(rouletteKey, stepBase + uint32_t(i))))
-                return false;
+            if (!roulette.survives(tr, stepBase + uint32_t(i))) return false;
             i = next;
         }
         stepBase += uint32_t(n);

@@ -84,19 +84,10 @@ SampleCounts renderCpuField(const Field& field, const SceneView& view, Image& im
 }
 
 // Instantiated in render_cpu_grid.cpp and render_cpu_procedural.cpp only.
-extern template SampleCounts renderCpuField<GridField>(const GridField&, const SceneView&, Image&,
-                                                       const ProgressFn&);
-extern template SampleCounts renderCpuField<MeshBounded<GridField>>(const MeshBounded<GridField>&,
-                                                                    const SceneView&, Image&,
-                                                                    const ProgressFn&);
-extern template SampleCounts renderCpuField<NoiseCloud>(const NoiseCloud&, const SceneView&, Image&,
-                                                        const ProgressFn&);
-extern template SampleCounts renderCpuField<FieldLeaf>(const FieldLeaf&, const SceneView&, Image&,
-                                                       const ProgressFn&);
-extern template SampleCounts renderCpuField<FieldSum>(const FieldSum&, const SceneView&, Image&,
-                                                      const ProgressFn&);
-extern template SampleCounts renderCpuField<MeshBounded<FieldSum>>(const MeshBounded<FieldSum>&,
-                                                                   const SceneView&, Image&,
-                                                                   const ProgressFn&);
+#define VDBM_EXTERN_TILES(F)                                                           \
+    extern template SampleCounts renderCpuField<F>(const F&, const SceneView&, Image&, \
+                                                   const ProgressFn&);
+VDBM_FIELD_TYPES(VDBM_EXTERN_TILES)
+#undef VDBM_EXTERN_TILES
 
 }  // namespace vdbm

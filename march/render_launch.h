@@ -37,13 +37,9 @@ KernelInfo launchRender(const Field& field, const RenderLaunch& launch);
 /// of kRenderBlock threads.
 KernelInfo queryKernel(const void* kernel);
 
-extern template KernelInfo launchRender<GridField>(const GridField&, const RenderLaunch&);
-extern template KernelInfo launchRender<MeshBounded<GridField>>(const MeshBounded<GridField>&,
-                                                                const RenderLaunch&);
-extern template KernelInfo launchRender<NoiseCloud>(const NoiseCloud&, const RenderLaunch&);
-extern template KernelInfo launchRender<FieldLeaf>(const FieldLeaf&, const RenderLaunch&);
-extern template KernelInfo launchRender<FieldSum>(const FieldSum&, const RenderLaunch&);
-extern template KernelInfo launchRender<MeshBounded<FieldSum>>(const MeshBounded<FieldSum>&,
-                                                               const RenderLaunch&);
+#define VDBM_EXTERN_LAUNCH(F) \
+    extern template KernelInfo launchRender<F>(const F&, const RenderLaunch&);
+VDBM_FIELD_TYPES(VDBM_EXTERN_LAUNCH)
+#undef VDBM_EXTERN_LAUNCH
 
 }  // namespace vdbm

@@ -101,9 +101,6 @@ VDBM_HOSTDEV inline float phaseHG(float cosTheta, float g)
 ///   delta      delta tracking: unbiased, binary transmittance, grey media only
 enum class Estimator : uint8_t { March, Adaptive, Ratio, Delta };
 
-inline constexpr Estimator kEstimators[] = {Estimator::March, Estimator::Adaptive, Estimator::Ratio,
-                                            Estimator::Delta};
-
 /// The estimators' names in scenes, flags and results.
 inline constexpr EnumName<Estimator> kEstimatorNames[] = {{"march", Estimator::March},
                                                           {"adaptive", Estimator::Adaptive},

@@ -195,24 +195,15 @@ openvdb::GridPtrVecPtr readAllGrids(const std::string& path, LoadPhases* phases 
     if (ec) fail(path, "cannot open the file: " + ec.message());
     auto start = std::chrono::steady_clock::now();
     parseInChild(path, size);
-    if (phases) {
-        phases->validate = secondsSince(start);
-        phases->fileBytes = size;
-        start = std::chrono::steady_clock::now();
-    }
-    struct ReadTime {
-        LoadPhases* phases;
-        std::chrono::steady_clock::time_point start;
-        ~ReadTime()
-        {
-            if (phases) phases->read = secondsSince(start);
-        }
-    } readTime{phases, start};
+    if (phases) phases->validate = secondsSince(start);
+    start = std::chrono::steady_clock::now();
     try {
         std::ifstream in(path, std::ios::binary);
         in.exceptions(std::ios::failbit | std::ios::badbit);
         openvdb::io::Stream stream(in, false);
-        return stream.getGrids();
+        openvdb::GridPtrVecPtr grids = stream.getGrids();
+        if (phases) phases->read = secondsSince(start);
+        return grids;
     } catch (const std::exception& e) {
         fail(path, std::string("cannot read VDB file: ") + e.what());
     }
@@ -438,15 +429,12 @@ std::shared_ptr<LoadedGrid> loadNanoVdb(const std::string& path, const LoadOptio
 std::shared_ptr<LoadedGrid> loadGrid(const std::string& path, const LoadOptions& options)
 {
     try {
-        auto start = std::chrono::steady_clock::now();
-        const bool openVdb = sniff(path) == FileKind::OpenVdb;
-        auto loaded = openVdb ? loadOpenVdb(path, options) : loadNanoVdb(path, options);
+        auto loaded = sniff(path) == FileKind::OpenVdb ? loadOpenVdb(path, options)
+                                                       : loadNanoVdb(path, options);
         LoadPhases& p = loaded->phases;
-        if (!openVdb) {
-            std::error_code ec;
-            p.fileBytes = std::filesystem::file_size(path, ec);
-        }
-        start = std::chrono::steady_clock::now();
+        std::error_code ec;
+        p.fileBytes = std::filesystem::file_size(path, ec);
+        const auto start = std::chrono::steady_clock::now();
         buildGridTables(*loaded->grid(), loaded->tables);
         p.tables = secondsSince(start);
         const GridTables& t = loaded->tables;
