@@ -356,7 +356,8 @@ void readBounds(const Reader& r, const std::string& sceneFile, Scene& scene)
     const std::string file = r.string("mesh", "");
     if (file.empty()) r.fail("missing key 'mesh'");
     const std::filesystem::path base = std::filesystem::path(sceneFile).parent_path();
-    std::string path = std::filesystem::path(file).is_absolute() ? file : (base / file).string();
+    const std::string path =
+        std::filesystem::path(file).is_absolute() ? file : (base / file).string();
     const Affine toWorld = r.has("transform")
                                ? readTransform(r.sub(r.raw("transform"), r.child("transform")))
                                : Affine{};
