@@ -7,7 +7,6 @@
 #include <ImfOutputFile.h>
 #include <ImfThreading.h>
 
-#include <unistd.h>
 #include <zlib.h>
 
 #include <cerrno>
@@ -25,36 +24,10 @@ namespace vdbm {
 
 namespace fs = std::filesystem;
 
-std::string temporaryPathFor(const std::string& path)
-{
-    const fs::path p(path);
-    const fs::path tmp = p.parent_path() / ("." + p.stem().string() + ".tmp" +
-                                            std::to_string(::getpid()) + p.extension().string());
-    return tmp.string();
-}
-
-void publish(const std::string& temporary, const std::string& path)
-{
-    if (std::rename(temporary.c_str(), path.c_str()) != 0) {
-        const std::string why = std::strerror(errno);
-        std::remove(temporary.c_str());
-        throw ImageError(path + ": cannot write: " + why);
-    }
-}
-
 namespace {
 
-/// Removes the temporary file unless the write got as far as publishing it.
-struct TemporaryFile {
-    std::string path;
-    bool keep = false;
-    ~TemporaryFile()
-    {
-        if (!keep) std::remove(path.c_str());
-    }
-};
-
-void checkWritableFolder(const std::string& path)
+/// Refuses, naming the file, a write into a folder that does not exist.
+void checkFolder(const std::string& path)
 {
     const fs::path parent = fs::path(path).parent_path();
     std::error_code ec;
@@ -66,8 +39,7 @@ void checkWritableFolder(const std::string& path)
 
 void writeExr(const std::string& path, const Image& image)
 {
-    checkWritableFolder(path);
-    TemporaryFile tmp{temporaryPathFor(path)};
+    checkFolder(path);
     try {
         Imf::Header header(image.width, image.height);
         header.compression() = Imf::ZIP_COMPRESSION;
@@ -78,7 +50,7 @@ void writeExr(const std::string& path, const Image& image)
                                       int(std::max(1u, std::thread::hardware_concurrency()))),
                                   true);
         (void)pool;
-        Imf::OutputFile file(tmp.path.c_str(), header);
+        Imf::OutputFile file(path.c_str(), header);
         Imf::FrameBuffer fb;
         const size_t xStride = 4 * sizeof(float), yStride = xStride * size_t(image.width);
         for (int c = 0; c < 4; ++c)
@@ -89,8 +61,6 @@ void writeExr(const std::string& path, const Image& image)
     } catch (const std::exception& e) {
         throw ImageError(path + ": cannot write EXR: " + e.what());
     }
-    publish(tmp.path, path);
-    tmp.keep = true;
 }
 
 Image readExr(const std::string& path)
@@ -122,18 +92,13 @@ Image readExr(const std::string& path)
 
 namespace {
 
-/// Writes size bytes to a temporary file beside path, then renames it to path.
 void writeBytes(const std::string& path, const void* data, size_t size)
 {
-    TemporaryFile tmp{temporaryPathFor(path)};
-    {
-        std::ofstream out(tmp.path, std::ios::binary);
-        out.write(static_cast<const char*>(data), std::streamsize(size));
-        out.close();
-        if (!out) throw ImageError(path + ": cannot write");
-    }
-    publish(tmp.path, path);
-    tmp.keep = true;
+    checkFolder(path);
+    std::ofstream out(path, std::ios::binary);
+    out.write(static_cast<const char*>(data), std::streamsize(size));
+    out.close();
+    if (!out) throw ImageError(path + ": cannot write: " + std::strerror(errno));
 }
 
 void appendBigEndian(std::vector<unsigned char>& out, uint32_t v)
@@ -157,7 +122,6 @@ void appendChunk(std::vector<unsigned char>& out, const char* type,
 
 void writePng(const std::string& path, const Image& image, float exposure)
 {
-    checkWritableFolder(path);
     const float scale = std::exp2(exposure);
     auto encode = [scale](float linear) {
         float v = linear * scale;
@@ -217,7 +181,6 @@ ImageDifference compareImages(const Image& ref, const Image& img)
 
 void writeTextFile(const std::string& path, const std::string& text)
 {
-    checkWritableFolder(path);
     writeBytes(path, text.data(), text.size());
 }
 

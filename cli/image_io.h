@@ -1,5 +1,5 @@
-// Image files. Every writer goes through a temporary file in the target's folder and a rename,
-// so a failed or interrupted write never leaves a partial file under the final name.
+// Image files. The writers write the file they are given; a run's outputs go through
+// OutputFiles (cli/outputs.h), which hands them temporaries and publishes them together.
 #pragma once
 
 #include "march/render.h"
@@ -33,11 +33,6 @@ struct ImageDifference {
 /// Throws ImageError when the sizes differ.
 ImageDifference compareImages(const Image& ref, const Image& img);
 
-/// Writes `text` to `path` atomically.
 void writeTextFile(const std::string& path, const std::string& text);
-
-/// Temporary name beside `path` with the same extension, and the rename that publishes it.
-std::string temporaryPathFor(const std::string& path);
-void publish(const std::string& temporary, const std::string& path);
 
 }  // namespace vdbm

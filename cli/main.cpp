@@ -1,9 +1,11 @@
 // vdbmarch: the command line. The only place that knows about files, terminals and exit codes.
 #include "cli/chart.h"
 #include "cli/image_io.h"
+#include "cli/outputs.h"
 #include "cli/progress.h"
 #include "cli/scene.h"
 #include "cli/sweep.h"
+#include "cli/work_estimate.h"
 #include "march/attenuation_bench.h"
 
 #include <CLI/CLI.hpp>
@@ -37,6 +39,7 @@ struct RenderOptions {
     std::string gridName;
     std::string backend = "auto", shadowStrategy = "auto";
     bool jitter = false, quiet = false, nanToZero = false, noSkip = false;
+    bool force = false;  ///< render what the work estimate refuses
     int threads = 0;
     int stepLanes = 8;
     std::string frames;   ///< a sequence: "A", "A-B" or "A-B:STEP" (empty: one frame)
@@ -236,8 +239,13 @@ int runAttenuationBench(const std::string& outDir, bool quick,
     if (gpu.empty()) std::fprintf(stderr, "vdbmarch: GPU not measured: %s\n", why.c_str());
     all.insert(all.end(), gpu.begin(), gpu.end());
     std::filesystem::create_directories(outDir);
-    writeTextFile(outDir + "/attenuation.csv", attenuationCsv(all));
-    writeTextFile(outDir + "/attenuation.md", attenuationMarkdown(all));
+    OutputFiles outputs;
+    const std::string csv = outDir + "/attenuation.csv", md = outDir + "/attenuation.md",
+                      png = outDir + "/attenuation.png";
+    for (const std::string* f : {&csv, &md, &png}) outputs.add(*f);
+    outputs.write(csv, [&](const std::string& file) { writeTextFile(file, attenuationCsv(all)); });
+    outputs.write(md,
+                  [&](const std::string& file) { writeTextFile(file, attenuationMarkdown(all)); });
     std::printf("%s", attenuationMarkdown(all).c_str());
     {
         Chart chart;
@@ -254,7 +262,9 @@ int runAttenuationBench(const std::string& outDir, bool quick,
                         s.points.push_back({r.nsReadEveryStep, std::max(r.relError, 1e-10)});
                 if (!s.points.empty()) chart.series.push_back(s);
             }
-        writePng(outDir + "/attenuation.png", drawChart(chart), 0.0f);
+        const Image image = drawChart(chart);
+        outputs.write(png, [&](const std::string& file) { writePng(file, image, 0.0f); });
+        outputs.publish();
         std::fprintf(stderr, "vdbmarch: %s/attenuation.{csv,md,png}\n", outDir.c_str());
     }
     return 0;
@@ -271,6 +281,11 @@ void renderFrame(const RenderOptions& o, int frame = -1, const ProgressFn& progr
         throw std::invalid_argument(o.input +
                                     ": --grid picks a grid of a .vdb or .nvdb input; in a scene, "
                                     "name it in the density's \"grid\" key");
+    // Every output is checked before any work, and all are published together at the end.
+    OutputFiles outputs;
+    outputs.add(o.output, "--output");
+    if (!o.png.empty()) outputs.add(o.png, "--png");
+    if (!o.statsJson.empty()) outputs.add(o.statsJson, "--stats-json");
     RunTimes times;
     auto start = std::chrono::steady_clock::now();
     Scene scene =
@@ -285,6 +300,8 @@ void renderFrame(const RenderOptions& o, int frame = -1, const ProgressFn& progr
         applyOverrides(o, scene);
         scene.job.stepLanes = o.stepLanes;
         validateJob(scene.job);
+        const WorkEstimate work = estimateWork(scene.density, scene.job);
+        printWarnings(o.input, checkWork(work, scene.job, o.force), o.quiet);
     } catch (const std::invalid_argument& e) {
         throw std::invalid_argument(o.input + ": " + e.what());
     }
@@ -322,10 +339,16 @@ void renderFrame(const RenderOptions& o, int frame = -1, const ProgressFn& progr
         }
     }
     start = std::chrono::steady_clock::now();
-    writeExr(o.output, image);
-    if (!o.png.empty()) writePng(o.png, image, scene.exposure);
+    outputs.write(o.output, [&](const std::string& file) { writeExr(file, image); });
+    if (!o.png.empty())
+        outputs.write(o.png,
+                      [&](const std::string& file) { writePng(file, image, scene.exposure); });
     times.write = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-    if (!o.statsJson.empty()) writeTextFile(o.statsJson, statsJson(stats, scene, times));
+    if (!o.statsJson.empty())
+        outputs.write(o.statsJson, [&](const std::string& file) {
+            writeTextFile(file, statsJson(stats, scene, times));
+        });
+    outputs.publish();
     if (!o.quiet) {
         if (scene.grid) {
             const LoadPhases& p = scene.grid->phases;
@@ -480,6 +503,24 @@ const CLI::Validator kFinite(
     },
     "FINITE");
 
+/// Floating-point options within [lo, hi]: CLI11's Range lets NaN through and prints its
+/// bounds with every digit of a double (1e30 as 31 of them).
+CLI::Validator finiteIn(double lo, double hi)
+{
+    char bounds[64];
+    std::snprintf(bounds, sizeof bounds, "[%g, %g]", lo, hi);
+    return CLI::Validator(
+        [lo, hi, range = std::string(bounds)](std::string& text) -> std::string {
+            char* end = nullptr;
+            const double v = std::strtod(text.c_str(), &end);
+            if (end == text.c_str() || *end) return "'" + text + "' is not a number";
+            if (!std::isfinite(v)) return "'" + text + "' is not a finite number";
+            if (!(v >= lo && v <= hi)) return "'" + text + "' is not in " + range;
+            return {};
+        },
+        bounds);
+}
+
 /// Starts this process again, once, with glibc's malloc on transparent huge pages where the
 /// kernel offers them and the user set no malloc tunables (glibc reads them only at start). A
 /// grid's load touches hundreds of MB of fresh memory: on 4 KiB pages its page faults took
@@ -501,6 +542,10 @@ int main(int argc, char** argv)
     restartOnHugePages(argv);
     CLI::App app{"vdbmarch: volumetric ray marching of VDB grids and procedural media"};
     app.require_subcommand(0, 1);
+    // Bad flags get one line, as every other error does.
+    app.failure_message([](const CLI::App*, const CLI::Error& e) {
+        return "vdbmarch: " + std::string(e.what()) + " (see --help)\n";
+    });
     bool version = false;
     app.add_flag("--version", version, "print the version and exit");
 
@@ -531,8 +576,7 @@ int main(int argc, char** argv)
     render
         ->add_option("--step-depth", ro.stepDepth,
                      "adaptive: the most optical depth one step may hold (default 0.1)")
-        ->check(kFinite)
-        ->check(CLI::Range(1e-6, 100.0));
+        ->check(finiteIn(1e-6, 100.0));
     render
         ->add_option("--spp", ro.spp, "samples per pixel")
 
@@ -545,20 +589,17 @@ int main(int argc, char** argv)
     render
         ->add_option("--cutoff", ro.cutoff,
                      "stop rays whose transmittance falls below this (biased; 0: off)")
-        ->check(kFinite)
-        ->check(CLI::Range(0.0, 0.999));
+        ->check(finiteIn(0.0, 0.999));
     render
         ->add_option("--roulette", ro.roulette,
                      "Russian roulette once T falls below this (unbiased: rays end early at "
                      "random, the survivors reweighted; march and adaptive; 0: off)")
-        ->check(kFinite)
-        ->check(CLI::Range(0.0, 0.999));
+        ->check(finiteIn(0.0, 0.999));
     render
         ->add_option("--min-density", ro.minDensity,
                      "treat samples at or below this density as empty (biased, as vdb_render's "
                      "-cutoff; 0: off)")
-        ->check(kFinite)
-        ->check(CLI::Range(0.0, 1e30));
+        ->check(finiteIn(0.0, 1e30));
     render
         ->add_option("--threads", ro.threads, "CPU threads (0: all cores)")
 
@@ -569,23 +610,19 @@ int main(int argc, char** argv)
     render->add_option("--lookat", ro.lookat, "camera target X,Y,Z");
     render->add_option("--up", ro.up, "camera up vector X,Y,Z");
     render->add_option("--fov", ro.fov, "horizontal field of view in degrees")
-        ->check(kFinite)
-        ->check(CLI::Range(0.01, 179.0));
+        ->check(finiteIn(0.01, 179.0));
     render->add_option("--frame", ro.frame, "orthographic frame width")
         ->check(kFinite)
         ->check(CLI::PositiveNumber);
     render->add_option("--exposure", ro.exposure, "PNG preview exposure in stops")
-        ->check(kFinite)
-        ->check(CLI::Range(-50.0, 50.0));
+        ->check(finiteIn(-50.0, 50.0));
     render->add_option("--stats-json", ro.statsJson, "write run statistics as JSON");
     render->add_option("--step-voxels", ro.stepVoxels, "primary step length in voxels (grids)")
-        ->check(kFinite)
-        ->check(CLI::Range(1e-6, 1e9));
+        ->check(finiteIn(1e-6, 1e9));
     render
         ->add_option("--shadow-step-voxels", ro.shadowStepVoxels,
                      "shadow step length in voxels (grids)")
-        ->check(kFinite)
-        ->check(CLI::Range(1e-6, 1e9));
+        ->check(finiteIn(1e-6, 1e9));
     render->add_option("--grid", ro.gridName,
                        "grid to render from a .vdb/.nvdb file (default: first float grid)");
     render->add_flag("--nan-to-zero", ro.nanToZero,
@@ -605,6 +642,9 @@ int main(int argc, char** argv)
         ->add_option("--step-lanes", ro.stepLanes,
                      "lanes per pixel of the per-step shadow strategy: 4 or 8 (default 8)")
         ->check(CLI::IsMember({4, 8}));
+    render->add_flag("--force", ro.force,
+                     "render even what the work estimate refuses (frames over 8 GiB, over 1e13 "
+                     "density samples)");
     render->add_flag("-q,--quiet", ro.quiet, "print nothing but errors");
     render->add_option("--frames", ro.frames,
                        "render a sequence, frames A-B[:STEP]: the frame number fills the "

@@ -441,12 +441,13 @@ Scene parseScene(const std::string& text, const std::string& name, const SceneOp
     json root;
     try {
         root = json::parse(text);
-    } catch (const json::parse_error& e) {
-        // nlohmann's message carries the line and column of the fault.
+    } catch (const json::exception& e) {
+        // nlohmann's message, after its "[json.exception.KIND.ID] " tag, carries the line and
+        // column of a syntax error, or the number that overflows a double.
         std::string what = e.what();
-        const auto colon = what.find("parse error");
-        throw SceneError(
-            name + ": not valid JSON: " + (colon == std::string::npos ? what : what.substr(colon)));
+        const auto tag = what.find("] ");
+        if (what.rfind("[json.exception.", 0) == 0 && tag != std::string::npos) what.erase(0, tag + 2);
+        throw SceneError(name + ": not valid JSON: " + what);
     }
     const Reader r(root, "", name);
     r.allow({"camera", "lights", "medium", "density", "bounds", "render"});
@@ -531,6 +532,9 @@ Scene sceneForGrid(const std::string& path, const std::string& gridName,
 
 Scene loadScene(const std::string& path, const SceneOptions& options)
 {
+    std::error_code ec;
+    if (std::filesystem::is_directory(path, ec))
+        throw SceneError(path + ": is a folder, not a scene file");
     std::ifstream in(path, std::ios::binary);
     if (!in) throw SceneError(path + ": cannot open the file");
     std::ostringstream text;

@@ -2,6 +2,7 @@
 
 #include "cli/chart.h"
 #include "cli/image_io.h"
+#include "cli/outputs.h"
 
 #include <algorithm>
 #include <cmath>
@@ -32,6 +33,12 @@ std::string label(const SweepRun& r)
 
 std::vector<SweepRun> runSweep(const Scene& scene, const SweepOptions& o)
 {
+    // The outputs are checked before the runs and published together after them.
+    std::filesystem::create_directories(o.outDir);
+    OutputFiles outputs;
+    const std::string csvFile = o.outDir + "/sweep.csv", mdFile = o.outDir + "/sweep.md",
+                      pngFile = o.outDir + "/sweep.png";
+    for (const std::string* f : {&csvFile, &mdFile, &pngFile}) outputs.add(*f);
     RenderJob base = scene.job;
     if (o.width > 0) base.width = o.width, base.height = o.height;
     // Steps are what the sweep varies: step sizes given by the scene would override them.
@@ -126,7 +133,6 @@ std::vector<SweepRun> runSweep(const Scene& scene, const SweepOptions& o)
                 r.pareto = false;
     }
 
-    std::filesystem::create_directories(o.outDir);
     std::ostringstream csv, md;
     csv << "estimator,steps,shadow_steps,step_depth,spp,attenuation,jitter,seconds,density_samples,"
            "rmse,max_error,psnr_db,pareto\n";
@@ -147,8 +153,8 @@ std::vector<SweepRun> runSweep(const Scene& scene, const SweepOptions& o)
                       r.pareto ? "yes" : "");
         md << buf;
     }
-    writeTextFile(o.outDir + "/sweep.csv", csv.str());
-    writeTextFile(o.outDir + "/sweep.md", md.str());
+    outputs.write(csvFile, [&](const std::string& file) { writeTextFile(file, csv.str()); });
+    outputs.write(mdFile, [&](const std::string& file) { writeTextFile(file, md.str()); });
     {
         Chart chart;
         chart.title = "SWEEP: ERROR VS TIME";
@@ -187,8 +193,10 @@ std::vector<SweepRun> runSweep(const Scene& scene, const SweepOptions& o)
                 }
             if (tracking) ++colour;
         }
-        writePng(o.outDir + "/sweep.png", drawChart(chart), 0.0f);
+        const Image image = drawChart(chart);
+        outputs.write(pngFile, [&](const std::string& file) { writePng(file, image, 0.0f); });
     }
+    outputs.publish();
     return runs;
 }
 

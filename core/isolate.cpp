@@ -81,12 +81,17 @@ IsolatedResult runIsolated(const std::function<std::string()>& work, uint64_t ex
     while (::waitpid(pid, &status, 0) < 0 && errno == EINTR) {
     }
     if (WIFSIGNALED(status)) {
+        // Only its own timer and a fault inside it speak of the file; another signal came from
+        // outside (a user, or the kernel's out-of-memory killer for SIGKILL).
         const int sig = WTERMSIG(status);
+        const bool fault = sig == SIGSEGV || sig == SIGBUS || sig == SIGFPE || sig == SIGILL ||
+                           sig == SIGABRT;
         result.error = std::string("the reader ") +
-                       (sig == SIGALRM   ? "timed out"
-                        : sig == SIGKILL ? "ran out of memory"
-                                         : "crashed") +
-                       ", signal " + std::to_string(sig);
+                       (sig == SIGALRM ? "timed out"
+                        : fault        ? "crashed"
+                                       : "was killed from outside") +
+                       " (signal " + std::to_string(sig) + ", " + ::strsignal(sig) + ")";
+        result.externalSignal = sig != SIGALRM && !fault;
         return result;
     }
     if (data.empty()) {

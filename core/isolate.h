@@ -12,12 +12,13 @@ struct IsolatedResult {
     bool ok = false;
     std::string data;   ///< what `work` returned (ok)
     std::string error;  ///< why not (!ok): the child's exception text, or how it died
+    bool externalSignal = false;  ///< it died of a signal from outside, not of the file
 };
 
 /// Runs `work` in a forked child with `extraBytes` of address space on top of what the process
 /// already maps (a CUDA context reserves many GiB before any file is read) and `seconds` of
 /// time; returns its string, the message of an exception it threw, or "the reader crashed /
-/// timed out / ran out of memory (signal N)". `work` must do only serial work: forking a
+/// timed out / was killed from outside (signal N, NAME)". `work` must do only serial work: forking a
 /// threaded process leaves only this thread in the child. The child's stderr goes to /dev/null.
 IsolatedResult runIsolated(const std::function<std::string()>& work, uint64_t extraBytes,
                            unsigned seconds);

@@ -66,7 +66,9 @@ void buildMajorants(const nanovdb::FloatGrid& grid, GridTables& out)
     for (m.shift = 3;; ++m.shift) {
         size_t cells = 1;
         for (int a = 0; a < 3; ++a) {
-            m.origin[a] = ((ib.min()[a] - 1) >> m.shift) << m.shift;
+            // Rounded down to a cell corner: >> floors negative values too (C++17 leaves
+            // left-shifting them undefined, so the corner is multiplied back).
+            m.origin[a] = ((ib.min()[a] - 1) >> m.shift) * (int32_t(1) << m.shift);
             m.n[a] = ((ib.max()[a] + 1 - m.origin[a]) >> m.shift) + 1;
             cells *= size_t(m.n[a]);
         }

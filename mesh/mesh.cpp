@@ -10,6 +10,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <filesystem>
 #include <fstream>
 #include <unordered_map>
 
@@ -100,6 +101,9 @@ TriangleMesh loadMesh(const std::string& path, const Affine& toWorld, size_t* dr
 {
     uint64_t size = 0;
     {
+        std::error_code ec;
+        if (std::filesystem::is_directory(path, ec))
+            throw MeshError(path + ": is a folder, not a mesh file");
         std::ifstream probe(path, std::ios::binary);
         if (!probe) throw MeshError(path + ": cannot open the file");
         probe.seekg(0, std::ios::end);
@@ -123,10 +127,10 @@ TriangleMesh loadMesh(const std::string& path, const Affine& toWorld, size_t* dr
     TriangleMesh raw;
     raw.vertices.resize(counts[0]);
     raw.indices.resize(counts[1]);
+    if (counts[0] == 0 || counts[1] == 0) throw MeshError(path + ": the file holds no triangles");
     std::memcpy(raw.vertices.data(), r.data.data() + sizeof counts, counts[0] * sizeof(Vec3));
     std::memcpy(raw.indices.data(), r.data.data() + sizeof counts + counts[0] * sizeof(Vec3),
                 counts[1] * sizeof(uint32_t));
-    if (raw.indices.empty()) throw MeshError(path + ": the file holds no triangles");
     for (Vec3& v : raw.vertices) v = toWorld.apply(v);
     return cleanMesh(std::move(raw), path, dropped);
 }

@@ -10,7 +10,8 @@ add_executable(vdbmarch_tests
   test_volume.cpp
   test_mesh.cpp
   test_extremes.cpp
-  test_estimators.cpp)
+  test_estimators.cpp
+  test_outputs.cpp)
 find_package(OpenVDB REQUIRED)
 target_link_libraries(vdbmarch_tests PRIVATE vdbmarch_cli vdbmarch_volume vdbmarch_mesh OpenVDB::openvdb GTest::gtest_main)
 target_compile_definitions(vdbmarch_tests PRIVATE

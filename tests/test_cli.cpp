@@ -1,5 +1,7 @@
 // The vdbmarch executable end to end: it renders, writes a sane EXR, and fails cleanly.
 #include "cli/image_io.h"
+#include "cli/scene.h"
+#include "cli/work_estimate.h"
 
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
@@ -48,12 +50,16 @@ protected:
         return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
     }
     std::string data(const char* rel) const { return std::string(VDBMARCH_DATA) + "/" + rel; }
+    /// The files left in the test's folder (but stderr.txt and scenes), sorted.
     std::string leftovers() const
     {
-        std::string names;
+        std::vector<std::string> found;
         for (const auto& e : fs::directory_iterator(dir))
             if (e.path().filename() != "stderr.txt" && e.path().extension() != ".json")
-                names += e.path().filename().string() + " ";
+                found.push_back(e.path().filename().string());
+        std::sort(found.begin(), found.end());
+        std::string names;
+        for (const std::string& n : found) names += n + " ";
         return names;
     }
 
@@ -237,6 +243,11 @@ TEST_F(Cli, NumericFlagsRefuseNanAndInfinity)
                 << flag << " " << value << ": " << err;
             EXPECT_FALSE(fs::exists(exr)) << flag << " " << value;
         }
+    // Ranges are stated as a reader writes them, not with a double's every digit.
+    EXPECT_EQ(run("render " + data("scenes/cloud.json") + " -o " + exr.string() +
+                  " --min-density -1"),
+              105);
+    EXPECT_NE(err.find("--min-density: '-1' is not in [0, 1e+30]"), std::string::npos) << err;
 }
 
 TEST_F(Cli, BadSceneExitsNonZeroAndWritesNothing)
@@ -296,8 +307,112 @@ TEST_F(Cli, MissingSceneAndBadFlagsFail)
     fs::remove(exr);
 }
 
-/// A frame the host cannot hold fails naming the scene and the frame's size, not with
-/// "std::bad_alloc", and writes nothing. The process's address space is capped (ulimit -v,
+/// Every output is checked before the scene is even read, and a run that fails on one output
+/// publishes none: the EXR of a render whose PNG cannot be written is not left behind.
+TEST_F(Cli, OutputsAreCheckedBeforeAnyWorkAndPublishedTogether)
+{
+    const std::string exr = (dir / "out.exr").string();
+    const std::string render = "render " + data("scenes/cloud.json") + " --res 8x8 -q -o ";
+    // Checked before the input: a missing scene is not what is reported.
+    EXPECT_EQ(run("render " + (dir / "none.json").string() + " -o " + exr + " --png " +
+                  (dir / "no/such/x.png").string()),
+              1);
+    EXPECT_NE(err.find("x.png: folder " + (dir / "no/such").string() + " does not exist"),
+              std::string::npos)
+        << err;
+    fs::create_directories(dir / "sub");
+    const std::vector<std::pair<std::string, std::string>> cases = {
+        {exr + " --png " + (dir / "sub").string(), "sub: is a folder, not a file"},
+        {exr + " --stats-json " + (dir / "none/s.json").string(), "none does not exist"},
+        {"''", "--output: the file name is empty"},
+        {exr + " --png " + exr, "out.exr: given for two outputs"},
+    };
+    for (const auto& [args, message] : cases) {
+        EXPECT_EQ(run(render + args), 1) << args;
+        EXPECT_NE(err.find(message), std::string::npos) << args << ": " << err;
+        EXPECT_EQ(std::count(err.begin(), err.end(), '\n'), 1) << err;
+        EXPECT_EQ(leftovers(), "sub ") << args;
+    }
+    // A temporary left by a run killed outright (no such process) is removed by the next.
+    std::ofstream(dir / ".out.tmp999999999.exr") << "stale";
+    ASSERT_EQ(run(render + exr + " --png " + (dir / "out.png").string()), 0) << err;
+    EXPECT_EQ(leftovers(), "out.exr out.png sub ");
+}
+
+/// Work past the estimate's limits is refused before anything is allocated or rendered, with the
+/// estimate and the flag that allows it.
+TEST_F(Cli, AbsurdWorkIsRefusedNamingTheEstimate)
+{
+    const std::string render =
+        "render " + data("scenes/cloud.json") + " -q -o " + (dir / "out.exr").string() + " ";
+    EXPECT_EQ(run(render + "--res 30000x30000"), 1);
+    EXPECT_NE(err.find("cloud.json: a 30000x30000 frame takes 13.4 GiB of RGBA floats (over 8 "
+                       "GiB): lower the resolution, or pass --force"),
+              std::string::npos)
+        << err;
+    EXPECT_EQ(run(render + "--res 64x36 --shadow-steps 100000000"), 1);
+    EXPECT_NE(err.find("cloud.json: up to 7.4e+13 density samples (64x36 pixels x 1 spp x 160 "
+                       "steps x (1 + 2e+08 shadow samples per step)), over the limit of 1e+13"),
+              std::string::npos)
+        << err;
+    EXPECT_NE(err.find("or pass --force"), std::string::npos) << err;
+    const fs::path scene = dir / "fine.json";
+    std::ofstream(scene) << R"({"density": {"type": "sphere", "radius": 1},
+        "lights": [{"type": "directional", "direction": [0, 1, 0]}],
+        "render": {"resolution": [64, 36], "step_size": 1e-9}})";
+    EXPECT_EQ(run("render " + scene.string() + " -q -o " + (dir / "out.exr").string()), 1);
+    EXPECT_NE(err.find("fine.json: up to "), std::string::npos) << err;
+    EXPECT_EQ(leftovers(), "");
+}
+
+/// The estimate counts every primary step and, from each, every light's shadow ray, by the
+/// estimator's rule; large work passes with a warning, absurd work is refused unless forced.
+TEST(WorkEstimate, CountsEveryStepsShadowRaysByTheEstimatorsRule)
+{
+    Scene scene = parseScene(R"({"density": {"type": "sphere", "radius": 1, "density": 2},
+        "medium": {"sigma_a": 1, "sigma_s": [2, 3, 4]},
+        "lights": [{"type": "directional", "direction": [0, 1, 0]},
+                   {"type": "point", "position": [0, 3, 0]}],
+        "render": {"resolution": [10, 20], "steps": 128, "shadow_steps": 32, "spp": 2}})",
+                             "w.json");
+    RenderJob& job = scene.job;
+    WorkEstimate w = estimateWork(scene.density, job);
+    EXPECT_EQ(w.frameBytes, 10u * 20u * 16u);
+    EXPECT_EQ(w.samplesPerRay, 128.0);
+    EXPECT_EQ(w.shadowSamplesPerStep, 2.0 * 32.0);
+    EXPECT_EQ(w.samples, 10.0 * 20.0 * 2.0 * 128.0 * (1.0 + 64.0));
+    const double diagonal = 2.0 * std::sqrt(3.0);
+    job.march.stepSize = 0.01f;
+    job.march.shadowStepSize = 0.1f;
+    w = estimateWork(scene.density, job);
+    EXPECT_EQ(w.samplesPerRay, std::ceil(diagonal / 0.01f));
+    EXPECT_EQ(w.shadowSamplesPerStep, 2.0 * std::ceil(diagonal / 0.1f));
+    // Tracking: the box's largest optical depth (sigma_t 5 x density 2 x the diagonal).
+    job.march.estimator = Estimator::Ratio;
+    w = estimateWork(scene.density, job);
+    EXPECT_EQ(w.samplesPerRay, std::ceil(10.0 * diagonal) + 1.0);
+    job.march.estimator = Estimator::Adaptive;
+    job.march.stepDepth = 0.5f;
+    EXPECT_EQ(estimateWork(scene.density, job).samplesPerRay, std::ceil(20.0 * diagonal) + 1.0);
+    job.march.shadowSteps = 0, job.march.shadowStepSize = 0.0f;
+    EXPECT_EQ(estimateWork(scene.density, job).shadowSamplesPerStep, 0.0);
+
+    WorkEstimate large;
+    large.samples = 2 * kLargeSamples;
+    large.frameBytes = 2 * kLargeFrameBytes;
+    EXPECT_EQ(checkWork(large, job, false).size(), 2u);
+    WorkEstimate absurd = large;
+    absurd.samples = 2 * kMaxSamples;
+    EXPECT_THROW(checkWork(absurd, job, false), std::invalid_argument);
+    EXPECT_EQ(checkWork(absurd, job, true).size(), 2u);
+    absurd = large;
+    absurd.frameBytes = 2 * kMaxFrameBytes;
+    EXPECT_THROW(checkWork(absurd, job, false), std::invalid_argument);
+    EXPECT_EQ(checkWork(WorkEstimate{}, job, false).size(), 0u);
+}
+
+/// A frame the host cannot hold (forced past the work estimate's limit) fails naming the scene
+/// and the frame's size, not with "std::bad_alloc", and writes nothing. The process's address space is capped (ulimit -v,
 /// 3 GB) so that what fails does not depend on the machine's memory; a small frame renders
 /// under the same cap.
 TEST_F(Cli, FrameTooLargeForHostMemoryFailsNamingItsSize)
@@ -305,14 +420,18 @@ TEST_F(Cli, FrameTooLargeForHostMemoryFailsNamingItsSize)
     const fs::path exr = dir / "out.exr";
     const std::string cap = "ulimit -v 3000000; ";
     EXPECT_NE(run("render " + data("scenes/cloud.json") + " -o " + exr.string() +
-                      " --res 30000x20000 --backend cpu",
+                      " --res 30000x20000 --backend cpu --force",
                   cap),
               0);
     EXPECT_NE(err.find("cloud.json: out of host memory rendering 30000x20000 (its RGBA floats "
                        "alone take 8.9 GiB)"),
               std::string::npos)
         << err;
-    EXPECT_EQ(std::count(err.begin(), err.end(), '\n'), 1) << err;
+    EXPECT_EQ(std::count(err.begin(), err.end(), '\n'), 3) << err;  // and two warnings
+    EXPECT_NE(err.find("warning: " + data("scenes/cloud.json") +
+                       ": the 30000x20000 frame takes 8.9 GiB"),
+              std::string::npos)
+        << err;
     EXPECT_EQ(leftovers(), "");
     EXPECT_EQ(run("render " + data("scenes/cloud.json") + " -o " + exr.string() +
                       " --res 8x8 --backend cpu -q",

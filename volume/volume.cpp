@@ -40,10 +40,31 @@ constexpr double kMaxWorldExtent = 1e12;
     throw VolumeError(path + ": " + what);
 }
 
+/// A library's message about a corrupt file, fit for one line: its first line, bytes that are
+/// not printable ASCII (read from the file) as \xNN, at most 160 characters.
+std::string oneLine(const std::string& message)
+{
+    std::string out;
+    for (const char c : message.substr(0, message.find('\n'))) {
+        const auto u = static_cast<unsigned char>(c);
+        if (u >= 0x20 && u < 0x7f) {
+            out += c;
+        } else {
+            char hex[8];
+            std::snprintf(hex, sizeof hex, "\\x%02x", u);
+            out += hex;
+        }
+        if (out.size() >= 160) return out + "...";
+    }
+    return out;
+}
+
 enum class FileKind { OpenVdb, NanoVdb };
 
 FileKind sniff(const std::string& path)
 {
+    std::error_code ec;
+    if (std::filesystem::is_directory(path, ec)) fail(path, "is a folder, not a grid file");
     std::ifstream in(path, std::ios::binary);
     if (!in) fail(path, std::string("cannot open the file: ") + std::strerror(errno));
     unsigned char magic[8] = {};
@@ -168,15 +189,20 @@ void parseInChild(const std::string& path, uint64_t fileSize)
                 throw std::runtime_error("truncated or corrupt VDB file (read past its end)");
             } catch (const std::bad_alloc&) {
                 throw std::runtime_error("corrupt VDB file (an impossible size was read)");
-            } catch (const std::runtime_error&) {
-                throw;
+            } catch (const std::length_error&) {
+                throw std::runtime_error("corrupt VDB file (an impossible size was read)");
             } catch (const std::exception& e) {
-                throw std::runtime_error(std::string("corrupt or unreadable VDB file: ") +
-                                         e.what());
+                const std::string what = e.what();
+                if (what.rfind("truncated or corrupt", 0) == 0) throw;
+                if (what.find("malloc") != std::string::npos ||
+                    what.find("alloc") != std::string::npos)
+                    throw std::runtime_error("corrupt VDB file (an impossible size was read)");
+                throw std::runtime_error("corrupt VDB file (" + oneLine(what) + ")");
             }
         },
         (2ull << 30) + fileSize * 64, unsigned(30 + fileSize / (8 << 20)));
     if (r.ok) return;
+    if (r.externalSignal) fail(path, "not read: " + r.error);
     if (r.error.rfind("the reader", 0) == 0) fail(path, "corrupt VDB file (" + r.error + ")");
     fail(path, r.error);
 }
@@ -345,8 +371,10 @@ std::shared_ptr<LoadedGrid> loadNanoVdb(const std::string& path, const LoadOptio
         throw;
     } catch (const std::bad_alloc&) {
         fail(path, "corrupt NanoVDB file (an impossible size was read)");
+    } catch (const std::length_error&) {
+        fail(path, "corrupt NanoVDB file (an impossible size was read)");
     } catch (const std::exception& e) {
-        fail(path, std::string("cannot read NanoVDB file: ") + e.what());
+        fail(path, "corrupt NanoVDB file (" + oneLine(e.what()) + ")");
     }
     const nanovdb::GridMetaData* meta = out->handle.gridMetaData();
     if (!meta) fail(path, "corrupt NanoVDB file (no grid)");
@@ -542,15 +570,25 @@ GridInfo bakeToVdb(const DensitySpec& density, double voxelSize, const std::stri
     if (density.hasGrid) fail(out, "bake takes a procedural density, not a grid");
     const Bounds b = dispatchField(density, [](const auto& f) { return f.bounds(); });
     openvdb::Coord lo, hi;
-    double count = 1.0;
+    double count = 1.0, lows[3], highs[3];
     for (int i = 0; i < 3; ++i) {
-        lo[i] = int(std::floor(b.lo[i] / voxelSize)) - 1;
-        hi[i] = int(std::ceil(b.hi[i] / voxelSize)) + 1;
-        count *= double(hi[i] - lo[i] + 1);
+        lows[i] = std::floor(b.lo[i] / voxelSize) - 1.0;
+        highs[i] = std::ceil(b.hi[i] / voxelSize) + 1.0;
+        count *= highs[i] - lows[i] + 1.0;
     }
-    if (count > double(1u << 30))
-        fail(out, "the field's bounds hold " + std::to_string(uint64_t(count)) +
-                      " voxels at this voxel size (at most 2^30)");
+    if (!(count <= double(1u << 30))) {
+        char what[160];
+        std::snprintf(what, sizeof what,
+                      "the field's bounds hold %.3g voxels at voxel size %g (at most 2^30)", count,
+                      voxelSize);
+        fail(out, what);
+    }
+    for (int i = 0; i < 3; ++i) {
+        if (!(std::fabs(lows[i]) < 1e9 && std::fabs(highs[i]) < 1e9))
+            fail(out, "the field lies too far from the origin for voxel size " +
+                          std::to_string(voxelSize) + " (index coordinates past 1e9)");
+        lo[i] = int(lows[i]), hi[i] = int(highs[i]);
+    }
     initOpenVdb();
     const openvdb::CoordBBox bbox(lo, hi);
     openvdb::tools::Dense<float, openvdb::tools::LayoutXYZ> dense(bbox, 0.0f);
