@@ -82,7 +82,10 @@ int main(int argc, char** argv)
         }
     }
     std::vector<Row> rows;
-    for (auto& [name, mesh] : meshes) {
+    for (auto& named : meshes) {
+        // Not a structured binding: C++17 lambdas (clang's) cannot capture one.
+        const std::string& name = named.first;
+        const TriangleMesh& mesh = named.second;
         Row row;
         row.mesh = name;
         row.triangles = mesh.triangleCount();

@@ -20,6 +20,18 @@
 #include <string>
 #include <vector>
 
+// Whether AddressSanitizer is on (gcc says so with a macro, clang with __has_feature).
+#if defined(__SANITIZE_ADDRESS__)
+#define VDBM_ASAN 1
+#elif defined(__has_feature)
+#if __has_feature(address_sanitizer)
+#define VDBM_ASAN 1
+#endif
+#endif
+#ifndef VDBM_ASAN
+#define VDBM_ASAN 0
+#endif
+
 namespace vdbm {
 namespace {
 
@@ -417,6 +429,10 @@ TEST(WorkEstimate, CountsEveryStepsShadowRaysByTheEstimatorsRule)
 /// under the same cap.
 TEST_F(Cli, FrameTooLargeForHostMemoryFailsNamingItsSize)
 {
+#if VDBM_ASAN
+    GTEST_SKIP() << "AddressSanitizer reserves terabytes of address space: ulimit -v cannot cap "
+                    "a process under it";
+#endif
     const fs::path exr = dir / "out.exr";
     const std::string cap = "ulimit -v 3000000; ";
     EXPECT_NE(run("render " + data("scenes/cloud.json") + " -o " + exr.string() +

@@ -14,6 +14,7 @@
 
 #include <cmath>
 #include <filesystem>
+#include <cstring>
 #include <fstream>
 #include <random>
 #include <type_traits>
@@ -662,6 +663,27 @@ TEST_F(Volume, TruncatedAndCorruptedFiles)
     EXPECT_NE(errorOf(path("flip.nvdb")).find("is corrupt (NanoVDB validation or checksum failed)"),
               std::string::npos)
         << errorOf(path("flip.nvdb"));
+    // Sizes in the segment header that the file cannot hold are refused before NanoVDB's reader
+    // allocates them (the fuzzer's find: a flipped byte asked for 160 GB): the grid's size in
+    // memory (the MetaData's first word, after the 16-byte Header), its size on disk, its name's.
+    const auto patched = [&](size_t at, const void* value, size_t n) {
+        std::string b = nano;
+        b[nano.size() / 2] = char(~b[nano.size() / 2]);  // undo the flip above
+        std::memcpy(&b[at], value, n);
+        std::ofstream(path("size.nvdb"), std::ios::binary) << b;
+        return errorOf(path("size.nvdb"));
+    };
+    const uint64_t huge = uint64_t(160) << 30;
+    const uint32_t longName = 1u << 30;
+    EXPECT_NE(patched(16, &huge, 8).find("size.nvdb: corrupt NanoVDB file (grid 0 claims "),
+              std::string::npos);
+    EXPECT_NE(patched(24, &huge, 8).find("size.nvdb: corrupt NanoVDB file (grid 0 claims "),
+              std::string::npos);
+    EXPECT_NE(patched(16 + 136, &longName, 4)
+                  .find("size.nvdb: corrupt NanoVDB file (a grid's name runs past the end"),
+              std::string::npos)
+        << patched(16 + 136, &longName, 4);
+    EXPECT_EQ(patched(16, &nano[16], 8), "(no error)");  // the file as written reads
 }
 
 TEST_F(Volume, WrongGridTypesAndNames)

@@ -344,8 +344,54 @@ std::shared_ptr<LoadedGrid> loadOpenVdb(const std::string& path, const LoadOptio
     return out;
 }
 
+/// NanoVDB's reader allocates the sizes a file states before it reads a byte of the grid (a
+/// flipped byte asked for 160 GB). Its segment headers are checked first against the file's
+/// size: the grids' names, their stored bytes and, uncompressed, their sizes must fit.
+void checkNanoVdbLayout(const std::string& path)
+{
+    std::ifstream in(path, std::ios::binary);
+    std::error_code ec;
+    const uint64_t size = std::filesystem::file_size(path, ec);
+    if (!in || ec) fail(path, "cannot open the file");
+    const auto corrupt = [&](const std::string& what) { fail(path, "corrupt NanoVDB file (" + what + ")"); };
+    uint64_t at = 0;
+    while (at < size) {
+        nanovdb::io::Header header;
+        if (size - at < sizeof header || !in.read(reinterpret_cast<char*>(&header), sizeof header)) {
+            if (at == 0) fail(path, "the file holds no grids (truncated, or only a header)");
+            corrupt("a segment header is cut short");
+        }
+        at += sizeof header;
+        if (header.magic != NANOVDB_MAGIC_NUMBER) corrupt("a segment does not start with NanoVDB's magic number");
+        if (header.gridCount == 0) corrupt("a segment holds no grids");
+        const bool stored = header.codec == nanovdb::io::Codec::NONE;
+        uint64_t data = 0;
+        for (uint16_t i = 0; i < header.gridCount; ++i) {
+            nanovdb::io::MetaData meta;
+            if (size - at < sizeof meta || !in.read(reinterpret_cast<char*>(&meta), sizeof meta))
+                corrupt("a grid's description is cut short");
+            at += sizeof meta;
+            if (meta.nameSize > size - at) corrupt("a grid's name runs past the end of the file");
+            in.seekg(std::streamoff(meta.nameSize), std::ios::cur);
+            at += meta.nameSize;
+            // A stored grid takes its size on disk; a compressed one at least 1/1024 of it.
+            const bool fits = stored ? meta.gridSize <= meta.fileSize
+                                     : meta.gridSize / 1024 <= meta.fileSize;
+            if (!fits || meta.fileSize > size)
+                corrupt("grid " + std::to_string(i) + " claims " + std::to_string(meta.gridSize) +
+                        " bytes, " + std::to_string(meta.fileSize) + " on disk, in a file of " +
+                        std::to_string(size));
+            data += meta.fileSize;
+        }
+        if (data > size - at) corrupt("its grids run past the end of the file");
+        at += data;
+        in.seekg(std::streamoff(data), std::ios::cur);
+    }
+}
+
 std::shared_ptr<LoadedGrid> loadNanoVdb(const std::string& path, const LoadOptions& options)
 {
+    checkNanoVdbLayout(path);
     auto out = std::make_shared<LoadedGrid>();
     auto start = std::chrono::steady_clock::now();
     try {
@@ -482,6 +528,7 @@ std::vector<GridInfo> describeFile(const std::string& path)
 {
     std::vector<GridInfo> out;
     if (sniff(path) == FileKind::NanoVdb) {
+        checkNanoVdbLayout(path);
         std::vector<nanovdb::io::GridMetaData> meta;
         try {
             meta = nanovdb::io::readGridMetaData(path);
