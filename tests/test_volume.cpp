@@ -683,7 +683,31 @@ TEST_F(Volume, TruncatedAndCorruptedFiles)
                   .find("size.nvdb: corrupt NanoVDB file (a grid's name runs past the end"),
               std::string::npos)
         << patched(16 + 136, &longName, 4);
+    // The fuzzer's second find: a name without its terminating zero, which NanoVDB's reader
+    // takes as a C string and reads past (the grid is named "density", 8 bytes with its zero).
+    const char notZero = 'x';
+    EXPECT_NE(patched(16 + 176 + 7, &notZero, 1)
+                  .find("size.nvdb: corrupt NanoVDB file (a grid's name does not end where"),
+              std::string::npos)
+        << patched(16 + 176 + 7, &notZero, 1);
     EXPECT_EQ(patched(16, &nano[16], 8), "(no error)");  // the file as written reads
+    // A flipped version byte: NanoVDB's three lines advising to recompile become one saying
+    // what they mean. A flipped byte of the grid's name is printed escaped, not raw.
+    const char otherVersion = char(~nano[11]);
+    EXPECT_NE(patched(11, &otherVersion, 1)
+                  .find("size.nvdb: a NanoVDB file format version this build does not read"),
+              std::string::npos)
+        << patched(11, &otherVersion, 1);
+    const char badName = char(0xff);
+    patched(16 + 176, &badName, 1);
+    try {
+        describeFile(path("size.nvdb"));
+        ADD_FAILURE() << "a grid name that no grid has was described";
+    } catch (const VolumeError& e) {
+        const std::string what = e.what();
+        EXPECT_NE(what.find("'\\xffensity'"), std::string::npos) << what;
+        EXPECT_EQ(what.find('\xff'), std::string::npos) << what;
+    }
 }
 
 TEST_F(Volume, WrongGridTypesAndNames)

@@ -34,29 +34,65 @@ namespace {
 
 constexpr double kMaxIndexExtent = double(1 << 24);  // voxels per axis
 constexpr double kMaxWorldExtent = 1e12;
+constexpr uint32_t kMaxNameBytes = 1u << 20;  // a grid's name in a NanoVDB file
+
+/// `text` fit for one line of a terminal: line breaks and tabs as spaces, runs of them as one;
+/// other control bytes and bytes that are not UTF-8 (names and messages read from a corrupt
+/// file) as \xNN.
+std::string printable(const std::string& text)
+{
+    std::string out;
+    const auto escape = [&](unsigned char u) {
+        char hex[8];
+        std::snprintf(hex, sizeof hex, "\\x%02x", u);
+        out += hex;
+    };
+    for (size_t i = 0; i < text.size(); ++i) {
+        const auto u = static_cast<unsigned char>(text[i]);
+        if (u == '\n' || u == '\t' || u == '\r') {
+            if (!out.empty() && out.back() != ' ') out += ' ';
+        } else if (u < 0x20 || u == 0x7f) {
+            escape(u);
+        } else if (u < 0x80) {
+            out += char(u);
+        } else {
+            const size_t n = u >= 0xc2 && u <= 0xdf ? 2 : u >= 0xe0 && u <= 0xef ? 3
+                             : u >= 0xf0 && u <= 0xf4                     ? 4
+                                                                          : 0;
+            bool valid = n > 0 && i + n <= text.size();
+            for (size_t k = 1; valid && k < n; ++k)
+                valid = (static_cast<unsigned char>(text[i + k]) & 0xc0) == 0x80;
+            if (valid) {
+                out.append(text, i, n);
+                i += n - 1;
+            } else {
+                escape(u);
+            }
+        }
+    }
+    return out;
+}
 
 [[noreturn]] void fail(const std::string& path, const std::string& what)
 {
-    throw VolumeError(path + ": " + what);
+    throw VolumeError(printable(path + ": " + what));
 }
 
-/// A library's message about a corrupt file, fit for one line: its first line, bytes that are
-/// not printable ASCII (read from the file) as \xNN, at most 160 characters.
+/// A library's message about a corrupt file, on one line and at most 200 characters.
 std::string oneLine(const std::string& message)
 {
-    std::string out;
-    for (const char c : message.substr(0, message.find('\n'))) {
-        const auto u = static_cast<unsigned char>(c);
-        if (u >= 0x20 && u < 0x7f) {
-            out += c;
-        } else {
-            char hex[8];
-            std::snprintf(hex, sizeof hex, "\\x%02x", u);
-            out += hex;
-        }
-        if (out.size() >= 160) return out + "...";
-    }
-    return out;
+    const std::string line = printable(message);
+    return line.size() <= 200 ? line : line.substr(0, 200) + "...";
+}
+
+/// NanoVDB's reader's exception, as a reason: its version check's three lines advising to
+/// recompile become what they mean for a user.
+std::string nanoVdbReason(const std::string& what)
+{
+    if (what.find("Incompatible file format") != std::string::npos)
+        return "a NanoVDB file format version this build does not read (corrupt, or written by "
+               "another NanoVDB version)";
+    return "corrupt NanoVDB file (" + oneLine(what) + ")";
 }
 
 enum class FileKind { OpenVdb, NanoVdb };
@@ -372,7 +408,12 @@ void checkNanoVdbLayout(const std::string& path)
                 corrupt("a grid's description is cut short");
             at += sizeof meta;
             if (meta.nameSize > size - at) corrupt("a grid's name runs past the end of the file");
-            in.seekg(std::streamoff(meta.nameSize), std::ios::cur);
+            // NanoVDB reads the name as a C string: it must end in its terminating zero.
+            if (meta.nameSize == 0 || meta.nameSize > kMaxNameBytes)
+                corrupt("a grid's name of " + std::to_string(meta.nameSize) + " bytes");
+            std::string name(meta.nameSize, '\0');
+            if (!in.read(name.data(), std::streamsize(name.size())) || name.back() != '\0')
+                corrupt("a grid's name does not end where its size says");
             at += meta.nameSize;
             // A stored grid takes its size on disk; a compressed one at least 1/1024 of it.
             const bool fits = stored ? meta.gridSize <= meta.fileSize
@@ -420,7 +461,7 @@ std::shared_ptr<LoadedGrid> loadNanoVdb(const std::string& path, const LoadOptio
     } catch (const std::length_error&) {
         fail(path, "corrupt NanoVDB file (an impossible size was read)");
     } catch (const std::exception& e) {
-        fail(path, "corrupt NanoVDB file (" + oneLine(e.what()) + ")");
+        fail(path, nanoVdbReason(e.what()));
     }
     const nanovdb::GridMetaData* meta = out->handle.gridMetaData();
     if (!meta) fail(path, "corrupt NanoVDB file (no grid)");
@@ -533,7 +574,7 @@ std::vector<GridInfo> describeFile(const std::string& path)
         try {
             meta = nanovdb::io::readGridMetaData(path);
         } catch (const std::exception& e) {
-            fail(path, std::string("cannot read NanoVDB file: ") + e.what());
+            fail(path, nanoVdbReason(e.what()));
         }
         if (meta.empty()) fail(path, "the file holds no grids (truncated, or only a header)");
         for (const auto& m : meta) {
