@@ -690,6 +690,12 @@ TEST_F(Volume, TruncatedAndCorruptedFiles)
                   .find("size.nvdb: corrupt NanoVDB file (a grid's name does not end where"),
               std::string::npos)
         << patched(16 + 176 + 7, &notZero, 1);
+    // The third: a grid type past NanoVDB's table (nanovdb::toStr reads past it).
+    const uint32_t unknownType = 3276800;
+    EXPECT_NE(patched(16 + 32, &unknownType, 4)
+                  .find("size.nvdb: no float grid (grids: density (unknown type 3276800))"),
+              std::string::npos)
+        << patched(16 + 32, &unknownType, 4);
     EXPECT_EQ(patched(16, &nano[16], 8), "(no error)");  // the file as written reads
     // A flipped version byte: NanoVDB's three lines advising to recompile become one saying
     // what they mean. A flipped byte of the grid's name is printed escaped, not raw.

@@ -85,6 +85,19 @@ std::string oneLine(const std::string& message)
     return line.size() <= 200 ? line : line.substr(0, 200) + "...";
 }
 
+/// NanoVDB's names of a grid's type and class, for values a corrupt file may hold too
+/// (nanovdb::toStr indexes its table with whatever the file says).
+std::string typeName(nanovdb::GridType t)
+{
+    if (uint32_t(t) < uint32_t(nanovdb::GridType::End)) return nanovdb::toStr(t);
+    return "unknown type " + std::to_string(uint32_t(t));
+}
+std::string className(nanovdb::GridClass c)
+{
+    if (uint32_t(c) < uint32_t(nanovdb::GridClass::End)) return nanovdb::toStr(c);
+    return "unknown class " + std::to_string(uint32_t(c));
+}
+
 /// NanoVDB's reader's exception, as a reason: its version check's three lines advising to
 /// recompile become what they mean for a user.
 std::string nanoVdbReason(const std::string& what)
@@ -444,7 +457,7 @@ std::shared_ptr<LoadedGrid> loadNanoVdb(const std::string& path, const LoadOptio
             std::string list;
             for (size_t i = 0; i < meta.size(); ++i) {
                 list += (list.empty() ? "" : ", ") + meta[i].gridName + " (" +
-                        nanovdb::toStr(meta[i].gridType) + ")";
+                        typeName(meta[i].gridType) + ")";
                 if (index < 0 && meta[i].gridType == nanovdb::GridType::Float) index = int64_t(i);
             }
             if (index < 0) fail(path, "no float grid (grids: " + list + ")");
@@ -468,7 +481,7 @@ std::shared_ptr<LoadedGrid> loadNanoVdb(const std::string& path, const LoadOptio
     nanovdb::FloatGrid* grid = out->handle.grid<float>();
     if (!grid)
         fail(path, std::string("grid '") + meta->shortGridName() + "' holds " +
-                       nanovdb::toStr(meta->gridType()) + " values; expected a float grid");
+                       typeName(meta->gridType()) + " values; expected a float grid");
     const std::string name = grid->gridName();
     out->phases.read = secondsSince(start);
     start = std::chrono::steady_clock::now();
@@ -518,7 +531,7 @@ std::shared_ptr<LoadedGrid> loadNanoVdb(const std::string& path, const LoadOptio
     GridInfo& info = out->info;
     info.name = name;
     info.type = "float";
-    info.gridClass = nanovdb::toStr(grid->gridClass());
+    info.gridClass = className(grid->gridClass());
     info.isFloat = true;
     const nanovdb::Vec3R vs = grid->voxelSize();
     for (int i = 0; i < 3; ++i) info.voxelSize[i] = vs[i];
@@ -587,8 +600,8 @@ std::vector<GridInfo> describeFile(const std::string& path)
             }
             GridInfo info;
             info.name = m.gridName;
-            info.type = nanovdb::toStr(m.gridType);
-            info.gridClass = nanovdb::toStr(m.gridClass);
+            info.type = typeName(m.gridType);
+            info.gridClass = className(m.gridClass);
             info.activeVoxels = m.voxelCount;
             for (int i = 0; i < 3; ++i) {
                 info.indexMin[i] = m.indexBBox.min()[i];
