@@ -86,11 +86,11 @@ IsolatedResult runIsolated(const std::function<std::string()>& work, uint64_t ex
         const int sig = WTERMSIG(status);
         const bool fault = sig == SIGSEGV || sig == SIGBUS || sig == SIGFPE || sig == SIGILL ||
                            sig == SIGABRT;
-        result.error = std::string("the reader ") +
-                       (sig == SIGALRM ? "timed out"
-                        : fault        ? "crashed"
-                                       : "was killed from outside") +
-                       " (signal " + std::to_string(sig) + ", " + ::strsignal(sig) + ")";
+        result.error = sig == SIGALRM
+                           ? "the reader did not finish in " + std::to_string(seconds) + " s"
+                           : std::string("the reader ") +
+                                 (fault ? "crashed" : "was killed from outside") + " (signal " +
+                                 std::to_string(sig) + ", " + ::strsignal(sig) + ")";
         result.externalSignal = sig != SIGALRM && !fault;
         return result;
     }

@@ -17,8 +17,8 @@ struct IsolatedResult {
 
 /// Runs `work` in a forked child with `extraBytes` of address space on top of what the process
 /// already maps (a CUDA context reserves many GiB before any file is read) and `seconds` of
-/// time; returns its string, the message of an exception it threw, or "the reader crashed /
-/// timed out / was killed from outside (signal N, NAME)". `work` must do only serial work: forking a
+/// time; returns its string, the message of an exception it threw, or "the reader did not
+/// finish in N s / crashed / was killed from outside (signal N, NAME)". `work` must do only serial work: forking a
 /// threaded process leaves only this thread in the child. The child's stderr goes to /dev/null.
 IsolatedResult runIsolated(const std::function<std::string()>& work, uint64_t extraBytes,
                            unsigned seconds);

@@ -111,13 +111,17 @@ TriangleMesh loadMesh(const std::string& path, const Affine& toWorld, size_t* dr
         if (end <= 0) throw MeshError(path + ": the file is empty");
         size = uint64_t(end);
     }
-    // assimp asserts (aborts) or allocates without bound on some malformed files.
+    // assimp asserts (aborts), allocates without bound or loops for good on some malformed
+    // files (a 510-byte PLY): 10 s and a second per MiB are far more than a valid file takes.
     const IsolatedResult r = runIsolated([&] { return readWithAssimp(path); },
-                                         (2ull << 30) + 64 * size, unsigned(30 + size / (4 << 20)));
+                                         (2ull << 30) + 64 * size, unsigned(10 + size / (1 << 20)));
     if (!r.ok) {
         const bool impossible = r.error.find("bad_alloc") != std::string::npos;
         throw MeshError(path + ": " +
-                        (impossible ? "corrupt mesh file (an impossible size was read)" : r.error));
+                        (impossible          ? "corrupt mesh file (an impossible size was read)"
+                         : r.externalSignal  ? "not read: " + r.error
+                         : r.error.rfind("the reader", 0) == 0 ? "corrupt mesh file (" + r.error + ")"
+                                                                : r.error));
     }
     uint64_t counts[2];
     if (r.data.size() < sizeof counts) throw MeshError(path + ": the reader's answer is short");

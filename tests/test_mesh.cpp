@@ -6,6 +6,8 @@
 
 #include <gtest/gtest.h>
 
+#include <unistd.h>
+
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -262,6 +264,47 @@ TEST(Mesh, BadMeshesGiveClearErrors)
     m.indices.insert(m.indices.end(), {0u, 1u, 1u});
     EXPECT_EQ(cleanMesh(m, "cube", &dropped).triangleCount(), 12u);
     EXPECT_EQ(dropped, 1u);
+}
+
+/// Binary PLYs cut short (one crashed Debian's assimp): refused naming the file, or read whole
+/// enough to be a mesh; the isolated reader keeps a crash out of this process.
+TEST(Mesh, TruncatedBinaryPlysAreContained)
+{
+    const std::string src = "/usr/share/assimp/models/PLY/cube_binary.ply";
+    if (!std::filesystem::exists(src)) GTEST_SKIP() << "assimp-testmodels is not installed";
+    std::ifstream in(src, std::ios::binary);
+    const std::string bytes((std::istreambuf_iterator<char>(in)), {});
+    const auto path = std::filesystem::temp_directory_path() /
+                      ("vdbmarch-cut-" + std::to_string(::getpid()) + ".ply");
+    for (size_t cut : {bytes.size() / 4, bytes.size() / 2, bytes.size() - 3}) {
+        std::ofstream(path, std::ios::binary) << bytes.substr(0, cut);
+        try {
+            EXPECT_GT(loadMesh(path.string()).triangleCount(), 0u) << cut;
+        } catch (const MeshError& e) {
+            EXPECT_EQ(std::string(e.what()).rfind(path.string() + ": ", 0), 0u) << e.what();
+        }
+    }
+    std::filesystem::remove(path);
+}
+
+/// A 180-byte ASCII PLY the fuzzer made, on which Debian's assimp loops for good: the isolated
+/// reader stops it after its 10 s, and the file is refused as corrupt.
+TEST(Mesh, APlyThatHangsAssimpIsRefusedInTime)
+{
+    const auto path = std::filesystem::temp_directory_path() /
+                      ("vdbmarch-hang-" + std::to_string(::getpid()) + ".ply");
+    std::ofstream(path, std::ios::binary)
+        << "ply\nformat ascii 1.0   \xa0      \nelement vertex 8          \nproperty float32 x  "
+           "       \nproperty float32 y         \nproperty float32 z         \nelement face 6  "
+           "\x9d   2 6 7 3\n4 3 7 4 0\n";
+    try {
+        loadMesh(path.string());
+        ADD_FAILURE() << "the file was read";
+    } catch (const MeshError& e) {
+        EXPECT_EQ(std::string(e.what()),
+                  path.string() + ": corrupt mesh file (the reader did not finish in 10 s)");
+    }
+    std::filesystem::remove(path);
 }
 
 // A homogeneous medium bounded by a closed mesh: the integrator's transmittance equals

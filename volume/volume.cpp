@@ -249,7 +249,7 @@ void parseInChild(const std::string& path, uint64_t fileSize)
                 throw std::runtime_error("corrupt VDB file (" + oneLine(what) + ")");
             }
         },
-        (2ull << 30) + fileSize * 64, unsigned(30 + fileSize / (8 << 20)));
+        (2ull << 30) + fileSize * 64, unsigned(10 + fileSize / (8 << 20)));
     if (r.ok) return;
     if (r.externalSignal) fail(path, "not read: " + r.error);
     if (r.error.rfind("the reader", 0) == 0) fail(path, "corrupt VDB file (" + r.error + ")");
