@@ -47,6 +47,10 @@ IsolatedResult runIsolated(const std::function<std::string()>& work, uint64_t ex
             limit, limit
         };
         ::setrlimit(RLIMIT_AS, &as);
+        // The child dies of its faults and of its timer as the defaults have it, whatever
+        // handlers the parent installed (a fuzzer's SIGALRM handler ignored the timer).
+        for (int sig : {SIGALRM, SIGSEGV, SIGBUS, SIGFPE, SIGILL, SIGABRT, SIGINT, SIGTERM, SIGHUP})
+            ::signal(sig, SIG_DFL);
         ::alarm(seconds);
         std::string msg;
         try {
