@@ -696,6 +696,11 @@ TEST_F(Volume, TruncatedAndCorruptedFiles)
                   .find("size.nvdb: no float grid (grids: density (unknown type 3276800))"),
               std::string::npos)
         << patched(16 + 32, &unknownType, 4);
+    // The fourth: a grid smaller than NanoVDB's grid header, which it reads past.
+    const uint64_t tiny = 32;
+    EXPECT_NE(patched(16, &tiny, 8).find("size.nvdb: corrupt NanoVDB file (grid 0 claims 32 "),
+              std::string::npos)
+        << patched(16, &tiny, 8);
     EXPECT_EQ(patched(16, &nano[16], 8), "(no error)");  // the file as written reads
     // A flipped version byte: NanoVDB's three lines advising to recompile become one saying
     // what they mean. A flipped byte of the grid's name is printed escaped, not raw.

@@ -428,9 +428,11 @@ void checkNanoVdbLayout(const std::string& path)
             if (!in.read(name.data(), std::streamsize(name.size())) || name.back() != '\0')
                 corrupt("a grid's name does not end where its size says");
             at += meta.nameSize;
-            // A stored grid takes its size on disk; a compressed one at least 1/1024 of it.
-            const bool fits = stored ? meta.gridSize <= meta.fileSize
-                                     : meta.gridSize / 1024 <= meta.fileSize;
+            // A stored grid takes its size on disk; a compressed one at least 1/1024 of it. Any
+            // grid holds at least its header and its tree's (NanoVDB reads them unchecked).
+            const bool fits =
+                meta.gridSize >= sizeof(nanovdb::GridData) + sizeof(nanovdb::TreeData<>) &&
+                (stored ? meta.gridSize <= meta.fileSize : meta.gridSize / 1024 <= meta.fileSize);
             if (!fits || meta.fileSize > size)
                 corrupt("grid " + std::to_string(i) + " claims " + std::to_string(meta.gridSize) +
                         " bytes, " + std::to_string(meta.fileSize) + " on disk, in a file of " +
