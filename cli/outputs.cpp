@@ -71,6 +71,15 @@ void unregisterTemporary(int slot)
     if (slot >= 0) gInUse[slot].store(false);
 }
 
+/// Temporary name beside `path` with the same extension: `.NAME.tmpPID.EXT`.
+std::string temporaryPathFor(const std::string& path)
+{
+    const fs::path p(path);
+    const fs::path tmp = p.parent_path() / ("." + p.stem().string() + ".tmp" +
+                                            std::to_string(::getpid()) + p.extension().string());
+    return tmp.string();
+}
+
 /// Removes the temporaries of `path` that earlier runs, killed before they could clean up,
 /// left: `.NAME.tmpPID.EXT` where no process PID exists.
 void removeStaleTemporaries(const fs::path& path)
@@ -97,14 +106,6 @@ void removeStaleTemporaries(const fs::path& path)
 }
 
 }  // namespace
-
-std::string temporaryPathFor(const std::string& path)
-{
-    const fs::path p(path);
-    const fs::path tmp = p.parent_path() / ("." + p.stem().string() + ".tmp" +
-                                            std::to_string(::getpid()) + p.extension().string());
-    return tmp.string();
-}
 
 OutputFiles::~OutputFiles()
 {

@@ -48,7 +48,4 @@ private:
     void discard(File& file);
 };
 
-/// Temporary name beside `path` with the same extension: `.NAME.tmpPID.EXT`.
-std::string temporaryPathFor(const std::string& path);
-
 }  // namespace vdbm

@@ -446,7 +446,8 @@ Scene parseScene(const std::string& text, const std::string& name, const SceneOp
         // column of a syntax error, or the number that overflows a double.
         std::string what = e.what();
         const auto tag = what.find("] ");
-        if (what.rfind("[json.exception.", 0) == 0 && tag != std::string::npos) what.erase(0, tag + 2);
+        if (what.rfind("[json.exception.", 0) == 0 && tag != std::string::npos)
+            what.erase(0, tag + 2);
         throw SceneError(name + ": not valid JSON: " + what);
     }
     const Reader r(root, "", name);

@@ -95,11 +95,13 @@ IsolatedResult runIsolated(const std::function<std::string()>& work, uint64_t ex
                            : std::string("the reader ") +
                                  (fault ? "crashed" : "was killed from outside") + " (signal " +
                                  std::to_string(sig) + ", " + ::strsignal(sig) + ")";
-        result.externalSignal = sig != SIGALRM && !fault;
+        result.death = sig == SIGALRM || fault ? IsolatedResult::Death::OfTheFile
+                                               : IsolatedResult::Death::FromOutside;
         return result;
     }
     if (data.empty()) {
         result.error = "the reader stopped without an answer";
+        result.death = IsolatedResult::Death::OfTheFile;
         return result;
     }
     result.ok = data[0] == 'D';

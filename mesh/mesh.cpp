@@ -118,10 +118,8 @@ TriangleMesh loadMesh(const std::string& path, const Affine& toWorld, size_t* dr
     if (!r.ok) {
         const bool impossible = r.error.find("bad_alloc") != std::string::npos;
         throw MeshError(path + ": " +
-                        (impossible          ? "corrupt mesh file (an impossible size was read)"
-                         : r.externalSignal  ? "not read: " + r.error
-                         : r.error.rfind("the reader", 0) == 0 ? "corrupt mesh file (" + r.error + ")"
-                                                                : r.error));
+                        (impossible ? "corrupt mesh file (an impossible size was read)"
+                                    : r.reason("mesh")));
     }
     uint64_t counts[2];
     if (r.data.size() < sizeof counts) throw MeshError(path + ": the reader's answer is short");

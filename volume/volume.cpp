@@ -243,17 +243,13 @@ void parseInChild(const std::string& path, uint64_t fileSize)
             } catch (const std::exception& e) {
                 const std::string what = e.what();
                 if (what.rfind("truncated or corrupt", 0) == 0) throw;
-                if (what.find("malloc") != std::string::npos ||
-                    what.find("alloc") != std::string::npos)
+                if (what.find("alloc") != std::string::npos)  // malloc, bad_alloc, Pool alloc
                     throw std::runtime_error("corrupt VDB file (an impossible size was read)");
                 throw std::runtime_error("corrupt VDB file (" + oneLine(what) + ")");
             }
         },
         (2ull << 30) + fileSize * 64, unsigned(10 + fileSize / (8 << 20)));
-    if (r.ok) return;
-    if (r.externalSignal) fail(path, "not read: " + r.error);
-    if (r.error.rfind("the reader", 0) == 0) fail(path, "corrupt VDB file (" + r.error + ")");
-    fail(path, r.error);
+    if (!r.ok) fail(path, r.reason("VDB"));
 }
 
 /// Seconds since `start`.
@@ -402,16 +398,20 @@ void checkNanoVdbLayout(const std::string& path)
     std::error_code ec;
     const uint64_t size = std::filesystem::file_size(path, ec);
     if (!in || ec) fail(path, "cannot open the file");
-    const auto corrupt = [&](const std::string& what) { fail(path, "corrupt NanoVDB file (" + what + ")"); };
+    const auto corrupt = [&](const std::string& what) {
+        fail(path, "corrupt NanoVDB file (" + what + ")");
+    };
     uint64_t at = 0;
     while (at < size) {
         nanovdb::io::Header header;
-        if (size - at < sizeof header || !in.read(reinterpret_cast<char*>(&header), sizeof header)) {
+        if (size - at < sizeof header ||
+            !in.read(reinterpret_cast<char*>(&header), sizeof header)) {
             if (at == 0) fail(path, "the file holds no grids (truncated, or only a header)");
             corrupt("a segment header is cut short");
         }
         at += sizeof header;
-        if (header.magic != NANOVDB_MAGIC_NUMBER) corrupt("a segment does not start with NanoVDB's magic number");
+        if (header.magic != NANOVDB_MAGIC_NUMBER)
+            corrupt("a segment does not start with NanoVDB's magic number");
         if (header.gridCount == 0) corrupt("a segment holds no grids");
         const bool stored = header.codec == nanovdb::io::Codec::NONE;
         uint64_t data = 0;
