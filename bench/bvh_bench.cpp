@@ -4,6 +4,7 @@
 //
 //   vdbmarch_bvh_bench OUTDIR [--mesh FILE]...
 #include "bench/bvh_gpu.h"
+#include "core/isolate.h"
 #include "mesh/mesh.h"
 
 #include <tbb/parallel_for.h>
@@ -58,6 +59,7 @@ struct Row {
 
 int main(int argc, char** argv)
 {
+    startIsolatedReaders();  // before TBB starts threads
     if (argc < 2) {
         std::fprintf(stderr, "usage: vdbmarch_bvh_bench OUTDIR [--mesh FILE]...\n");
         return 2;

@@ -15,6 +15,7 @@
 // without empty-space skipping (same images), on the GPU when there is one.
 
 #include "bench/bench_scene.h"
+#include "core/isolate.h"
 #include "march/render.h"
 #include "volume/volume.h"
 
@@ -289,6 +290,7 @@ int estimatorTable(const std::string& outDir, const DensitySpec& grid, const Den
 
 int main(int argc, char** argv)
 {
+    startIsolatedReaders();  // before TBB or CUDA start threads
     const char* usage =
         "usage: vdbmarch_bench OUTDIR [--quick] [--no-cpu] [--grid FILE] "
         "[--max-seconds S] [--gpu-row-seconds S] [--cpu-row-seconds S] "

@@ -6,6 +6,7 @@
 #include "cli/scene.h"
 #include "cli/sweep.h"
 #include "cli/work_estimate.h"
+#include "core/isolate.h"
 #include "march/attenuation_bench.h"
 
 #include <CLI/CLI.hpp>
@@ -540,6 +541,7 @@ void restartOnHugePages(char** argv)
 int main(int argc, char** argv)
 {
     restartOnHugePages(argv);
+    startIsolatedReaders();  // before TBB or CUDA start threads
     CLI::App app{"vdbmarch: volumetric ray marching of VDB grids and procedural media"};
     app.require_subcommand(0, 1);
     // Bad flags get one line, as every other error does.

@@ -2,6 +2,8 @@
 // written to a file of the process's own, named with the extension the reader dispatches on.
 #pragma once
 
+#include "core/isolate.h"
+
 #include <unistd.h>
 
 #include <cstdint>
@@ -24,3 +26,10 @@ inline std::string writeFuzzInput(const uint8_t* data, size_t size, const char* 
 }
 
 }  // namespace vdbm
+
+/// libFuzzer calls this before it starts threads: the time to fork the reader service.
+extern "C" int LLVMFuzzerInitialize(int*, char***)
+{
+    vdbm::startIsolatedReaders();
+    return 0;
+}

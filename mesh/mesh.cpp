@@ -94,6 +94,7 @@ std::string readWithAssimp(const std::string& path)
                raw.indices.size() * sizeof(uint32_t));
     return out;
 }
+[[maybe_unused]] const bool kMeshReaderKnown = registerIsolatedReader("assimp", readWithAssimp);
 
 }  // namespace
 
@@ -113,8 +114,8 @@ TriangleMesh loadMesh(const std::string& path, const Affine& toWorld, size_t* dr
     }
     // assimp asserts (aborts), allocates without bound or loops for good on some malformed
     // files (a 510-byte PLY): 10 s and a second per MiB are far more than a valid file takes.
-    const IsolatedResult r = runIsolated([&] { return readWithAssimp(path); },
-                                         (2ull << 30) + 64 * size, unsigned(10 + size / (1 << 20)));
+    const IsolatedResult r =
+        runIsolated("assimp", path, (2ull << 30) + 64 * size, unsigned(10 + size / (1 << 20)));
     if (!r.ok) {
         const bool impossible = r.error.find("bad_alloc") != std::string::npos;
         throw MeshError(path + ": " +

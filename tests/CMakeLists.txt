@@ -11,9 +11,11 @@ add_executable(vdbmarch_tests
   test_mesh.cpp
   test_extremes.cpp
   test_estimators.cpp
-  test_outputs.cpp)
+  test_outputs.cpp
+  test_isolate.cpp
+  main.cpp)
 find_package(OpenVDB REQUIRED)
-target_link_libraries(vdbmarch_tests PRIVATE vdbmarch_cli vdbmarch_volume vdbmarch_mesh OpenVDB::openvdb GTest::gtest_main)
+target_link_libraries(vdbmarch_tests PRIVATE vdbmarch_cli vdbmarch_volume vdbmarch_mesh OpenVDB::openvdb GTest::gtest)
 target_compile_definitions(vdbmarch_tests PRIVATE
   VDBMARCH_EXE="$<TARGET_FILE:vdbmarch>"
   VDBMARCH_DATA="${PROJECT_SOURCE_DIR}/data")
@@ -23,9 +25,9 @@ gtest_discover_tests(vdbmarch_tests DISCOVERY_TIMEOUT 60)
 # GPU tests: a separate binary (without the cli library, so it stays small enough to carry to the
 # GPU machine) that skips every test, saying why, where no CUDA device is present.
 if(VDBMARCH_CUDA)
-  add_executable(vdbmarch_gpu_tests test_gpu.cpp gpu_harness.cu)
+  add_executable(vdbmarch_gpu_tests test_gpu.cpp gpu_harness.cu main.cpp)
   target_compile_options(vdbmarch_gpu_tests PRIVATE $<$<COMPILE_LANGUAGE:CUDA>:--expt-relaxed-constexpr --fmad=false>)
-  target_link_libraries(vdbmarch_gpu_tests PRIVATE vdbmarch_march vdbmarch_volume vdbmarch_mesh GTest::gtest_main)
+  target_link_libraries(vdbmarch_gpu_tests PRIVATE vdbmarch_march vdbmarch_volume vdbmarch_mesh GTest::gtest)
   target_compile_definitions(vdbmarch_gpu_tests PRIVATE VDBMARCH_DATA="${PROJECT_SOURCE_DIR}/data")
   gtest_discover_tests(vdbmarch_gpu_tests DISCOVERY_TIMEOUT 60)
 endif()

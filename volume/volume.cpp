@@ -214,41 +214,46 @@ std::string gridList(const openvdb::GridPtrVec& grids)
     return s.empty() ? "none" : s;
 }
 
-/// Parses a VDB file in a child process (core/isolate.h). OpenVDB trusts the sizes and counts
-/// it reads, so a truncated or corrupted file can make it crash, hang or allocate without bound;
+/// Parses a VDB file, in the child of core/isolate.h. OpenVDB trusts the sizes and counts it
+/// reads, so a truncated or corrupted file can make it crash, hang or allocate without bound;
 /// the child checks that the file parses and was read to its end. Parsing is deterministic, so
 /// the parent then reads the same file by the same code path safely. (Sending the grids back
 /// re-serialized cost more than parsing twice: 0.2 s of copies for a 2 MB file.)
+std::string parseVdbFile(const std::string& path)
+{
+    initOpenVdb();  // the service was forked before this process registered the grid types
+    try {
+        const uint64_t fileSize = std::filesystem::file_size(path);
+        std::ifstream in(path, std::ios::binary);
+        in.exceptions(std::ios::failbit | std::ios::badbit);
+        openvdb::io::Stream stream(in, false);
+        openvdb::GridPtrVecPtr grids = stream.getGrids();
+        const auto pos = in.tellg();
+        if (pos < 0 || uint64_t(pos) != fileSize)
+            throw std::runtime_error("truncated or corrupt VDB file (read " +
+                                     std::to_string(int64_t(pos)) + " of " +
+                                     std::to_string(fileSize) + " bytes)");
+        return std::string();
+    } catch (const std::ios_base::failure&) {
+        throw std::runtime_error("truncated or corrupt VDB file (read past its end)");
+    } catch (const std::bad_alloc&) {
+        throw std::runtime_error("corrupt VDB file (an impossible size was read)");
+    } catch (const std::length_error&) {
+        throw std::runtime_error("corrupt VDB file (an impossible size was read)");
+    } catch (const std::exception& e) {
+        const std::string what = e.what();
+        if (what.rfind("truncated or corrupt", 0) == 0) throw;
+        if (what.find("alloc") != std::string::npos)  // malloc, bad_alloc, Pool alloc
+            throw std::runtime_error("corrupt VDB file (an impossible size was read)");
+        throw std::runtime_error("corrupt VDB file (" + oneLine(what) + ")");
+    }
+}
+[[maybe_unused]] const bool kVdbReaderKnown = registerIsolatedReader("vdb", parseVdbFile);
+
 void parseInChild(const std::string& path, uint64_t fileSize)
 {
-    const IsolatedResult r = runIsolated(
-        [&]() -> std::string {
-            try {
-                std::ifstream in(path, std::ios::binary);
-                in.exceptions(std::ios::failbit | std::ios::badbit);
-                openvdb::io::Stream stream(in, false);
-                openvdb::GridPtrVecPtr grids = stream.getGrids();
-                const auto pos = in.tellg();
-                if (pos < 0 || uint64_t(pos) != fileSize)
-                    throw std::runtime_error("truncated or corrupt VDB file (read " +
-                                             std::to_string(int64_t(pos)) + " of " +
-                                             std::to_string(fileSize) + " bytes)");
-                return std::string();
-            } catch (const std::ios_base::failure&) {
-                throw std::runtime_error("truncated or corrupt VDB file (read past its end)");
-            } catch (const std::bad_alloc&) {
-                throw std::runtime_error("corrupt VDB file (an impossible size was read)");
-            } catch (const std::length_error&) {
-                throw std::runtime_error("corrupt VDB file (an impossible size was read)");
-            } catch (const std::exception& e) {
-                const std::string what = e.what();
-                if (what.rfind("truncated or corrupt", 0) == 0) throw;
-                if (what.find("alloc") != std::string::npos)  // malloc, bad_alloc, Pool alloc
-                    throw std::runtime_error("corrupt VDB file (an impossible size was read)");
-                throw std::runtime_error("corrupt VDB file (" + oneLine(what) + ")");
-            }
-        },
-        (2ull << 30) + fileSize * 64, unsigned(10 + fileSize / (8 << 20)));
+    const IsolatedResult r = runIsolated("vdb", path, (2ull << 30) + fileSize * 64,
+                                         unsigned(10 + fileSize / (8 << 20)));
     if (!r.ok) fail(path, r.reason("VDB"));
 }
 
