@@ -4,6 +4,7 @@
 #include <sys/prctl.h>
 #include <sys/resource.h>
 #include <sys/socket.h>
+#include <sys/syscall.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -12,6 +13,8 @@
 #include <cstdio>
 #include <cstring>
 #include <exception>
+#include <filesystem>
+#include <fstream>
 #include <map>
 #include <mutex>
 #include <new>
@@ -143,6 +146,32 @@ void writeAll(int fd, const std::string& bytes)
     }
 }
 
+/// Waits (up to 200 ms) until every other thread of this process sleeps. Libraries start
+/// threads before main() (OpenVDB's logging starts four), and one still starting may hold an
+/// allocator lock that a fork would copy held: under AddressSanitizer one service in twenty
+/// forked so waited for good at its first allocation. A thread that sleeps holds no such lock.
+void waitForOtherThreadsToSleep()
+{
+    const pid_t self = pid_t(::syscall(SYS_gettid));
+    for (int tries = 0; tries < 200; ++tries) {
+        bool quiet = true;
+        std::error_code ec;
+        for (const auto& task : std::filesystem::directory_iterator("/proc/self/task", ec)) {
+            const std::string tid = task.path().filename().string();
+            if (tid == std::to_string(self)) continue;
+            std::ifstream stat(task.path() / "stat");
+            std::string line;
+            std::getline(stat, line);
+            // "tid (comm) S ...": the state follows the last ')'.
+            const size_t close = line.rfind(')');
+            if (close != std::string::npos && close + 2 < line.size() && line[close + 2] != 'S')
+                quiet = false;
+        }
+        if (quiet) return;
+        ::usleep(1000);
+    }
+}
+
 /// Starts the service; gMutex held.
 bool startLocked()
 {
@@ -152,6 +181,7 @@ bool startLocked()
     gSocket = -1;
     int fds[2];
     if (::socketpair(AF_UNIX, SOCK_SEQPACKET | SOCK_CLOEXEC, 0, fds) != 0) return false;
+    waitForOtherThreadsToSleep();
     std::fflush(nullptr);
     const pid_t pid = ::fork();
     if (pid < 0) {
