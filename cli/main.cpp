@@ -148,6 +148,10 @@ std::string statsJson(const RenderStats& stats, const Scene& scene, const RunTim
     j["step_size"] = job.march.stepSize;
     j["shadow_steps"] = job.march.shadowSteps;
     j["lights"] = job.lights.size();
+    // The terms the kernels were specialized with (dispatchInscatter, dispatchEmission).
+    j["terms"] = nlohmann::json::array();
+    if (!job.lights.empty()) j["terms"].push_back("in-scattering");
+    if (job.medium.emits()) j["terms"].push_back("emission");
     j["spp"] = job.march.spp;
     j["estimator"] = estimatorName(job.march.estimator);
     if (job.march.estimator == Estimator::Adaptive) j["step_depth"] = job.march.stepDepth;

@@ -1,5 +1,7 @@
 #include "cli/scene.h"
 
+#include "core/blackbody.h"
+
 #include <nlohmann/json.hpp>
 
 #include <cctype>
@@ -175,11 +177,27 @@ Light readLight(const Reader& r)
 
 Medium readMedium(const Reader& r)
 {
-    r.allow({"sigma_a", "sigma_s", "g"});
+    r.allow({"sigma_a", "sigma_s", "g", "emission"});
     Medium m;
     m.sigmaA = r.vec3("sigma_a", m.sigmaA, 0.0, 1e12, true);
     m.sigmaS = r.vec3("sigma_s", m.sigmaS, 0.0, 1e12, true);
     m.g = float(r.number("g", m.g, -0.999, 0.999));
+    if (r.has("emission") && r.raw("emission").is_object()) {
+        const Reader e = r.sub(r.raw("emission"), r.child("emission"));
+        e.allow({"color", "temperature", "intensity"});
+        if (e.has("color") && e.has("temperature"))
+            e.fail("give a color or a temperature, not both");
+        Vec3 color = e.vec3("color", Vec3(1.0f), 0.0, 1e12, true);
+        // A blackbody's luminance at 500 K is 2e-10 of its luminance at 1000 K: nothing shows.
+        if (e.has("temperature")) color = blackbodyColor(e.requiredNumber("temperature", 500, 1e5));
+        m.emission = color * float(e.number("intensity", 1.0, 0.0, 1e12));
+    } else {
+        m.emission = r.vec3("emission", m.emission, 0.0, 1e12, true);
+    }
+    if (maxComponent(m.emission) > 0.0f && !m.emits())
+        r.failAt(r.child("emission"),
+                 "an emitting medium needs absorption (sigma_a > 0 where it emits): absorbing "
+                 "media emit");
     return m;
 }
 

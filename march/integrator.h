@@ -5,6 +5,8 @@
 // length dt, samples at t0 + (i + u) dt (u = 0.5, or a hashed per-ray offset with jitter):
 //     L += T_i * (1 - exp(-sigma_t rho_i dt)) * albedo * sum_l phase_l * E_l * Tshadow_l(x_i)
 // where T_i is the transmittance from the camera to the start of step i. Alpha = 1 - T.
+// An emitting medium adds its absorbed share of each step (docs/design.md, "Emission"):
+//     L += T_i * (1 - exp(-sigma_t rho_i dt)) * (1 - albedo) * L_e(x_i)
 #pragma once
 
 #include "density/field.h"
@@ -290,6 +292,18 @@ struct InlineInscatter {
     }
 };
 
+/// What the medium emits, an Emission policy: L_e(x), the radiance of its absorbing part
+/// (sigma_a * density * L_e per unit length). NoEmission compiles no emission code in;
+/// UniformEmission is the medium's one colour (Medium::emission).
+struct NoEmission {
+    static constexpr bool kAny = false;
+    VDBM_HOSTDEV Vec3 operator()(const SceneView&, Vec3) const { return Vec3(0.0f); }
+};
+struct UniformEmission {
+    static constexpr bool kAny = true;
+    VDBM_HOSTDEV Vec3 operator()(const SceneView& s, Vec3) const { return s.medium.emission; }
+};
+
 /// A scene without lights: no shadow or in-scattering code is compiled in.
 struct NoInscatter {
     static constexpr bool kAny = false;
@@ -305,14 +319,16 @@ struct NoInscatter {
 /// Marches one primary ray with fixed steps per segment (march) or majorant-sized steps
 /// (adaptive). `key` seeds the jitter hash of this ray.
 template <Attenuation A, Estimator E = Estimator::March, class Density,
-          class Inscatter = InlineInscatter>
+          class Inscatter = InlineInscatter, class Emission = NoEmission>
 VDBM_HOSTDEV inline RaySample marchRay(const Density& density, const SceneView& s, const Ray& ray,
-                                       uint32_t key, const Inscatter& inscatter = Inscatter{})
+                                       uint32_t key, const Inscatter& inscatter = Inscatter{},
+                                       const Emission& emission = Emission{})
 {
     RaySample out;
     const float u = s.march.jitter ? hashToUnit(key) : 0.5f;
     const Vec3 sigmaT = s.medium.sigmaT();
     const Vec3 albedo = s.medium.albedo();
+    [[maybe_unused]] const Vec3 absorbed = Vec3(1.0f) - albedo;  // emission: sigma_a / sigma_t
     const bool grey = sigmaT.x == sigmaT.y && sigmaT.y == sigmaT.z;
     const bool cutoff = s.march.cutoff > 0.0f;
     const float logInverseCutoff = cutoff ? -logf(s.march.cutoff) : kInf;
@@ -350,22 +366,26 @@ VDBM_HOSTDEV inline RaySample marchRay(const Density& density, const SceneView& 
                 continue;
             }
             if (cutoff && transmittanceBelow(tr, s.march.cutoff, logInverseCutoff)) return false;
-            if (lit) {
+            if (lit || Emission::kAny) {
                 const Vec3 stepAlpha =
                     grey ? Vec3(-expm1f(-sigmaT.x * rho * dt))
                          : Vec3(-expm1f(-sigmaT.x * rho * dt), -expm1f(-sigmaT.y * rho * dt),
                                 -expm1f(-sigmaT.z * rho * dt));
-                const uint32_t stepKey = hashCombine(key, stepBase + uint32_t(i) + 1u);
                 // weight * T: the roulette's weight is exactly 1 until it plays.
                 const Vec3 weightT = tr.value() * roulette.weight;
-                if constexpr (Inscatter::kDealsSteps) {
-                    dealt.template addStep<A, E>(density, s, ray.at(ti), ray.dir, stepKey,
-                                                 weightT * stepAlpha * albedo, radiance,
-                                                 out.shadowSamples);
-                } else {
-                    const Vec3 light = inscatter.template operator()<A, E>(
-                        density, s, ray.at(ti), ray.dir, stepKey, out.shadowSamples);
-                    radiance += weightT * stepAlpha * albedo * light;
+                if constexpr (Emission::kAny)
+                    radiance += weightT * stepAlpha * absorbed * emission(s, ray.at(ti));
+                if (lit) {
+                    const uint32_t stepKey = hashCombine(key, stepBase + uint32_t(i) + 1u);
+                    if constexpr (Inscatter::kDealsSteps) {
+                        dealt.template addStep<A, E>(density, s, ray.at(ti), ray.dir, stepKey,
+                                                     weightT * stepAlpha * albedo, radiance,
+                                                     out.shadowSamples);
+                    } else {
+                        const Vec3 light = inscatter.template operator()<A, E>(
+                            density, s, ray.at(ti), ray.dir, stepKey, out.shadowSamples);
+                        radiance += weightT * stepAlpha * albedo * light;
+                    }
                 }
             }
             tr.add(rho);
@@ -394,9 +414,11 @@ VDBM_HOSTDEV inline RaySample marchRay(const Density& density, const SceneView& 
 
 /// One primary ray by ratio or delta tracking (tracking.h): radiance and transmittance with
 /// the expectations of the march's sums, without their step bias. `key` seeds its streams.
-template <Attenuation A, Estimator E, class Density, class Inscatter = InlineInscatter>
+template <Attenuation A, Estimator E, class Density, class Inscatter = InlineInscatter,
+          class Emission = NoEmission>
 VDBM_HOSTDEV inline RaySample trackRay(const Density& density, const SceneView& s, const Ray& ray,
-                                       uint32_t key, const Inscatter& inscatter = Inscatter{})
+                                       uint32_t key, const Inscatter& inscatter = Inscatter{},
+                                       const Emission& emission = Emission{})
 {
     static_assert(isTracking(E), "tracking estimators only");
     RaySample out;
@@ -419,12 +441,17 @@ VDBM_HOSTDEV inline RaySample trackRay(const Density& density, const SceneView& 
                                                                out.shadowSamples);
                 };
                 if constexpr (E == Estimator::Delta) {
+                    // A real collision scatters (albedo) or absorbs, and what absorbs emits.
                     if (!realCollision(rng, sigmaT.x * rho, sigmaBar)) return true;
                     if (lit) radiance = s.medium.albedo() * inscattered();
+                    if constexpr (Emission::kAny)
+                        radiance += (Vec3(1.0f) - s.medium.albedo()) * emission(s, ray.at(t));
                     T = Vec3(0.0f);
                     return false;
                 } else {
                     if (lit) radiance += T * s.medium.sigmaS * (rho / sigmaBar) * inscattered();
+                    if constexpr (Emission::kAny)
+                        radiance += T * s.medium.sigmaA * (rho / sigmaBar) * emission(s, ray.at(t));
                     return ratioStep(T, sigmaT, rho, sigmaBar, rng);
                 }
             });
@@ -435,15 +462,16 @@ VDBM_HOSTDEV inline RaySample trackRay(const Density& density, const SceneView& 
 }
 
 /// One primary ray with the estimator E.
-template <Attenuation A, Estimator E, class Density, class Inscatter>
+template <Attenuation A, Estimator E, class Density, class Inscatter, class Emission>
 VDBM_HOSTDEV VDBM_FORCEINLINE RaySample traceRay(const Density& density, const SceneView& s,
                                                  const Ray& ray, uint32_t key,
-                                                 const Inscatter& inscatter)
+                                                 const Inscatter& inscatter,
+                                                 const Emission& emission)
 {
     if constexpr (isTracking(E))
-        return trackRay<A, E>(density, s, ray, key, inscatter);
+        return trackRay<A, E>(density, s, ray, key, inscatter, emission);
     else
-        return marchRay<A, E>(density, s, ray, key, inscatter);
+        return marchRay<A, E>(density, s, ray, key, inscatter, emission);
 }
 
 /// Key of the hash sequence for pixel (x, y), sample `sample`: the same on every backend.
@@ -460,9 +488,10 @@ struct PixelSample {
 /// The colour of one pixel: RGBA with alpha = 1 - mean transmittance, averaged over spp samples
 /// (pixel centre for one sample, hashed sub-pixel positions for more).
 template <Attenuation A, Estimator E = Estimator::March, class Density,
-          class Inscatter = InlineInscatter>
+          class Inscatter = InlineInscatter, class Emission = NoEmission>
 VDBM_HOSTDEV inline PixelSample shadePixel(const Density& density, const SceneView& s, int x, int y,
-                                           const Inscatter& inscatter = Inscatter{})
+                                           const Inscatter& inscatter = Inscatter{},
+                                           const Emission& emission = Emission{})
 {
     PixelSample out;
     Vec3 sumL{0.0f}, sumT{0.0f};
@@ -476,7 +505,7 @@ VDBM_HOSTDEV inline PixelSample shadePixel(const Density& density, const SceneVi
         }
         const RaySample r = traceRay<A, E>(
             density, s, s.camera.ray(float(x) + ox, float(y) + oy, s.width, s.height), key,
-            inscatter);
+            inscatter, emission);
         sumL += r.radiance;
         sumT += r.transmittance;
         out.primarySamples += r.primarySamples;
@@ -511,6 +540,14 @@ decltype(auto) dispatchEstimator(const MarchSettings& m, F&& f)
     return dispatchAttenuation(m.attenuation, [&](auto a) {
         return f(a, std::integral_constant<Estimator, Estimator::March>{});
     });
+}
+
+/// Calls f(UniformEmission{}) when the medium emits, else f(NoEmission{}).
+template <class F>
+decltype(auto) dispatchEmission(const Medium& m, F&& f)
+{
+    if (m.emits()) return f(UniformEmission{});
+    return f(NoEmission{});
 }
 
 /// Calls f(InlineInscatter{}) when the scene has lights, else f(NoInscatter{}).

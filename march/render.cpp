@@ -60,7 +60,9 @@ ShadowPlan planShadows(const DensitySpec& density, const RenderJob& job, ShadowS
 {
     const int lights = int(job.lights.size());
     const MarchSettings& m = job.march;
-    const bool march = m.estimator == Estimator::March;
+    // Lanes are built for the march estimator of a medium that does not emit.
+    const bool march = m.estimator == Estimator::March && !job.medium.emits();
+    const bool emits = job.medium.emits();
     // Auto's arms, measured on an H100 (docs/design.md, "Decisions"): only where the pixels
     // leave the device idle.
     const bool small = size_t(job.width) * size_t(job.height) <=
@@ -76,14 +78,16 @@ ShadowPlan planShadows(const DensitySpec& density, const RenderJob& job, ShadowS
             plan.strategy = ShadowStrategy::PerLight;
             plan.lanes = perLightLanes(lights);
         } else {
-            plan.fallback = "per-light is built for the march estimator only";
+            plan.fallback = emits ? "per-light is built for media that do not emit"
+                                  : "per-light is built for the march estimator only";
         }
     } else if ((asked == ShadowStrategy::PerStep && lights > 0) || autoPerStep) {
         if (march) {
             plan.strategy = ShadowStrategy::PerStep;
             plan.lanes = job.stepLanes;
         } else {
-            plan.fallback = "per-step is built for the march estimator only";
+            plan.fallback = emits ? "per-step is built for media that do not emit"
+                                  : "per-step is built for the march estimator only";
         }
     }
     return plan;

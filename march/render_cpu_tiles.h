@@ -30,9 +30,9 @@ namespace detail {
 
 constexpr int kTile = 16;
 
-template <Attenuation A, Estimator E, class Field, class Inscatter>
+template <Attenuation A, Estimator E, class Field, class Inscatter, class Emission>
 SampleCounts renderTiles(const Field& field, const SceneView& view, const Inscatter& inscatter,
-                         Image& image, const ProgressFn& progress)
+                         const Emission& emission, Image& image, const ProgressFn& progress)
 {
     tbb::enumerable_thread_specific<SampleCounts> samples;
     const int tilesX = (view.width + kTile - 1) / kTile, tilesY = (view.height + kTile - 1) / kTile;
@@ -50,7 +50,8 @@ SampleCounts renderTiles(const Field& field, const SceneView& view, const Inscat
                               x1 = std::min(view.width, (tx + 1) * kTile);
                     for (int y = ty * kTile; y < y1; ++y)
                         for (int x = tx * kTile; x < x1; ++x) {
-                            const PixelSample p = shadePixel<A, E>(density, view, x, y, inscatter);
+                            const PixelSample p =
+                                shadePixel<A, E>(density, view, x, y, inscatter, emission);
                             float* out = &image.rgba[(size_t(y) * view.width + x) * 4];
                             for (int c = 0; c < 4; ++c) out[c] = p.rgba[c];
                             local.primary += p.primarySamples;
@@ -77,8 +78,10 @@ SampleCounts renderCpuField(const Field& field, const SceneView& view, Image& im
 {
     return dispatchEstimator(view.march, [&](auto a, auto e) {
         return dispatchInscatter(view.lightCount, [&](auto inscatter) {
-            return detail::renderTiles<decltype(a)::value, decltype(e)::value>(
-                field, view, inscatter, image, progress);
+            return dispatchEmission(view.medium, [&](auto emission) {
+                return detail::renderTiles<decltype(a)::value, decltype(e)::value>(
+                    field, view, inscatter, emission, image, progress);
+            });
         });
     });
 }

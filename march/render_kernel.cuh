@@ -1,8 +1,8 @@
 // The CUDA render kernel and its launch, specialized by what the scene holds: field type,
-// estimator and attenuation variant, lights or none, lanes per pixel. The kernel calls the same
-// per-pixel function as the CPU backend (integrator.h); what is here is the pixel order, the
-// lane policies' set-up and the sample counters. Included only by the translation units that
-// instantiate a field type's kernels (render_cuda_*.cu), so that they compile in parallel.
+// estimator and attenuation variant, lights or none, emission or none, lanes per pixel. The kernel
+// calls the same per-pixel function as the CPU backend (integrator.h); what is here is the pixel
+// order, the lane policies' set-up and the sample counters. Included only by the translation units
+// that instantiate a field type's kernels (render_cuda_*.cu), so that they compile in parallel.
 #pragma once
 
 #include "core/cuda_check.h"
@@ -52,7 +52,7 @@ __device__ inline bool tiledPixel(size_t p, int width, int height, int& x, int& 
 }
 
 /// Renders pixels [first, first + count) of the image in tile order; G lanes per pixel.
-template <Attenuation A, Estimator E, class Field, class Scene, int G, LaneWork W>
+template <Attenuation A, Estimator E, class Field, class Scene, int G, LaneWork W, class Emission>
 __global__ void __launch_bounds__(kBlock, minBlocks(G))
     renderKernel(const Field field, const SceneView view, size_t first, int count, float4* out,
                  unsigned long long* counters)
@@ -64,7 +64,7 @@ __global__ void __launch_bounds__(kBlock, minBlocks(G))
     if (tid / G < count && tiledPixel(first + tid / G, view.width, view.height, x, y)) {
         const auto& density = makeSampler(field);
         LanePolicy<G, W, Scene> inscatter = lanePolicy<G, W, Scene>(lane);
-        const PixelSample p = shadePixel<A, E>(density, view, x, y, inscatter);
+        const PixelSample p = shadePixel<A, E>(density, view, x, y, inscatter, Emission{});
         if (lane == 0)
             out[size_t(y) * view.width + x] =
                 make_float4(p.rgba[0], p.rgba[1], p.rgba[2], p.rgba[3]);
@@ -84,18 +84,18 @@ __global__ void __launch_bounds__(kBlock, minBlocks(G))
 }
 
 /// Asked once per kernel and process: the queries cost more than a small frame's kernels.
-template <Attenuation A, Estimator E, class Field, class Scene, int G, LaneWork W>
+template <Attenuation A, Estimator E, class Field, class Scene, int G, LaneWork W, class Emission>
 const KernelInfo& kernelInfo()
 {
-    static const KernelInfo info =
-        queryKernel(reinterpret_cast<const void*>(renderKernel<A, E, Field, Scene, G, W>));
+    static const KernelInfo info = queryKernel(
+        reinterpret_cast<const void*>(renderKernel<A, E, Field, Scene, G, W, Emission>));
     return info;
 }
 
-template <Attenuation A, Estimator E, class Field, class Scene, int G, LaneWork W>
+template <Attenuation A, Estimator E, class Field, class Scene, int G, LaneWork W, class Emission>
 KernelInfo launchBands(const Field& field, const RenderLaunch& r)
 {
-    const auto kernel = renderKernel<A, E, Field, Scene, G, W>;
+    const auto kernel = renderKernel<A, E, Field, Scene, G, W, Emission>;
     const size_t tiled = tiledPixelCount(r.view.width, r.view.height);
     const size_t band = bandPixels(G);
     for (size_t first = 0; first < tiled; first += band) {
@@ -108,7 +108,7 @@ KernelInfo launchBands(const Field& field, const RenderLaunch& r)
             (*r.progress)(double(first + size_t(count)) / double(tiled));
         }
     }
-    return kernelInfo<A, E, Field, Scene, G, W>();
+    return kernelInfo<A, E, Field, Scene, G, W, Emission>();
 }
 
 /// The per-light kernels' group sizes (perLightLanes).
@@ -141,21 +141,27 @@ KernelInfo launchRender(const Field& field, const RenderLaunch& r)
         constexpr Estimator E = decltype(e)::value;
         return dispatchInscatter(r.view.lightCount, [&](auto scene) {
             using Scene = decltype(scene);
-            // Lanes are built for the march estimator with lights (planShadows): per-step
-            // with 4 or 8 lanes (validateJob), per-light with perLightLanes.
-            if constexpr (Scene::kAny && E == Estimator::March) {
-                if (r.plan.strategy == ShadowStrategy::PerStep) {
-                    if (r.plan.lanes == 4)
-                        return launchBands<A, E, Field, Scene, 4, LaneWork::Steps>(field, r);
-                    return launchBands<A, E, Field, Scene, 8, LaneWork::Steps>(field, r);
+            return dispatchEmission(r.view.medium, [&](auto emission) {
+                using Emission = decltype(emission);
+                // Lanes are built for the march estimator with lights and no emission
+                // (planShadows): per-step with 4 or 8 lanes (validateJob), per-light with
+                // perLightLanes.
+                if constexpr (Scene::kAny && E == Estimator::March && !Emission::kAny) {
+                    if (r.plan.strategy == ShadowStrategy::PerStep) {
+                        if (r.plan.lanes == 4)
+                            return launchBands<A, E, Field, Scene, 4, LaneWork::Steps, Emission>(
+                                field, r);
+                        return launchBands<A, E, Field, Scene, 8, LaneWork::Steps, Emission>(field,
+                                                                                             r);
+                    }
+                    return dispatchLightLanes(r.plan.lanes, [&](auto g) {
+                        return launchBands<A, E, Field, Scene, decltype(g)::value, LaneWork::Lights,
+                                           Emission>(field, r);
+                    });
+                } else {
+                    return launchBands<A, E, Field, Scene, 1, LaneWork::Lights, Emission>(field, r);
                 }
-                return dispatchLightLanes(r.plan.lanes, [&](auto g) {
-                    return launchBands<A, E, Field, Scene, decltype(g)::value, LaneWork::Lights>(
-                        field, r);
-                });
-            } else {
-                return launchBands<A, E, Field, Scene, 1, LaneWork::Lights>(field, r);
-            }
+            });
         });
     });
 }

@@ -70,12 +70,20 @@ struct Light {
     float intensity = 1.0f;
 };
 
-/// Extinction and scattering per unit density, per RGB channel, and the Henyey-Greenstein g.
+/// Extinction and scattering per unit density, per RGB channel, the Henyey-Greenstein g, and
+/// the radiance L_e its absorbing part emits: sigma_a * density * L_e per unit length
+/// (integrator.h, "Emission").
 struct Medium {
     Vec3 sigmaA{0.0f};
     Vec3 sigmaS{1.0f};
     float g = 0.0f;
+    Vec3 emission{0.0f};
     VDBM_HOSTDEV Vec3 sigmaT() const { return sigmaA + sigmaS; }
+    /// Whether any light is emitted: an emitting colour, and absorption to emit it.
+    VDBM_HOSTDEV bool emits() const
+    {
+        return maxComponent(emission) > 0.0f && maxComponent(sigmaA * emission) > 0.0f;
+    }
     VDBM_HOSTDEV Vec3 albedo() const
     {
         const Vec3 t = sigmaT();

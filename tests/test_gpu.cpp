@@ -536,6 +536,42 @@ TEST(Gpu, ProceduralRenderMatchesCpu)
     }
 }
 
+/// An emitting medium on the device: the same image as the CPU for the grid and a procedural
+/// field, with and without lights, for the march (exact parity) and ratio tracking (the same
+/// hash streams, so the same image too); the per-light strategy asked for falls back to inline.
+TEST(Gpu, EmissionMatchesCpu)
+{
+    REQUIRE_CUDA();
+    DensitySpec noise;
+    FieldLeaf leaf;
+    leaf.kind = FieldKind::Noise;
+    leaf.noise.radii = Vec3(1.0f);
+    leaf.noise.threshold = 0.3f;
+    leaf.noise.seed = 3;
+    noise.leaves.push_back(leaf);
+    for (bool useGrid : {true, false}) {
+        const DensitySpec spec = useGrid ? cloudGridSpec() : noise;
+        for (Estimator e : {Estimator::March, Estimator::Ratio}) {
+            for (bool lit : {true, false}) {
+                RenderJob job = parityJob();
+                job.medium.sigmaA = Vec3(4.0f);
+                job.medium.emission = Vec3(1.5f, 0.6f, 0.2f);
+                job.march.estimator = e;
+                if (!lit) job.lights.clear();
+                Image cpu, gpu;
+                renderCpu(spec, job, cpu);
+                const RenderStats gs = renderCuda(spec, job, gpu, ShadowStrategy::PerLight);
+                const std::string what = std::string(useGrid ? "grid " : "noise ") +
+                                         estimatorName(e) + (lit ? " lit" : " unlit");
+                if (lit) {
+                    EXPECT_NE(gs.device.find("inline"), std::string::npos) << gs.device;
+                }
+                expectParity(cpu, gpu, 1e-4, what);
+            }
+        }
+    }
+}
+
 /// Mesh-bounded media on the device: the same BVH traversal and inside intervals as the CPU,
 /// so the same image and exactly the same sample counts (steps are taken per interval), for a
 /// grid and for a procedural field, bounded by one mesh and by two disjoint ones.
