@@ -112,6 +112,9 @@ RenderStats renderCuda(const DensitySpec& density, const RenderJob& job, Image& 
                        ShadowStrategy strategy, const ProgressFn& progress)
 {
     validateJob(job);
+    if (job.medium.emits() && !isTracking(job.march.estimator) &&
+        job.march.attenuation != Attenuation::OpticalDepth)
+        throw std::invalid_argument(kCudaEmissionAttenuation);
     const CudaDevice dev = probeCuda();
     if (!dev.available) throw std::runtime_error("CUDA backend: " + dev.reason);
     VDBM_CUDA_CHECK(cudaSetDevice(0));

@@ -12,6 +12,7 @@
 #include <cuda_runtime.h>
 
 #include <algorithm>
+#include <stdexcept>
 
 namespace vdbm {
 
@@ -141,12 +142,15 @@ KernelInfo launchRender(const Field& field, const RenderLaunch& r)
         constexpr Estimator E = decltype(e)::value;
         return dispatchInscatter(r.view.lightCount, [&](auto scene) {
             using Scene = decltype(scene);
-            return dispatchEmission(r.view.medium, [&](auto emission) {
+            return dispatchEmission(r.view.medium, [&](auto emission) -> KernelInfo {
                 using Emission = decltype(emission);
                 // Lanes are built for the march estimator with lights and no emission
                 // (planShadows): per-step with 4 or 8 lanes (validateJob), per-light with
-                // perLightLanes.
-                if constexpr (Scene::kAny && E == Estimator::March && !Emission::kAny) {
+                // perLightLanes. Emission takes one attenuation variant (renderCuda refuses
+                // the others): its kernels would double the binary's size.
+                if constexpr (Emission::kAny && !isTracking(E) && A != Attenuation::OpticalDepth) {
+                    throw std::invalid_argument(kCudaEmissionAttenuation);
+                } else if constexpr (Scene::kAny && E == Estimator::March && !Emission::kAny) {
                     if (r.plan.strategy == ShadowStrategy::PerStep) {
                         if (r.plan.lanes == 4)
                             return launchBands<A, E, Field, Scene, 4, LaneWork::Steps, Emission>(

@@ -13,6 +13,11 @@ namespace vdbm {
 /// Threads per block of the render kernels.
 constexpr int kRenderBlock = 128;
 
+/// Why an emitting medium marched with another attenuation variant is refused on the GPU.
+inline constexpr const char* kCudaEmissionAttenuation =
+    "the CUDA backend renders emission with the optical-depth attenuation only (the default): "
+    "pass --attenuation optical-depth, or --backend cpu";
+
 /// What the compiler and the occupancy calculator say of a kernel (device 0).
 struct KernelInfo {
     int registers = 0, localBytes = 0;

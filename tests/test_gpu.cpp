@@ -570,6 +570,11 @@ TEST(Gpu, EmissionMatchesCpu)
             }
         }
     }
+    RenderJob pow = parityJob();
+    pow.medium.emission = Vec3(1.0f);
+    pow.march.attenuation = Attenuation::Pow;
+    Image gpu;
+    EXPECT_THROW(renderCuda(noise, pow, gpu), std::invalid_argument);
 }
 
 /// Mesh-bounded media on the device: the same BVH traversal and inside intervals as the CPU,

@@ -450,9 +450,9 @@ void checkNanoVdbLayout(const std::string& path)
     }
 }
 
-std::shared_ptr<LoadedGrid> loadNanoVdb(const std::string& path, const LoadOptions& options)
+/// loadNanoVdb of a file whose layout checkNanoVdbLayout passed.
+std::shared_ptr<LoadedGrid> loadCheckedNanoVdb(const std::string& path, const LoadOptions& options)
 {
-    checkNanoVdbLayout(path);
     auto out = std::make_shared<LoadedGrid>();
     auto start = std::chrono::steady_clock::now();
     try {
@@ -559,6 +559,12 @@ std::shared_ptr<LoadedGrid> loadNanoVdb(const std::string& path, const LoadOptio
     return out;
 }
 
+std::shared_ptr<LoadedGrid> loadNanoVdb(const std::string& path, const LoadOptions& options)
+{
+    checkNanoVdbLayout(path);
+    return loadCheckedNanoVdb(path, options);
+}
+
 }  // namespace
 
 std::shared_ptr<LoadedGrid> loadGrid(const std::string& path, const LoadOptions& options)
@@ -602,7 +608,7 @@ std::vector<GridInfo> describeFile(const std::string& path)
                 LoadOptions o;
                 o.gridName = m.gridName;
                 o.nan = NanPolicy::ReplaceWithZero;
-                out.push_back(loadNanoVdb(path, o)->info);
+                out.push_back(loadCheckedNanoVdb(path, o)->info);
                 continue;
             }
             GridInfo info;
