@@ -61,8 +61,8 @@ ShadowPlan planShadows(const DensitySpec& density, const RenderJob& job, ShadowS
     const int lights = int(job.lights.size());
     const MarchSettings& m = job.march;
     // Lanes are built for the march estimator of a medium that does not emit.
-    const bool march = m.estimator == Estimator::March && !job.medium.emits();
     const bool emits = job.medium.emits();
+    const bool march = m.estimator == Estimator::March && !emits;
     // Auto's arms, measured on an H100 (docs/design.md, "Decisions"): only where the pixels
     // leave the device idle.
     const bool small = size_t(job.width) * size_t(job.height) <=

@@ -1,6 +1,5 @@
 // Emission: the blackbody's colour against the Planckian locus, the emitting slab's closed form
-// for every estimator, and the scene keys.
-#include "cli/scene.h"
+// for every estimator (the scene keys: test_scene.cpp).
 #include "core/blackbody.h"
 #include "march/render.h"
 #include "test_util.h"
@@ -8,7 +7,6 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
-#include <string>
 
 namespace vdbm {
 namespace {
@@ -136,48 +134,6 @@ TEST(Emission, ShadowLanesAreNotPlannedForAnEmittingMedium)
     ASSERT_NE(plan.fallback, nullptr);
     EXPECT_STREQ(plan.fallback, "per-light is built for media that do not emit");
     EXPECT_EQ(planShadows(spec, job, ShadowStrategy::Auto, 132).strategy, ShadowStrategy::Inline);
-}
-
-std::string errorOf(const std::string& text)
-{
-    try {
-        parseScene(text, "scene.json");
-    } catch (const SceneError& e) {
-        return e.what();
-    }
-    return "(no error)";
-}
-
-TEST(Emission, SceneKeysGiveAColourATemperatureOrAClearError)
-{
-    const std::string density = R"("density": {"type": "sphere", "radius": 1})";
-    const auto medium = [&](const std::string& m) {
-        return "{" + density + R"(, "medium": )" + m + "}";
-    };
-    Scene s = parseScene(medium(R"({"sigma_a": 1, "emission": [1, 0.5, 0.25]})"), "scene.json");
-    EXPECT_EQ(s.job.medium.emission.y, 0.5f);
-    EXPECT_TRUE(s.job.medium.emits());
-    s = parseScene(medium(R"({"sigma_a": 1, "emission": {"temperature": 1500, "intensity": 4}})"),
-                   "scene.json");
-    const Vec3 fire = blackbodyColor(1500) * 4.0f;
-    EXPECT_NEAR(s.job.medium.emission.x, fire.x, 1e-5f * fire.x);
-    EXPECT_NEAR(s.job.medium.emission.z, fire.z, 1e-5f);
-    s = parseScene(medium(R"({"sigma_a": 1, "emission": {"color": 2, "intensity": 0.5}})"),
-                   "scene.json");
-    EXPECT_EQ(s.job.medium.emission.x, 1.0f);
-    EXPECT_FALSE(parseScene(medium(R"({"sigma_a": 1})"), "scene.json").job.medium.emits());
-
-    EXPECT_EQ(errorOf(medium(R"({"sigma_a": 0, "emission": 1})")),
-              "scene.json: medium.emission: an emitting medium needs absorption (sigma_a > 0 "
-              "where it emits): absorbing media emit");
-    EXPECT_EQ(errorOf(medium(R"({"sigma_a": 1, "emission": {"temperature": 20}})")),
-              "scene.json: medium.emission.temperature: must be between 500 and 100000");
-    EXPECT_EQ(errorOf(medium(R"({"sigma_a": 1, "emission": {"color": 1, "temperature": 900}})")),
-              "scene.json: medium.emission: give a color or a temperature, not both");
-    EXPECT_EQ(errorOf(medium(R"({"sigma_a": 1, "emission": {"colour": 1}})")),
-              "scene.json: medium.emission.colour: unknown key");
-    EXPECT_EQ(errorOf(medium(R"({"sigma_a": 1, "emission": -1})")),
-              "scene.json: medium.emission: must be between 0 and 1e+12");
 }
 
 }  // namespace

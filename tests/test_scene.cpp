@@ -1,5 +1,6 @@
 // Scene files: each kind of malformed scene gives its own error, naming the key path.
 #include "cli/scene.h"
+#include "core/blackbody.h"
 
 #include <gtest/gtest.h>
 
@@ -118,6 +119,37 @@ TEST(Scene, MalformedScenesNameTheKeyAndTheProblem)
         EXPECT_EQ(error.rfind(c.message, 0), 0u)
             << "scene: " << c.text << "\n  got: " << error << "\n  want: " << c.message;
     }
+}
+
+TEST(Scene, EmissionIsAColourATemperatureOrAClearError)
+{
+    const auto medium = [&](const std::string& m) {
+        return "{" + kDensity + R"(, "medium": )" + m + "}";
+    };
+    Scene s = parseScene(medium(R"({"sigma_a": 1, "emission": [1, 0.5, 0.25]})"), "scene.json");
+    EXPECT_EQ(s.job.medium.emission.y, 0.5f);
+    EXPECT_TRUE(s.job.medium.emits());
+    s = parseScene(medium(R"({"sigma_a": 1, "emission": {"temperature": 1500, "intensity": 4}})"),
+                   "scene.json");
+    const Vec3 fire = blackbodyColor(1500) * 4.0f;
+    EXPECT_NEAR(s.job.medium.emission.x, fire.x, 1e-5f * fire.x);
+    EXPECT_NEAR(s.job.medium.emission.z, fire.z, 1e-5f);
+    s = parseScene(medium(R"({"sigma_a": 1, "emission": {"color": 2, "intensity": 0.5}})"),
+                   "scene.json");
+    EXPECT_EQ(s.job.medium.emission.x, 1.0f);
+    EXPECT_FALSE(parseScene(medium(R"({"sigma_a": 1})"), "scene.json").job.medium.emits());
+
+    EXPECT_EQ(errorOf(medium(R"({"sigma_a": 0, "emission": 1})")),
+              "scene.json: medium.emission: an emitting medium needs absorption (sigma_a > 0 "
+              "where it emits): absorbing media emit");
+    EXPECT_EQ(errorOf(medium(R"({"sigma_a": 1, "emission": {"temperature": 20}})")),
+              "scene.json: medium.emission.temperature: must be between 500 and 100000");
+    EXPECT_EQ(errorOf(medium(R"({"sigma_a": 1, "emission": {"color": 1, "temperature": 900}})")),
+              "scene.json: medium.emission: give a color or a temperature, not both");
+    EXPECT_EQ(errorOf(medium(R"({"sigma_a": 1, "emission": {"colour": 1}})")),
+              "scene.json: medium.emission.colour: unknown key");
+    EXPECT_EQ(errorOf(medium(R"({"sigma_a": 1, "emission": -1})")),
+              "scene.json: medium.emission: must be between 0 and 1e+12");
 }
 
 TEST(Scene, MissingFileIsNamed)
