@@ -4,7 +4,7 @@
 //
 //   vdbmarch_bench OUTDIR [--quick] [--no-cpu] [--grid FILE] [--max-seconds S]
 //                         [--gpu-row-seconds S] [--cpu-row-seconds S] [--estimators]
-//                         [--skip-table]
+//                         [--skip-table] [--transport]
 //
 // --estimators runs the estimator table instead (estimators.md/.csv): every estimator at
 // several costs on the grid and the procedural cloud (grey medium, one light), with its time
@@ -13,6 +13,11 @@
 //
 // --skip-table runs the skipping table instead (skipping.md/.csv): grid frames with and
 // without empty-space skipping (same images), on the GPU when there is one.
+//
+// --transport runs the transport table instead (transport.md/.csv): single scattering, the
+// octaves' approximation and the path tracer at 1 to 256 spp on the grid and the procedural
+// cloud, with time and RMSE against a converged path-traced reference (GPU when there is one),
+// and the path tracer's paths per second at 1920x1080, 16 bounces, on both backends.
 
 #include "bench/bench_scene.h"
 #include "core/isolate.h"
@@ -286,6 +291,138 @@ int estimatorTable(const std::string& outDir, const DensitySpec& grid, const Den
     return writeTable(outDir, "estimators", md.str(), csv.str());
 }
 
+/// The transport table (see the top of the file).
+int transportTable(const std::string& outDir, const DensitySpec& grid, const DensitySpec& proc,
+                   bool quick)
+{
+    const CudaDevice dev = probeCuda();
+    const auto render = [&](const DensitySpec& spec, const RenderJob& job, Image& image) {
+        return renderOn(dev, spec, job, image);
+    };
+    // The benchmark's cloud, albedo 0.97, one light; the GPU's frame is larger.
+    const int w = quick ? 96 : (dev.available ? 480 : 160), h = quick ? 54 : (dev.available ? 270 : 90);
+    const RenderJob base = benchJob(w, h, 1);
+    const double refSeconds = quick ? 2.0 : (dev.available ? 40.0 : 150.0);
+    const double rowSeconds = quick ? 1.0 : (dev.available ? 10.0 : 40.0);
+    std::ostringstream md, csv, rows;
+    csv << "field,transport,setting,ms,density_samples,rmse,relative_rmse\n";
+    std::string refNotes;
+    for (int f = 0; f < 2; ++f) {
+        const std::string field = f == 0 ? "grid" : "procedural";
+        const DensitySpec& spec = f == 0 ? grid : proc;
+        RenderJob path = base;
+        path.march.transport = Transport::Path;
+        path.march.bounces = 1000000;
+        // The reference: the path tracer without a bounce limit, two halves of independent
+        // seeds; its own RMSE is about that between the halves over 2.
+        RenderJob probe = path;
+        probe.march.spp = 4;
+        Image image, half[2];
+        render(spec, probe, image);  // warm-up
+        const double t4 = std::max(1e-3, render(spec, probe, image).seconds);
+        int refSpp = 64;
+        while (refSpp < 65536 && 2.0 * t4 * refSpp / 4.0 <= refSeconds) refSpp *= 2;
+        for (int k = 0; k < 2; ++k) {
+            RenderJob r = path;
+            r.march.spp = refSpp;
+            r.march.seed = 1000u + uint32_t(k);
+            render(spec, r, half[k]);
+        }
+        Image ref = half[0];
+        double mean = 0.0;
+        for (size_t i = 0; i < ref.rgba.size(); ++i) {
+            ref.rgba[i] = 0.5f * (half[0].rgba[i] + half[1].rgba[i]);
+            mean += ref.rgba[i];
+        }
+        mean /= double(ref.rgba.size());
+        const double refError = 0.5 * rmse(half[0], half[1]);
+        refNotes += " " + field + ": " + std::to_string(2 * refSpp) + " spp, its own RMSE about " +
+                    fmt("%.2g", refError) + ";";
+        struct Config {
+            Transport transport;
+            int octaves, bounces, spp;
+        };
+        std::vector<Config> configs{{Transport::Single, 1, 1, 1}};
+        for (int k : {2, 4, 8}) configs.push_back({Transport::Octaves, k, 1, 1});
+        for (int bounces : {16, 1000000})
+            for (int spp : {1, 4, 16, 64, 256}) configs.push_back({Transport::Path, 1, bounces, spp});
+        for (const Config& c : configs) {
+            RenderJob job = base;
+            job.march.transport = c.transport;
+            job.march.bounces = c.bounces;
+            job.march.octaves.count = c.octaves;
+            job.march.spp = c.spp;
+            job.march.steps = 256;
+            job.march.shadowSteps = 64;
+            const std::string setting =
+                c.transport == Transport::Single    ? "256 steps"
+                : c.transport == Transport::Octaves ? std::to_string(c.octaves) + " octaves, 256 steps"
+                : (c.bounces >= 1000000 ? std::string("unlimited") : std::to_string(c.bounces)) +
+                      " bounces, " + std::to_string(c.spp) + " spp";
+            const double predicted = c.transport == Transport::Path
+                                         ? t4 * c.spp / 4.0
+                                         : 0.0;
+            if (predicted > rowSeconds) {
+                rows << "| " << field << " | " << transportName(c.transport) << " | " << setting
+                     << " | not run: about " << fmt("%.0f", predicted) << " s | - | - | - |\n";
+                continue;
+            }
+            render(spec, job, image);  // warm-up
+            const RenderStats st = render(spec, job, image);
+            const double err = rmse(ref, image);
+            rows << "| " << field << " | " << transportName(c.transport) << " | " << setting
+                 << " | " << fmt("%.1f", st.seconds * 1e3) << " | "
+                 << fmt("%.3g", double(st.densitySamples)) << " | " << fmt("%.3g", err) << " | "
+                 << fmt("%.3f", err / mean) << " |\n";
+            csv << field << ',' << transportName(c.transport) << ',' << setting << ','
+                << st.seconds * 1e3 << ',' << st.densitySamples << ',' << err << ',' << err / mean
+                << '\n';
+            std::fprintf(stderr, "%-10s %-8s %-28s %10.1f ms RMSE %.3g\n", field.c_str(),
+                         transportName(c.transport), setting.c_str(), st.seconds * 1e3, err);
+        }
+    }
+    // Paths per second: the grid at 1920x1080, 16 bounces, 1 spp (the CPU at 1/16 of the
+    // pixels: its rate per path is the frame's).
+    std::ostringstream speed;
+    speed << "| backend | resolution | bounces | spp | ms | M paths/s | G samples/s |\n"
+          << "| --- | --- | --- | --- | --- | --- | --- |\n";
+    double gpuRate = 0.0, cpuRate = 0.0;
+    for (int onGpu = dev.available ? 1 : 0; onGpu >= 0; --onGpu) {
+        RenderJob job = benchJob(onGpu ? 1920 : 480, onGpu ? 1080 : 270, 1);
+        if (quick) job.width /= 4, job.height /= 4;
+        job.march.transport = Transport::Path;
+        job.march.bounces = 16;
+        Image image;
+        const auto once = [&] { return onGpu ? renderCuda(grid, job, image) : renderCpu(grid, job, image); };
+        once();  // warm-up
+        RenderStats st = once();
+        for (int rep = 1; rep < 3 && onGpu; ++rep) {
+            const RenderStats again = once();
+            if (again.seconds < st.seconds) st = again;
+        }
+        const double paths = double(job.width) * job.height / st.seconds;
+        (onGpu ? gpuRate : cpuRate) = paths;
+        speed << "| " << (onGpu ? "GPU" : "CPU") << " | " << job.width << "x" << job.height
+              << " | 16 | 1 | " << fmt("%.1f", st.seconds * 1e3) << " | " << fmt("%.2f", paths / 1e6)
+              << " | " << fmt("%.2f", double(st.densitySamples) / st.seconds / 1e9) << " |\n";
+    }
+    md << "# Transport: time and error\n\n"
+       << utcNow() << ", " << backendName(dev) << ", " << w << "x" << h
+       << ", the benchmark's cloud (albedo 0.97, g 0.4) under one directional light. Written by "
+          "`vdbmarch_bench OUTDIR --transport` (bench/render_bench.cpp). RMSE over RGBA against "
+          "the path tracer without a bounce limit at many samples (two halves of independent "
+          "seeds averaged;"
+       << refNotes
+       << " relative: over the reference's mean); ms: one render after a warm-up. The single "
+          "and octaves rows march 256 steps with 64-step shadows.\n\n"
+       << "| field | transport | setting | ms | samples | RMSE | relative |\n"
+       << "| --- | --- | --- | --- | --- | --- | --- |\n"
+       << rows.str() << "\n" << speed.str();
+    if (gpuRate > 0.0 && cpuRate > 0.0)
+        md << "\nGPU/CPU, paths per second: " << fmt("%.0fx", gpuRate / cpuRate) << "\n";
+    return writeTable(outDir, "transport", md.str(), csv.str());
+}
+
 }  // namespace
 
 int main(int argc, char** argv)
@@ -294,7 +431,7 @@ int main(int argc, char** argv)
     const char* usage =
         "usage: vdbmarch_bench OUTDIR [--quick] [--no-cpu] [--grid FILE] "
         "[--max-seconds S] [--gpu-row-seconds S] [--cpu-row-seconds S] "
-        "[--estimators] [--skip-table]\n";
+        "[--estimators] [--skip-table] [--transport]\n";
     if (argc >= 2 && (!std::strcmp(argv[1], "--help") || !std::strcmp(argv[1], "-h"))) {
         std::fputs(usage, stdout);
         return 0;
@@ -305,7 +442,7 @@ int main(int argc, char** argv)
         return 2;
     }
     const std::string outDir = argv[1];
-    bool quick = false, cpu = true, estimators = false, skipping = false;
+    bool quick = false, cpu = true, estimators = false, skipping = false, transports = false;
     double maxSeconds = 420.0, gpuRowSeconds = 0.0, cpuRowSeconds = 0.0;
     std::string gridPath = "data/grids/cloud.vdb";
     for (int i = 2; i < argc; ++i) {
@@ -315,6 +452,8 @@ int main(int argc, char** argv)
             estimators = true;
         else if (!std::strcmp(argv[i], "--skip-table"))
             skipping = true;
+        else if (!std::strcmp(argv[i], "--transport"))
+            transports = true;
         else if (!std::strcmp(argv[i], "--no-cpu"))
             cpu = false;
         else if (!std::strcmp(argv[i], "--grid") && i + 1 < argc)
@@ -366,6 +505,7 @@ int main(int argc, char** argv)
     const DensitySpec proc = proceduralCloud();
     if (estimators) return estimatorTable(outDir, gridSpec, proc, quick);
     if (skipping) return skipTable(outDir, *grid, quick);
+    if (transports) return transportTable(outDir, gridSpec, proc, quick);
 
     // The sweep's header: the device's copy rates (the other tables do not use them).
     const double bandwidth = dev.available ? measureCudaBandwidth() : 0.0;

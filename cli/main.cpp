@@ -8,6 +8,7 @@
 #include "cli/work_estimate.h"
 #include "core/isolate.h"
 #include "march/attenuation_bench.h"
+#include "march/transport_plan.h"
 
 #include <CLI/CLI.hpp>
 
@@ -34,7 +35,8 @@ using namespace vdbm;
 struct RenderOptions {
     std::string input, output, png, statsJson;
     std::string resolution, attenuation, estimator, camera, translate, lookat, up;
-    std::optional<int> steps, shadowSteps, spp, seed;
+    std::string transport, environment, msApprox;
+    std::optional<int> steps, shadowSteps, spp, seed, bounces;
     std::optional<float> fov, frame, exposure, cutoff, roulette, minDensity, stepDepth;
     std::optional<float> stepVoxels, shadowStepVoxels;
     std::string gridName;
@@ -81,6 +83,60 @@ Vec3 parseVec3(const std::string& text, const char* flag)
     return v;
 }
 
+/// A radiance on the command line: one number (grey) or R,G,B, each finite and >= 0.
+Vec3 parseRadiance(const std::string& text, const char* flag)
+{
+    Vec3 v;
+    if (text.find(',') == std::string::npos) {
+        std::istringstream in(text);
+        float grey = 0.0f;
+        if (!(in >> grey) || !in.eof())
+            throw std::invalid_argument(std::string(flag) + ": expected R,G,B or one number, got '" +
+                                        text + "'");
+        v = Vec3(grey);
+    } else {
+        v = parseVec3(text, flag);
+    }
+    if (!(minComponent(v) >= 0.0f && maxComponent(v) <= 1e12f))
+        throw std::invalid_argument(std::string(flag) + ": radiance must be >= 0 and at most 1e12, got '" +
+                                    text + "'");
+    return v;
+}
+
+/// --ms-approx: "octaves=K" with optional ",a=A,b=B,c=C" (Octaves).
+Octaves parseOctaves(const std::string& text)
+{
+    Octaves o;
+    const auto bad = [&](const std::string& why) {
+        return std::invalid_argument("--ms-approx: " + why + " (expected octaves=K[,a=A][,b=B][,c=C]"
+                                     ", got '" + text + "')");
+    };
+    std::istringstream in(text);
+    std::string item;
+    bool counted = false;
+    while (std::getline(in, item, ',')) {
+        const auto eq = item.find('=');
+        if (eq == std::string::npos) throw bad("'" + item + "' has no value");
+        const std::string key = item.substr(0, eq), value = item.substr(eq + 1);
+        char* end = nullptr;
+        const double v = std::strtod(value.c_str(), &end);
+        if (value.empty() || *end || !std::isfinite(v)) throw bad("'" + value + "' is not a number");
+        if (key == "octaves") {
+            if (v != std::floor(v) || v < 2 || v > 64) throw bad("octaves must be 2 to 64");
+            o.count = int(v);
+            counted = true;
+        } else if (key == "a" || key == "b" || key == "c") {
+            if (!(v >= (key == "c" ? 0.0 : 1e-6) && v <= 1.0))
+                throw bad(key + (key == "c" ? " must be in [0, 1]" : " must be in (0, 1]"));
+            (key == "a" ? o.a : key == "b" ? o.b : o.c) = float(v);
+        } else {
+            throw bad("unknown key '" + key + "'");
+        }
+    }
+    if (!counted) throw bad("octaves=K missing");
+    return o;
+}
+
 void applyOverrides(const RenderOptions& o, Scene& scene)
 {
     RenderJob& job = scene.job;
@@ -113,6 +169,20 @@ void applyOverrides(const RenderOptions& o, Scene& scene)
     if (!o.attenuation.empty()) job.march.attenuation = attenuationFromName(o.attenuation);
     if (!o.estimator.empty()) job.march.estimator = estimatorFromName(o.estimator);
     if (o.stepDepth) job.march.stepDepth = *o.stepDepth;
+    if (o.bounces) {
+        job.march.bounces = *o.bounces;
+        if (*o.bounces > 1 && o.transport.empty()) job.march.transport = Transport::Path;
+    }
+    if (!o.msApprox.empty()) {
+        job.march.octaves = parseOctaves(o.msApprox);
+        job.march.transport = Transport::Octaves;
+    }
+    if (!o.transport.empty()) valueIn(kTransportNames, o.transport, job.march.transport);
+    // `auto` is decided once the density is loaded (renderFrame, planTransport).
+    if (job.march.transport == Transport::Octaves && job.march.octaves.count == 1)
+        job.march.octaves.count = 4;  // the default approximation: 4 octaves
+    if (job.march.transport != Transport::Octaves) job.march.octaves.count = 1;
+    if (!o.environment.empty()) job.environment = parseRadiance(o.environment, "--env");
     if (!o.camera.empty())
         job.camera.projection =
             o.camera == "ortho" ? Projection::Orthographic : Projection::Perspective;
@@ -152,11 +222,24 @@ std::string statsJson(const RenderStats& stats, const Scene& scene, const RunTim
     j["terms"] = nlohmann::json::array();
     if (!job.lights.empty()) j["terms"].push_back("in-scattering");
     if (job.medium.emits()) j["terms"].push_back("emission");
+    if (job.march.transport == Transport::Path && job.march.bounces > 1)
+        j["terms"].push_back("multiple-scattering");
+    if (maxComponent(job.environment) > 0.0f) j["terms"].push_back("environment");
+    if (job.march.transport == Transport::Octaves) {
+        j["terms"].push_back("multiple-scattering-octaves");
+        const Octaves& o = job.march.octaves;
+        j["octaves"] = {{"count", o.count}, {"a", o.a}, {"b", o.b}, {"c", o.c}};
+    }
+    j["transport"] = transportName(job.march.transport);
+    if (!scene.transportWhy.empty()) j["transport_auto"] = scene.transportWhy;
+    j["bounces"] = job.march.bounces;
     j["spp"] = job.march.spp;
-    j["estimator"] = estimatorName(job.march.estimator);
+    j["estimator"] = job.march.transport == Transport::Path ? "path"
+                                                            : estimatorName(job.march.estimator);
     if (job.march.estimator == Estimator::Adaptive) j["step_depth"] = job.march.stepDepth;
-    j["attenuation"] =
-        isTracking(job.march.estimator) ? "none" : attenuationName(job.march.attenuation);
+    j["attenuation"] = isTracking(job.march.estimator) || job.march.transport == Transport::Path
+                           ? "none"
+                           : attenuationName(job.march.attenuation);
     j["jitter"] = job.march.jitter;
     j["cutoff"] = job.march.cutoff;
     j["roulette"] = job.march.roulette;
@@ -303,6 +386,18 @@ void renderFrame(const RenderOptions& o, int frame = -1, const ProgressFn& progr
                      scene.meshReport.triangles, scene.mesh->nodes.size(), scene.mesh->depth);
     try {
         applyOverrides(o, scene);
+        if (o.transport == "auto") {
+            const TransportPlan plan = planTransport(scene.density, scene.job);
+            MarchSettings& m = scene.job.march;
+            m.transport = plan.transport;
+            m.bounces = plan.transport == Transport::Path && !o.bounces ? plan.bounces
+                        : plan.transport == Transport::Path             ? m.bounces
+                                                                        : 1;
+            m.octaves = plan.octaves;
+            scene.transportWhy = plan.why;
+            if (!o.quiet)
+                std::fprintf(stderr, "vdbmarch: transport auto: %s\n", plan.why.c_str());
+        }
         scene.job.stepLanes = o.stepLanes;
         validateJob(scene.job);
         const WorkEstimate work = estimateWork(scene.density, scene.job);
@@ -579,6 +674,27 @@ int main(int argc, char** argv)
                      "march (fixed steps) | adaptive (steps sized by the majorants) | ratio | "
                      "delta (unbiased tracking)")
         ->check(CLI::IsMember(namesIn(kEstimatorNames)));
+    render
+        ->add_option("--transport", ro.transport,
+                     "single (single scattering, by --estimator) | octaves (an approximation "
+                     "of multiple scattering) | path (volumetric path tracing: multiple "
+                     "scattering, unbiased) | auto (picked from the medium's optical depth and "
+                     "albedo)")
+        ->check(CLI::IsMember([] {
+            std::vector<std::string> names = namesIn(kTransportNames);
+            names.push_back("auto");
+            return names;
+        }()));
+    render
+        ->add_option("--bounces", ro.bounces,
+                     "path: the most scattering events a path takes (above 1: the path "
+                     "transport; default 1)")
+        ->check(CLI::Range(1, 1000000));
+    render->add_option("--ms-approx", ro.msApprox,
+                       "the multiple-scattering approximation: octaves=K[,a=A][,b=B][,c=C] "
+                       "(Wrenninge et al.; march and adaptive; sets --transport octaves)");
+    render->add_option("--env", ro.environment,
+                       "path: constant environment radiance, R,G,B or one number (default 0)");
     render
         ->add_option("--step-depth", ro.stepDepth,
                      "adaptive: the most optical depth one step may hold (default 0.1)")

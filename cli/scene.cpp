@@ -175,6 +175,20 @@ Light readLight(const Reader& r)
     return l;
 }
 
+/// A radiance at `key`: a number or RGB, or {"color" or "temperature" (a blackbody's colour of
+/// luminance 1), "intensity"}; `fallback` where the key is absent.
+Vec3 readRadiance(const Reader& r, const char* key, Vec3 fallback)
+{
+    if (!r.has(key) || !r.raw(key).is_object()) return r.vec3(key, fallback, 0.0, 1e12, true);
+    const Reader e = r.sub(r.raw(key), r.child(key));
+    e.allow({"color", "temperature", "intensity"});
+    if (e.has("color") && e.has("temperature")) e.fail("give a color or a temperature, not both");
+    Vec3 color = e.vec3("color", Vec3(1.0f), 0.0, 1e12, true);
+    // A blackbody's luminance at 500 K is 2e-10 of its luminance at 1000 K: nothing shows.
+    if (e.has("temperature")) color = blackbodyColor(e.requiredNumber("temperature", 500, 1e5));
+    return color * float(e.number("intensity", 1.0, 0.0, 1e12));
+}
+
 Medium readMedium(const Reader& r)
 {
     r.allow({"sigma_a", "sigma_s", "g", "emission"});
@@ -182,18 +196,7 @@ Medium readMedium(const Reader& r)
     m.sigmaA = r.vec3("sigma_a", m.sigmaA, 0.0, 1e12, true);
     m.sigmaS = r.vec3("sigma_s", m.sigmaS, 0.0, 1e12, true);
     m.g = float(r.number("g", m.g, -0.999, 0.999));
-    if (r.has("emission") && r.raw("emission").is_object()) {
-        const Reader e = r.sub(r.raw("emission"), r.child("emission"));
-        e.allow({"color", "temperature", "intensity"});
-        if (e.has("color") && e.has("temperature"))
-            e.fail("give a color or a temperature, not both");
-        Vec3 color = e.vec3("color", Vec3(1.0f), 0.0, 1e12, true);
-        // A blackbody's luminance at 500 K is 2e-10 of its luminance at 1000 K: nothing shows.
-        if (e.has("temperature")) color = blackbodyColor(e.requiredNumber("temperature", 500, 1e5));
-        m.emission = color * float(e.number("intensity", 1.0, 0.0, 1e12));
-    } else {
-        m.emission = r.vec3("emission", m.emission, 0.0, 1e12, true);
-    }
+    m.emission = readRadiance(r, "emission", m.emission);
     if (maxComponent(m.emission) > 0.0f && !m.emits())
         r.failAt(r.child("emission"),
                  "an emitting medium needs absorption (sigma_a > 0 where it emits): absorbing "
@@ -413,7 +416,8 @@ void readRender(const Reader& r, Scene& scene)
 {
     r.allow({"resolution", "steps", "step_size", "step_size_voxels", "shadow_steps",
              "shadow_step_size", "shadow_step_size_voxels", "attenuation", "jitter", "spp", "seed",
-             "cutoff", "roulette", "min_density", "exposure", "estimator", "step_depth"});
+             "cutoff", "roulette", "min_density", "exposure", "estimator", "step_depth",
+             "transport", "bounces", "octaves"});
     RenderJob& job = scene.job;
     if (r.has("resolution")) {
         const json& res = r.raw("resolution");
@@ -450,6 +454,25 @@ void readRender(const Reader& r, Scene& scene)
     m.roulette = float(r.number("roulette", 0.0, 0.0, 0.999));
     m.minDensity = float(r.number("min_density", 0.0, 0.0, 1e30));
     scene.exposure = float(r.number("exposure", 0.0, -50.0, 50.0));
+    m.bounces = r.integer("bounces", 1, 1, 1000000);
+    // More than one bounce asks for the path transport, unless a transport is named.
+    m.transport = r.choice<Transport>("transport", m.bounces > 1 ? "path" : "single",
+                                      kTransportNames);
+    if (m.transport != Transport::Path && m.bounces > 1)
+        r.failAt(r.child("bounces"), std::string("the ") + transportName(m.transport) +
+                                         " transport scatters once: use transport path");
+    if (r.has("octaves")) {
+        if (m.transport != Transport::Octaves)
+            r.failAt(r.child("octaves"), "octaves need \"transport\": \"octaves\"");
+        const Reader o = r.sub(r.raw("octaves"), r.child("octaves"));
+        o.allow({"count", "a", "b", "c"});
+        m.octaves.count = o.integer("count", 4, 2, 64);
+        m.octaves.a = float(o.number("a", m.octaves.a, 1e-6, 1.0));
+        m.octaves.b = float(o.number("b", m.octaves.b, 1e-6, 1.0));
+        m.octaves.c = float(o.number("c", m.octaves.c, 0.0, 1.0));
+    } else if (m.transport == Transport::Octaves) {
+        m.octaves.count = 4;
+    }
 }
 
 }  // namespace
@@ -469,7 +492,7 @@ Scene parseScene(const std::string& text, const std::string& name, const SceneOp
         throw SceneError(name + ": not valid JSON: " + what);
     }
     const Reader r(root, "", name);
-    r.allow({"camera", "lights", "medium", "density", "bounds", "render"});
+    r.allow({"camera", "lights", "medium", "density", "bounds", "render", "environment"});
     Scene scene;
     if (r.has("camera")) scene.job.camera = readCamera(Reader(r.raw("camera"), "camera", name));
     if (r.has("lights")) {
@@ -499,6 +522,12 @@ Scene parseScene(const std::string& text, const std::string& name, const SceneOp
     }
     if (r.has("bounds")) readBounds(Reader(r.raw("bounds"), "bounds", name), name, scene);
     if (r.has("render")) readRender(Reader(r.raw("render"), "render", name), scene);
+    scene.job.environment = readRadiance(r, "environment", Vec3(0.0f));
+    if (maxComponent(scene.job.environment) > 0.0f &&
+        scene.job.march.transport != Transport::Path)
+        r.failAt("environment",
+                 "the environment lights the path transport only: set render.bounces above 1 "
+                 "(or render.transport \"path\")");
     applyVoxelSteps(scene);
     return scene;
 }

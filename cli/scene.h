@@ -30,6 +30,7 @@ struct Scene {
     std::shared_ptr<MeshBvh> mesh;  ///< the "bounds" mesh's BVH, if any
     MeshReport meshReport;
     std::vector<std::string> warnings;  ///< from loading the grid or the mesh
+    std::string transportWhy;           ///< --transport auto: what was chosen, and why
 };
 
 /// How grids named by a scene are read.

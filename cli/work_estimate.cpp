@@ -1,5 +1,6 @@
 #include "cli/work_estimate.h"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <stdexcept>
@@ -25,10 +26,19 @@ WorkEstimate estimateWork(const DensitySpec& density, const RenderJob& job)
         default: return std::ceil(depth) + 1.0;
         }
     };
-    w.samplesPerRay = steps(m.steps, m.stepSize);
-    w.shadowSamplesPerStep =
-        m.marchesShadowRays() ? double(job.lights.size()) * steps(m.shadowSteps, m.shadowStepSize)
-                              : 0.0;
+    if (m.transport == Transport::Path) {
+        // Flights of about depth + 1 collisions each; a diffusing path scatters about depth^2
+        // times before it leaves (fewer where it is absorbed), at most `bounces` times.
+        const double events = std::min(double(m.bounces), 1.0 + depth * depth);
+        w.samplesPerRay = (events + 1.0) * (std::ceil(depth) + 1.0);
+        w.shadowSamplesPerStep = m.marchesShadowRays() ? double(job.lights.size()) : 0.0;
+    } else {
+        w.samplesPerRay = steps(m.steps, m.stepSize);
+        w.shadowSamplesPerStep =
+            m.marchesShadowRays()
+                ? double(job.lights.size()) * steps(m.shadowSteps, m.shadowStepSize)
+                : 0.0;
+    }
     w.samples = double(job.width) * double(job.height) * double(m.spp) * w.samplesPerRay *
                 (1.0 + w.shadowSamplesPerStep);
     return w;

@@ -25,6 +25,7 @@ struct SceneView {
     MarchSettings march;
     const Light* lights = nullptr;
     int lightCount = 0;
+    Vec3 environment{0.0f};  ///< radiance arriving from every direction at infinity
     int width = 0, height = 0;
 };
 
@@ -196,6 +197,40 @@ VDBM_HOSTDEV inline Vec3 trackShadow(const Density& density, const Along& along,
     return T;
 }
 
+/// Light arriving at x from light l without its shadow, E_l; the direction toward the light,
+/// and the distance to it (infinite for a directional light).
+VDBM_HOSTDEV inline Vec3 unshadowedLight(const Light& light, Vec3 x, Vec3& toLight, float& tmax)
+{
+    tmax = kInf;
+    const Vec3 e = light.color * light.intensity;
+    if (light.type != LightType::Point) {
+        toLight = light.direction;
+        return e;
+    }
+    const Vec3 d = light.position - x;
+    const float dist2 = dot(d, d);
+    tmax = sqrtf(dist2);
+    toLight = d / tmax;
+    return e * (1.0f / dist2);
+}
+
+/// The octaves' in-scattered light (Octaves) for light `arriving` = E * T at cosine cosTheta:
+/// sum over k of b^k phase(c^k g) E T^(a^k).
+VDBM_HOSTDEV inline Vec3 octaveLight(const Octaves& o, Vec3 unshadowed, Vec3 arriving,
+                                     float cosTheta, float g)
+{
+    Vec3 T;
+    for (int c = 0; c < 3; ++c) T[c] = unshadowed[c] > 0.0f ? arriving[c] / unshadowed[c] : 0.0f;
+    Vec3 sum{0.0f};
+    float ak = 1.0f, bk = 1.0f, ck = 1.0f;
+    for (int k = 0; k < o.count; ++k) {
+        const Vec3 Tk(powf(T.x, ak), powf(T.y, ak), powf(T.z, ak));
+        sum += unshadowed * Tk * (bk * phaseHG(cosTheta, ck * g));
+        ak *= o.a, bk *= o.b, ck *= o.c;
+    }
+    return sum;
+}
+
 /// Light arriving at x from light l: E_l * Tshadow, and the direction toward the light.
 /// Tshadow is estimated from x to where the ray leaves the field (or reaches a point light)
 /// with the primary ray's estimator: `shadowSteps` steps (march), majorant-sized steps
@@ -206,16 +241,7 @@ VDBM_HOSTDEV inline Vec3 lightArriving(const Density& density, const SceneView& 
                                        uint64_t& samples)
 {
     float tmax = kInf;
-    Vec3 e = light.color * light.intensity;
-    if (light.type == LightType::Point) {
-        const Vec3 d = light.position - x;
-        const float dist2 = dot(d, d);
-        tmax = sqrtf(dist2);
-        toLight = d / tmax;
-        e = e * (1.0f / dist2);
-    } else {
-        toLight = light.direction;
-    }
+    const Vec3 e = unshadowedLight(light, x, toLight, tmax);
     if (!s.march.marchesShadowRays()) return e;
     const Ray shadow{x, toLight};
     const auto along = alongRay(density, shadow);
@@ -265,7 +291,8 @@ VDBM_HOSTDEV inline Vec3 lightArriving(const Density& density, const SceneView& 
 /// InlineInscatter (the `inline` shadow strategy) sums, at each lit step x, the contributions of
 /// lights first, first + stride, ...: every light, one after another, by default; the CUDA
 /// `per-light` policy (march/lanes.cuh) gives each lane of a group its own subset and adds the
-/// lanes' sums. It returns sum_l phase(cos) * E_l * Tshadow_l.
+/// lanes' sums. It returns sum_l phase(cos) * E_l * Tshadow_l, or with the octaves' transport
+/// (Octaves) sum_l octaveLight.
 ///
 /// A policy with kDealsSteps (the CUDA `per-step` strategy, march/lanes.cuh) is handed each lit
 /// step instead, with the weight the step's in-scattered light takes (addStep), and the ray's
@@ -286,7 +313,13 @@ struct InlineInscatter {
             Vec3 toLight;
             const Vec3 e = lightArriving<A, E>(density, s, s.lights[l], x,
                                                hashCombine(key, uint32_t(l)), toLight, samples);
-            sum += e * phaseHG(dot(toLight, rayDir), s.medium.g);
+            if (s.march.octaves.count > 1) {
+                float tmax;
+                sum += octaveLight(s.march.octaves, unshadowedLight(s.lights[l], x, toLight, tmax),
+                                   e, dot(toLight, rayDir), s.medium.g);
+            } else {
+                sum += e * phaseHG(dot(toLight, rayDir), s.medium.g);
+            }
         }
         return sum;
     }
@@ -459,103 +492,6 @@ VDBM_HOSTDEV inline RaySample trackRay(const Density& density, const SceneView& 
     out.radiance = radiance;
     out.transmittance = T;
     return out;
-}
-
-/// One primary ray with the estimator E.
-template <Attenuation A, Estimator E, class Density, class Inscatter, class Emission>
-VDBM_HOSTDEV VDBM_FORCEINLINE RaySample traceRay(const Density& density, const SceneView& s,
-                                                 const Ray& ray, uint32_t key,
-                                                 const Inscatter& inscatter,
-                                                 const Emission& emission)
-{
-    if constexpr (isTracking(E))
-        return trackRay<A, E>(density, s, ray, key, inscatter, emission);
-    else
-        return marchRay<A, E>(density, s, ray, key, inscatter, emission);
-}
-
-/// Key of the hash sequence for pixel (x, y), sample `sample`: the same on every backend.
-VDBM_HOSTDEV VDBM_FORCEINLINE uint32_t pixelKey(int x, int y, int sample, uint32_t seed)
-{
-    return hashCombine(hashCombine(hashCombine(seed, uint32_t(x)), uint32_t(y)), uint32_t(sample));
-}
-
-struct PixelSample {
-    float rgba[4] = {0, 0, 0, 0};
-    uint64_t primarySamples = 0, shadowSamples = 0;
-};
-
-/// The colour of one pixel: RGBA with alpha = 1 - mean transmittance, averaged over spp samples
-/// (pixel centre for one sample, hashed sub-pixel positions for more).
-template <Attenuation A, Estimator E = Estimator::March, class Density,
-          class Inscatter = InlineInscatter, class Emission = NoEmission>
-VDBM_HOSTDEV inline PixelSample shadePixel(const Density& density, const SceneView& s, int x, int y,
-                                           const Inscatter& inscatter = Inscatter{},
-                                           const Emission& emission = Emission{})
-{
-    PixelSample out;
-    Vec3 sumL{0.0f}, sumT{0.0f};
-    const int spp = s.march.spp > 0 ? s.march.spp : 1;
-    for (int k = 0; k < spp; ++k) {
-        const uint32_t key = pixelKey(x, y, k, s.march.seed);
-        float ox = 0.5f, oy = 0.5f;
-        if (spp > 1) {
-            ox = hashToUnit(hashCombine(key, 0x51u));
-            oy = hashToUnit(hashCombine(key, 0xa7u));
-        }
-        const RaySample r = traceRay<A, E>(
-            density, s, s.camera.ray(float(x) + ox, float(y) + oy, s.width, s.height), key,
-            inscatter, emission);
-        sumL += r.radiance;
-        sumT += r.transmittance;
-        out.primarySamples += r.primarySamples;
-        out.shadowSamples += r.shadowSamples;
-    }
-    const float inv = 1.0f / float(spp);
-    out.rgba[0] = sumL.x * inv;
-    out.rgba[1] = sumL.y * inv;
-    out.rgba[2] = sumL.z * inv;
-    out.rgba[3] = 1.0f - (sumT.x + sumT.y + sumT.z) * inv / 3.0f;
-    return out;
-}
-
-/// Calls f(attenuation tag, estimator tag) for the settings' choice. Tracking estimators do no
-/// attenuation arithmetic: they take one instantiation (the incremental tag, unused).
-template <class F>
-decltype(auto) dispatchEstimator(const MarchSettings& m, F&& f)
-{
-    using Tag = std::integral_constant<Attenuation, Attenuation::Incremental>;
-    switch (m.estimator) {
-        case Estimator::Ratio:
-            return f(Tag{}, std::integral_constant<Estimator, Estimator::Ratio>{});
-        case Estimator::Delta:
-            return f(Tag{}, std::integral_constant<Estimator, Estimator::Delta>{});
-        case Estimator::Adaptive:
-            return dispatchAttenuation(m.attenuation, [&](auto a) {
-                return f(a, std::integral_constant<Estimator, Estimator::Adaptive>{});
-            });
-        case Estimator::March:
-            break;
-    }
-    return dispatchAttenuation(m.attenuation, [&](auto a) {
-        return f(a, std::integral_constant<Estimator, Estimator::March>{});
-    });
-}
-
-/// Calls f(UniformEmission{}) when the medium emits, else f(NoEmission{}).
-template <class F>
-decltype(auto) dispatchEmission(const Medium& m, F&& f)
-{
-    if (m.emits()) return f(UniformEmission{});
-    return f(NoEmission{});
-}
-
-/// Calls f(InlineInscatter{}) when the scene has lights, else f(NoInscatter{}).
-template <class F>
-decltype(auto) dispatchInscatter(int lightCount, F&& f)
-{
-    if (lightCount > 0) return f(InlineInscatter{});
-    return f(NoInscatter{});
 }
 
 }  // namespace vdbm

@@ -51,18 +51,63 @@ void validateJob(const RenderJob& job)
         fail("camera up must not be parallel to the view direction");
     if (minComponent(job.medium.sigmaA) < 0.0f || minComponent(job.medium.sigmaS) < 0.0f)
         fail("sigma_a and sigma_s must be >= 0");
+    if (m.transport == Transport::Path) {
+        if (m.bounces < 1 || m.bounces > 1000000) fail("bounces must be between 1 and 1e6");
+        if (m.estimator != Estimator::March)
+            fail("the path transport tracks its own flights (delta) and shadow rays (ratio): "
+                 "--estimator applies to the single transport");
+        if (m.cutoff > 0.0f || m.roulette > 0.0f || m.minDensity > 0.0f)
+            fail("the path transport is unbiased: it takes no cutoff, roulette or min density");
+    } else if (m.bounces != 1) {
+        fail(std::string("the ") + transportName(m.transport) + " transport scatters once: " +
+             std::to_string(m.bounces) + " bounces need the path transport");
+    }
+    const Octaves& o = m.octaves;
+    if (m.transport == Transport::Octaves) {
+        if (o.count < 2 || o.count > 64) fail("octaves must be between 2 and 64");
+        if (!(o.a > 0.0f && o.a <= 1.0f && o.b > 0.0f && o.b <= 1.0f && o.c >= 0.0f && o.c <= 1.0f))
+            fail("octaves: a and b must be in (0, 1], c in [0, 1]");
+        if (isTracking(m.estimator))
+            fail("the octaves' transport raises marched shadow transmittances to powers: it takes "
+                 "the march or adaptive estimator");
+    } else if (o.count != 1) {
+        fail("octaves need the octaves transport");
+    }
+    if (!(minComponent(job.environment) >= 0.0f && maxComponent(job.environment) < 1e30f))
+        fail("the environment's radiance must be >= 0 and finite");
+    if (maxComponent(job.environment) > 0.0f && m.transport != Transport::Path)
+        fail("the environment lights the path transport only (give bounces > 1, or transport "
+             "path)");
     if (job.stepLanes != 4 && job.stepLanes != 8)
         fail("step lanes (per-step shadow strategy) must be 4 or 8");
 }
+
+namespace {
+
+/// Why the per-step (or per-light) strategy cannot run the job (planShadows: not `march`).
+const char* fallbackWhy(bool perStep, const RenderJob& job)
+{
+    if (job.march.transport == Transport::Path)
+        return perStep ? "per-step is built for single scattering"
+                       : "per-light is built for single scattering";
+    if (job.medium.emits())
+        return perStep ? "per-step is built for media that do not emit"
+                       : "per-light is built for media that do not emit";
+    return perStep ? "per-step is built for the march estimator only"
+                   : "per-light is built for the march estimator only";
+}
+
+}  // namespace
 
 ShadowPlan planShadows(const DensitySpec& density, const RenderJob& job, ShadowStrategy asked,
                        int multiprocessors)
 {
     const int lights = int(job.lights.size());
     const MarchSettings& m = job.march;
-    // Lanes are built for the march estimator of a medium that does not emit.
-    const bool emits = job.medium.emits();
-    const bool march = m.estimator == Estimator::March && !emits;
+    // Lanes are built for the march estimator of single scattering in a medium that does not
+    // emit.
+    const bool march =
+        m.estimator == Estimator::March && m.transport == Transport::Single && !job.medium.emits();
     // Auto's arms, measured on an H100 (docs/design.md, "Decisions"): only where the pixels
     // leave the device idle.
     const bool small = size_t(job.width) * size_t(job.height) <=
@@ -78,16 +123,14 @@ ShadowPlan planShadows(const DensitySpec& density, const RenderJob& job, ShadowS
             plan.strategy = ShadowStrategy::PerLight;
             plan.lanes = perLightLanes(lights);
         } else {
-            plan.fallback = emits ? "per-light is built for media that do not emit"
-                                  : "per-light is built for the march estimator only";
+            plan.fallback = fallbackWhy(false, job);
         }
     } else if ((asked == ShadowStrategy::PerStep && lights > 0) || autoPerStep) {
         if (march) {
             plan.strategy = ShadowStrategy::PerStep;
             plan.lanes = job.stepLanes;
         } else {
-            plan.fallback = emits ? "per-step is built for media that do not emit"
-                                  : "per-step is built for the march estimator only";
+            plan.fallback = fallbackWhy(true, job);
         }
     }
     return plan;
@@ -101,6 +144,7 @@ SceneView makeSceneView(const RenderJob& job, const Light* lights)
     s.march = job.march;
     s.lights = lights;
     s.lightCount = int(job.lights.size());
+    s.environment = job.environment;
     s.width = job.width;
     s.height = job.height;
     return s;

@@ -3,7 +3,7 @@
 #pragma once
 
 #include "density/field.h"
-#include "march/integrator.h"
+#include "march/pixel.h"
 
 #include <cstdint>
 #include <functional>
@@ -17,6 +17,7 @@ struct RenderJob {
     Camera camera;
     Medium medium;
     std::vector<Light> lights;
+    Vec3 environment{0.0f};  ///< constant radiance from every direction (the path transport)
     MarchSettings march;
     int width = 640, height = 360;
     /// CUDA, `per-step` shadow strategy: lanes per pixel, 4 or 8.

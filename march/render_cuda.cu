@@ -112,8 +112,9 @@ RenderStats renderCuda(const DensitySpec& density, const RenderJob& job, Image& 
                        ShadowStrategy strategy, const ProgressFn& progress)
 {
     validateJob(job);
-    if (job.medium.emits() && !isTracking(job.march.estimator) &&
-        job.march.attenuation != Attenuation::OpticalDepth)
+    const Estimator e =
+        job.march.transport == Transport::Path ? Estimator::Path : job.march.estimator;
+    if (job.medium.emits() && !cudaRendersEmission(e, job.march.attenuation))
         throw std::invalid_argument(kCudaEmissionAttenuation);
     const CudaDevice dev = probeCuda();
     if (!dev.available) throw std::runtime_error("CUDA backend: " + dev.reason);

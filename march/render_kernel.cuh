@@ -146,9 +146,8 @@ KernelInfo launchRender(const Field& field, const RenderLaunch& r)
                 using Emission = decltype(emission);
                 // Lanes are built for the march estimator with lights and no emission
                 // (planShadows): per-step with 4 or 8 lanes (validateJob), per-light with
-                // perLightLanes. Emission takes one attenuation variant (renderCuda refuses
-                // the others): its kernels would double the binary's size.
-                if constexpr (Emission::kAny && !isTracking(E) && A != Attenuation::OpticalDepth) {
+                // perLightLanes. Emission is refused where cudaRendersEmission says so.
+                if constexpr (Emission::kAny && !cudaRendersEmission(E, A)) {
                     throw std::invalid_argument(kCudaEmissionAttenuation);
                 } else if constexpr (Scene::kAny && E == Estimator::March && !Emission::kAny) {
                     if (r.plan.strategy == ShadowStrategy::PerStep) {

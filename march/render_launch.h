@@ -13,6 +13,14 @@ namespace vdbm {
 /// Threads per block of the render kernels.
 constexpr int kRenderBlock = 128;
 
+/// Whether the CUDA kernels render an emitting medium with estimator E and attenuation A: the
+/// tracking estimators and the path tracer (no attenuation arithmetic), and the marches with
+/// the optical-depth variant; the other variants' emitting kernels would double the binary.
+constexpr bool cudaRendersEmission(Estimator e, Attenuation a)
+{
+    return isTracking(e) || e == Estimator::Path || a == Attenuation::OpticalDepth;
+}
+
 /// Why an emitting medium marched with another attenuation variant is refused on the GPU.
 inline constexpr const char* kCudaEmissionAttenuation =
     "the CUDA backend renders emission with the optical-depth attenuation only (the default): "

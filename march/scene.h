@@ -107,7 +107,9 @@ VDBM_HOSTDEV inline float phaseHG(float cosTheta, float g)
 ///              depth is at most `stepDepth`, empty cells take no step
 ///   ratio      ratio tracking against the majorants: unbiased, noisy, weights per channel
 ///   delta      delta tracking: unbiased, binary transmittance, grey media only
-enum class Estimator : uint8_t { March, Adaptive, Ratio, Delta };
+/// Path is the path tracer's own (march/path.h: spectral tracking of free flights, ratio-tracked
+/// shadow rays): chosen by Transport::Path, never by name.
+enum class Estimator : uint8_t { March, Adaptive, Ratio, Delta, Path };
 
 /// The estimators' names in scenes, flags and results.
 inline constexpr EnumName<Estimator> kEstimatorNames[] = {{"march", Estimator::March},
@@ -115,13 +117,38 @@ inline constexpr EnumName<Estimator> kEstimatorNames[] = {{"march", Estimator::M
                                                           {"ratio", Estimator::Ratio},
                                                           {"delta", Estimator::Delta}};
 
-inline const char* estimatorName(Estimator e) { return nameIn(kEstimatorNames, e); }
+inline const char* estimatorName(Estimator e)
+{
+    return e == Estimator::Path ? "path" : nameIn(kEstimatorNames, e);
+}
+
+/// What light transport is computed:
+///   single   single scattering (and emission) with the estimator MarchSettings::estimator
+///   octaves  single scattering plus the multiple-scattering approximation of Wrenninge et al.
+///            (MarchSettings::octaves; march and adaptive): fast, biased
+///   path     volumetric path tracing (march/path.h): up to MarchSettings::bounces scattering
+///            events, unbiased
+enum class Transport : uint8_t { Single, Octaves, Path };
+inline constexpr EnumName<Transport> kTransportNames[] = {
+    {"single", Transport::Single}, {"octaves", Transport::Octaves}, {"path", Transport::Path}};
+inline const char* transportName(Transport t) { return nameIn(kTransportNames, t); }
 
 /// Whether the estimator is a tracking one (no steps, no attenuation arithmetic, no cutoffs).
 VDBM_HOSTDEV inline constexpr bool isTracking(Estimator e)
 {
     return e == Estimator::Ratio || e == Estimator::Delta;
 }
+
+/// The multiple-scattering approximation of Wrenninge et al. (2015, "Oz: the great and
+/// volumetric"): at each lit step, octave k < count adds b^k * phase(c^k g) * E * T^(a^k), T the
+/// light's shadow transmittance: light that scattered many times arrives less attenuated (a),
+/// weaker (b) and less peaked (c). One octave is single scattering.
+struct Octaves {
+    int count = 1;
+    float a = 0.5f;  ///< attenuation: the shadow's optical depth scales by a^k
+    float b = 0.5f;  ///< contribution
+    float c = 0.5f;  ///< eccentricity: g scales by c^k
+};
 
 /// How rays are marched.
 struct MarchSettings {
@@ -142,6 +169,9 @@ struct MarchSettings {
                               ///< density cutoff; 0: only zero is empty)
     int spp = 1;              ///< samples per pixel
     uint32_t seed = 0;
+    Transport transport = Transport::Single;
+    int bounces = 1;  ///< path: the most scattering events a path takes
+    Octaves octaves;  ///< octaves: the approximation's settings
 
     /// Whether lit samples march shadow rays (else lights arrive unshadowed).
     VDBM_HOSTDEV bool marchesShadowRays() const { return shadowSteps > 0 || shadowStepSize > 0.0f; }

@@ -476,6 +476,53 @@ TEST_F(Cli, EstimatorsRenderAndAreReported)
     }
 }
 
+TEST_F(Cli, TransportsRenderAndAreReported)
+{
+    struct Case {
+        std::string flags, transport, term;
+    };
+    for (const Case& c : {Case{"--bounces 8 --env 0.3,0.5,1", "path", "environment"},
+                          Case{"--transport path --spp 2", "path", "in-scattering"},
+                          Case{"--ms-approx octaves=3,a=0.4", "octaves", "multiple-scattering-octaves"},
+                          Case{"--transport auto", "path", "multiple-scattering"}}) {
+        const fs::path exr = dir / (c.transport + ".exr"), stats = dir / (c.transport + ".json");
+        ASSERT_EQ(run("render " + data("scenes/cloud_grid.json") + " -o " + exr.string() +
+                      " --res 32x18 --quiet " + c.flags + " --stats-json " + stats.string()),
+                  0)
+            << c.flags << ": " << err;
+        std::ifstream in(stats);
+        const nlohmann::json j = nlohmann::json::parse(in);
+        EXPECT_EQ(j["transport"], c.transport) << c.flags;
+        const auto& terms = j["terms"];
+        EXPECT_NE(std::find(terms.begin(), terms.end(), c.term), terms.end()) << c.flags;
+        if (c.transport == "octaves") {
+            EXPECT_EQ(j["octaves"]["count"], 3);
+        }
+        if (c.transport == "path") {
+            EXPECT_EQ(j["estimator"], "path");
+        }
+        if (c.flags == "--transport auto") {
+            EXPECT_EQ(j["transport_auto"].get<std::string>().rfind("path (", 0), 0u);
+        }
+    }
+    const std::string out = " -o " + (dir / "x.exr").string() + " --res 8x8 ";
+    EXPECT_EQ(run("render " + data("scenes/cloud_grid.json") + out + "--env 1"), 1);
+    EXPECT_NE(err.find("the environment lights the path transport only"), std::string::npos)
+        << err;
+    EXPECT_EQ(run("render " + data("scenes/cloud_grid.json") + out + "--bounces 4 --env -1"), 1);
+    EXPECT_NE(err.find("--env: radiance must be >= 0"), std::string::npos) << err;
+    EXPECT_EQ(run("render " + data("scenes/cloud_grid.json") + out + "--ms-approx octaves=1"), 1);
+    EXPECT_NE(err.find("--ms-approx: octaves must be 2 to 64"), std::string::npos) << err;
+    EXPECT_EQ(run("render " + data("scenes/cloud_grid.json") + out +
+                  "--ms-approx octaves=4 --estimator ratio"),
+              1);
+    EXPECT_NE(err.find("takes the march or adaptive estimator"), std::string::npos) << err;
+    EXPECT_EQ(run("render " + data("scenes/cloud_grid.json") + out + "--transport single --bounces 3"),
+              1);
+    EXPECT_NE(err.find("3 bounces need the path transport"), std::string::npos) << err;
+    EXPECT_FALSE(fs::exists(dir / "x.exr"));
+}
+
 TEST_F(Cli, VersionAndHelp)
 {
     EXPECT_EQ(run("--version"), 0);

@@ -577,6 +577,56 @@ TEST(Gpu, EmissionMatchesCpu)
     EXPECT_THROW(renderCuda(noise, pow, gpu), std::invalid_argument);
 }
 
+/// The path transport on the device: the white furnace is 1 in every pixel (grey: exactly, to
+/// rounding), and a lit, emitting cloud's image has the CPU's mean within the noise. The hash
+/// streams are the same, so most pixels match; a decision taken the other way (a libm ulp)
+/// sends a path elsewhere, which only a statistical test can judge.
+TEST(Gpu, PathTracingMatchesCpu)
+{
+    REQUIRE_CUDA();
+    const DensitySpec spec = cloudGridSpec();
+    RenderJob job = parityJob();
+    job.lights.clear();
+    job.medium.sigmaA = Vec3(0.0f);
+    job.medium.sigmaS = Vec3(12.0f);
+    job.march.transport = Transport::Path;
+    job.march.bounces = 1000000;
+    job.environment = Vec3(1.0f);
+    Image gpu;
+    const RenderStats fs = renderCuda(spec, job, gpu);
+    EXPECT_NE(fs.device.find("inline"), std::string::npos) << fs.device;
+    for (size_t i = 0; i < gpu.rgba.size(); ++i)
+        if (i % 4 != 3) {
+            ASSERT_NEAR(gpu.rgba[i], 1.0f, 1e-5f) << "furnace, value " << i;
+        }
+    for (bool emits : {false, true}) {
+        job = parityJob();
+        job.march.transport = Transport::Path;
+        job.march.bounces = 16;
+        job.march.spp = 4;
+        job.environment = Vec3(0.1f, 0.2f, 0.4f);
+        if (emits) job.medium.emission = Vec3(1.5f, 0.6f, 0.2f);
+        Image cpu;
+        renderCpu(spec, job, cpu);
+        renderCuda(spec, job, gpu);
+        const size_t n = cpu.rgba.size();
+        size_t same = 0;
+        for (int c = 0; c < 4; ++c) {
+            double sum = 0.0, sum2 = 0.0;
+            for (size_t i = c; i < n; i += 4) {
+                const double d = double(gpu.rgba[i]) - cpu.rgba[i];
+                ASSERT_TRUE(std::isfinite(d)) << "value " << i;
+                sum += d, sum2 += d * d;
+                same += std::fabs(d) <= 1e-4 * std::max(1.0, std::fabs(double(cpu.rgba[i])));
+            }
+            const double m = sum / double(n / 4);
+            const double se = std::sqrt(std::max(0.0, sum2 / double(n / 4) - m * m) / double(n / 4));
+            EXPECT_NEAR(m, 0.0, 4.0 * se + 1e-6) << (emits ? "emitting" : "lit") << " channel " << c;
+        }
+        EXPECT_GT(double(same), 0.9 * double(n)) << (emits ? "emitting" : "lit");
+    }
+}
+
 /// Mesh-bounded media on the device: the same BVH traversal and inside intervals as the CPU,
 /// so the same image and exactly the same sample counts (steps are taken per interval), for a
 /// grid and for a procedural field, bounded by one mesh and by two disjoint ones.

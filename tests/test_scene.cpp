@@ -152,6 +152,39 @@ TEST(Scene, EmissionIsAColourATemperatureOrAClearError)
               "scene.json: medium.emission: must be between 0 and 1e+12");
 }
 
+/// More than one bounce asks for the path transport; the environment lights paths only.
+TEST(Scene, TransportBouncesAndEnvironment)
+{
+    const auto scene = [&](const std::string& rest) { return "{" + kDensity + ", " + rest + "}"; };
+    Scene s = parseScene(scene(R"("render": {"bounces": 8})"), "scene.json");
+    EXPECT_EQ(s.job.march.transport, Transport::Path);
+    EXPECT_EQ(s.job.march.bounces, 8);
+    s = parseScene(scene(R"("render": {"transport": "path"})"), "scene.json");
+    EXPECT_EQ(s.job.march.transport, Transport::Path);
+    EXPECT_EQ(s.job.march.bounces, 1);
+    EXPECT_EQ(parseScene("{" + kDensity + "}", "scene.json").job.march.transport,
+              Transport::Single);
+    s = parseScene(scene(R"("render": {"bounces": 4}, "environment": {"color": [0.2, 0.4, 1], )"
+                         R"("intensity": 2})"),
+                   "scene.json");
+    EXPECT_EQ(s.job.environment.y, 0.8f);
+    s = parseScene(scene(R"("render": {"bounces": 4}, "environment": 0.5)"), "scene.json");
+    EXPECT_EQ(s.job.environment.z, 0.5f);
+
+    EXPECT_EQ(errorOf(scene(R"("render": {"transport": "single", "bounces": 3})")),
+              "scene.json: render.bounces: the single transport scatters once: use transport path");
+    EXPECT_EQ(errorOf(scene(R"("render": {"bounces": 0})")),
+              "scene.json: render.bounces: must be between 1 and 1000000");
+    EXPECT_EQ(errorOf(scene(R"("render": {"transport": "photons"})")).rfind(
+                  "scene.json: render.transport: ", 0),
+              0u);
+    EXPECT_EQ(errorOf(scene(R"("environment": 1)")),
+              "scene.json: environment: the environment lights the path transport only: set "
+              "render.bounces above 1 (or render.transport \"path\")");
+    EXPECT_EQ(errorOf(scene(R"("render": {"bounces": 2}, "environment": [1, -1, 1])")),
+              "scene.json: environment[1]: must be between 0 and 1e+12");
+}
+
 TEST(Scene, MissingFileIsNamed)
 {
     try {

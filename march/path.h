@@ -1,0 +1,172 @@
+// Volumetric path tracing (docs/design.md, "Multiple scattering"): the per-sample code of the
+// `path` transport, run by the CPU tiles and the CUDA kernel alike.
+//
+// A path starts at the camera and alternates free flights and scattering events:
+//   - a free flight samples tentative collisions against the majorant (tracking.h) and, at
+//     each, picks absorption, scattering or a null collision: with the probabilities
+//     sigma_a rho / sigma_bar, sigma_s rho / sigma_bar and the rest for a grey medium (the
+//     path's weight stays 1), by spectral tracking for a chromatic one (Kutz et al. 2017: the
+//     probabilities are the weight-averaged ones, the weight takes each channel's ratio);
+//   - an emitting medium adds weight * sigma_a rho / sigma_bar * L_e at each tentative
+//     collision (its expectation is the integral of T sigma_a rho L_e along the flight);
+//   - at a scattering event, next-event estimation adds weight * phase * E_l * T_l for every
+//     light, T_l by ratio tracking; the next direction is drawn from the Henyey-Greenstein
+//     phase function exactly, so it leaves the weight unchanged; Russian roulette plays on
+//     the weight once its largest channel falls below 1;
+//   - a flight that leaves the field sees the environment's radiance times the weight.
+// A path takes at most `bounces` scattering events; the flight after the last one still
+// counts the environment it reaches, so that lights and the environment are both lit through
+// `bounces` events. Alpha is 1 - the camera flight's escape weight (an unbiased estimate of
+// the primary ray's transmittance).
+#pragma once
+
+#include "march/integrator.h"
+
+namespace vdbm {
+
+/// Two unit vectors that make (e1, e2, n) an orthonormal basis (Duff et al. 2017).
+VDBM_HOSTDEV VDBM_FORCEINLINE void orthonormalBasis(Vec3 n, Vec3& e1, Vec3& e2)
+{
+    const float sign = n.z >= 0.0f ? 1.0f : -1.0f;
+    const float a = -1.0f / (sign + n.z);
+    const float b = n.x * n.y * a;
+    e1 = Vec3(1.0f + sign * n.x * n.x * a, sign * b, -sign * n.x);
+    e2 = Vec3(b, sign + n.y * n.y * a, -n.y);
+}
+
+/// Cosine between the travel direction and the scattered one, drawn from the Henyey-Greenstein
+/// phase function by inverting its distribution (u in [0, 1)).
+VDBM_HOSTDEV inline float sampleHGCosine(float g, float u)
+{
+    if (fabsf(g) < 1e-3f) return 1.0f - 2.0f * u;
+    const float s = (1.0f - g * g) / (1.0f - g + 2.0f * g * u);
+    return clampf((1.0f + g * g - s * s) / (2.0f * g), -1.0f, 1.0f);
+}
+
+/// A direction scattered from the travel direction d, drawn from the phase function.
+VDBM_HOSTDEV inline Vec3 sampleHG(Vec3 d, float g, float u0, float u1)
+{
+    const float cosTheta = sampleHGCosine(g, u0);
+    const float sinTheta = sqrtf(maxf(0.0f, 1.0f - cosTheta * cosTheta));
+    const float phi = 2.0f * kPi * u1;
+    Vec3 e1, e2;
+    orthonormalBasis(d, e1, e2);
+    return normalize(e1 * (sinTheta * cosf(phi)) + e2 * (sinTheta * sinf(phi)) + d * cosTheta);
+}
+
+/// How a free flight ended.
+enum class Flight : uint8_t { Escaped, Scattered, Absorbed };
+
+/// What a path carries from one event to the next.
+struct PathState {
+    Ray ray;
+    Vec3 weight{1.0f};
+    Vec3 radiance{0.0f};
+};
+
+/// One free flight along p.ray from its origin (`fromCamera`: the camera, clipped in double
+/// precision; else a point inside the field). Returns how it ended; at a scattering event `t`
+/// is where along the ray. Emission is added to p.radiance on the way.
+template <class Density, class Emission>
+VDBM_HOSTDEV inline Flight flyFree(const Density& density, const SceneView& s, PathState& p,
+                                   bool fromCamera, HashStream& rng, float& t, uint64_t& samples,
+                                   const Emission& emission)
+{
+    const Medium& m = s.medium;
+    const Vec3 sigmaT = m.sigmaT();
+    const float sigmaMax = maxComponent(sigmaT);
+    const bool grey = sigmaT.x == sigmaT.y && sigmaT.y == sigmaT.z && m.sigmaS.x == m.sigmaS.y &&
+                      m.sigmaS.y == m.sigmaS.z;
+    const auto along = alongRay(density, p.ray);
+    Flight result = Flight::Escaped;
+    const auto visit = [&](float tc, float rho, float sigmaBar) {
+        if (!(rho > 0.0f)) return true;  // a null collision of weight 1
+        const Vec3 sa = m.sigmaA * rho, ss = m.sigmaS * rho;
+        if constexpr (Emission::kAny)
+            p.radiance += p.weight * sa * (1.0f / sigmaBar) * emission(s, p.ray.at(tc));
+        const float u = rng.next();
+        if (grey) {
+            if (u * sigmaBar < sa.x) {
+                result = Flight::Absorbed;
+                return false;
+            }
+            if (u * sigmaBar < sa.x + ss.x) {
+                result = Flight::Scattered;
+                t = tc;
+                return false;
+            }
+            return true;
+        }
+        // Spectral tracking: the events' probabilities are their weight-averaged shares.
+        const Vec3 sn = vmax(Vec3(sigmaBar) - sa - ss, Vec3(0.0f));
+        const float pa = dot(p.weight, sa), ps = dot(p.weight, ss), pn = dot(p.weight, sn);
+        const float sum = pa + ps + pn;
+        if (!(sum > 0.0f) || u * sum < pa) {
+            result = Flight::Absorbed;
+            return false;
+        }
+        if (u * sum < pa + ps) {
+            p.weight = p.weight * ss * (sum / (sigmaBar * ps));
+            result = Flight::Scattered;
+            t = tc;
+            return false;
+        }
+        p.weight = p.weight * sn * (sum / (sigmaBar * pn));
+        return true;
+    };
+    const auto flight = [&](const Interval& seg) {
+        return forEachCollision(along, seg, sigmaMax, rng, samples, visit);
+    };
+    if (fromCamera)
+        forEachSegment(density, p.ray, 0.0f, kInf, flight);
+    else
+        forEachShadowSegment(density, along, p.ray, kInf, flight);
+    return result;
+}
+
+/// One path from the camera ray: its radiance, and in `transmittance` the camera flight's
+/// escape weight (0 where it scattered or was absorbed). `key` seeds its streams.
+template <class Density, class Inscatter = InlineInscatter, class Emission = NoEmission>
+VDBM_HOSTDEV inline RaySample tracePath(const Density& density, const SceneView& s,
+                                        const Ray& cameraRay, uint32_t key,
+                                        const Inscatter& inscatter = Inscatter{},
+                                        const Emission& emission = Emission{})
+{
+    RaySample out;
+    out.transmittance = Vec3(0.0f);
+    PathState p;
+    p.ray = cameraRay;
+    const bool lit = Inscatter::kAny && s.lightCount > 0;
+    const bool sky = maxComponent(s.environment) > 0.0f;
+    HashStream rng{hashCombine(key, 0x706174u)};
+    for (int events = 0;; ++events) {
+        float t = 0.0f;
+        const Flight f = flyFree(density, s, p, events == 0, rng, t, out.primarySamples, emission);
+        if (f == Flight::Escaped) {
+            if (events == 0) out.transmittance = p.weight;
+            p.radiance += p.weight * s.environment;
+            break;
+        }
+        // A scattering past the last one allowed ends the path, as does absorption.
+        if (f == Flight::Absorbed || events >= s.march.bounces) break;
+        const Vec3 x = p.ray.at(t);
+        if (lit)
+            p.radiance += p.weight * inscatter.template operator()<Attenuation::Incremental,
+                                                                   Estimator::Ratio>(
+                                         density, s, x, p.ray.dir,
+                                         hashCombine(key, uint32_t(events) + 1u),
+                                         out.shadowSamples);
+        if (events + 1 >= s.march.bounces && !sky) break;  // nothing left to reach
+        const float q = maxComponent(p.weight);
+        if (q < 1.0f) {
+            if (!(rng.next() < q)) break;
+            p.weight = p.weight * (1.0f / q);
+        }
+        const float u0 = rng.next(), u1 = rng.next();
+        p.ray = Ray{x, sampleHG(p.ray.dir, s.medium.g, u0, u1)};
+    }
+    out.radiance = p.radiance;
+    return out;
+}
+
+}  // namespace vdbm
