@@ -36,7 +36,9 @@ if(CMAKE_CUDA_COMPILER)
 endif()
 option(VDBMARCH_CUDA "Build the CUDA backend" ${_cuda_default})
 if(VDBMARCH_CUDA)
-  set(CMAKE_CUDA_ARCHITECTURES 90 CACHE STRING "CUDA architectures (90: H100/H200)")
+  # 90-real: device code for H100/H200 only, no PTX beside it (only other architectures would
+  # compile it; with it the CLI was 60 MB, without 40 MB).
+  set(CMAKE_CUDA_ARCHITECTURES 90-real CACHE STRING "CUDA architectures (90: H100/H200)")
   set(CMAKE_CUDA_STANDARD 17)
   set(CMAKE_CUDA_STANDARD_REQUIRED ON)
   enable_language(CUDA)

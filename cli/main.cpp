@@ -8,6 +8,7 @@
 #include "cli/work_estimate.h"
 #include "core/isolate.h"
 #include "march/attenuation_bench.h"
+#include "march/passes.h"
 #include "march/transport_plan.h"
 
 #include <CLI/CLI.hpp>
@@ -38,6 +39,8 @@ struct RenderOptions {
     std::string transport, environment, msApprox;
     std::optional<int> steps, shadowSteps, spp, seed, bounces;
     std::optional<float> fov, frame, exposure, cutoff, roulette, minDensity, stepDepth;
+    bool passes = false;     ///< --progress: the samples in passes, with the running noise
+    double timeLimit = 0.0;  ///< --time-limit: passes until this many seconds are spent
     std::optional<float> stepVoxels, shadowStepVoxels;
     std::string gridName;
     std::string backend = "auto", shadowStrategy = "auto";
@@ -234,6 +237,7 @@ std::string statsJson(const RenderStats& stats, const Scene& scene, const RunTim
     if (!scene.transportWhy.empty()) j["transport_auto"] = scene.transportWhy;
     j["bounces"] = job.march.bounces;
     j["spp"] = job.march.spp;
+    if (scene.passNoise >= 0.0) j["relative_noise"] = scene.passNoise;
     j["estimator"] = job.march.transport == Transport::Path ? "path"
                                                             : estimatorName(job.march.estimator);
     if (job.march.estimator == Estimator::Adaptive) j["step_depth"] = job.march.stepDepth;
@@ -424,8 +428,38 @@ void renderFrame(const RenderOptions& o, int frame = -1, const ProgressFn& progr
         ShadowStrategy strategy = ShadowStrategy::Auto;
         valueIn(kShadowStrategyNames, o.shadowStrategy, strategy);
         try {
-            stats = cuda ? renderCuda(scene.density, scene.job, image, strategy, report)
-                         : renderCpu(scene.density, scene.job, image, report, o.threads);
+            if (o.passes || o.timeLimit > 0.0) {
+                const RenderPassFn once = [&](const RenderJob& job, Image& pass) {
+                    return cuda ? renderCuda(scene.density, job, pass, strategy)
+                                : renderCpu(scene.density, job, pass, {}, o.threads);
+                };
+                const auto begun = std::chrono::steady_clock::now();
+                auto printed = begun;
+                const bool tty = ::isatty(2);
+                const PassFn passDone = [&](int done, int total, double noise) {
+                    scene.passNoise = noise;
+                    const auto now = std::chrono::steady_clock::now();
+                    const double spent = std::chrono::duration<double>(now - begun).count();
+                    double fraction = double(done) / total;
+                    if (o.timeLimit > 0.0) fraction = std::max(fraction, spent / o.timeLimit);
+                    char note[96];
+                    std::snprintf(note, sizeof note, "%d/%d spp, noise %.2f%%", done, total,
+                                  noise * 100.0);
+                    if (bar && tty) {
+                        bar->update(std::min(1.0, fraction), note);
+                    } else if (o.passes && !o.quiet &&
+                               (done == total || now - printed >= std::chrono::seconds(1))) {
+                        std::fprintf(stderr, "vdbmarch: %s (%.1f s)\n", note, spent);
+                        printed = now;
+                    }
+                };
+                int taken = 0;
+                stats = renderInPasses(scene.job, image, o.timeLimit, once, passDone, taken);
+                scene.job.march.spp = taken;  // the stats say what was taken
+            } else {
+                stats = cuda ? renderCuda(scene.density, scene.job, image, strategy, report)
+                             : renderCpu(scene.density, scene.job, image, report, o.threads);
+            }
         } catch (const std::bad_alloc&) {
             // A frame the host cannot hold: say how large it is rather than "std::bad_alloc".
             const double bytes = double(4 * sizeof(float)) * scene.job.width * scene.job.height;
@@ -693,6 +727,14 @@ int main(int argc, char** argv)
     render->add_option("--ms-approx", ro.msApprox,
                        "the multiple-scattering approximation: octaves=K[,a=A][,b=B][,c=C] "
                        "(Wrenninge et al.; march and adaptive; sets --transport octaves)");
+    render->add_flag("--progress", ro.passes,
+                     "render the samples in passes of one per pixel, showing samples done and "
+                     "the running estimate's noise (relative RMS standard error)");
+    render
+        ->add_option("--time-limit", ro.timeLimit,
+                     "render passes (as --progress) until this many seconds are spent, at most "
+                     "--spp; the stats say how many were taken")
+        ->check(finiteIn(0.0, 1e7));
     render->add_option("--env", ro.environment,
                        "path: constant environment radiance, R,G,B or one number (default 0)");
     render

@@ -16,7 +16,7 @@ ProgressBar::ProgressBar(std::string label, bool enabled)
 
 ProgressBar::~ProgressBar() { finish(); }
 
-void ProgressBar::update(double fraction)
+void ProgressBar::update(double fraction, const std::string& note)
 {
     if (!mEnabled) return;
     const auto now = std::chrono::steady_clock::now();
@@ -33,6 +33,7 @@ void ProgressBar::update(double fraction)
                  elapsed);
     if (fraction > 0.02 && fraction < 1.0)
         std::fprintf(stderr, "  (%.0fs left)", elapsed * (1.0 - fraction) / fraction);
+    if (!note.empty()) std::fprintf(stderr, "  %s", note.c_str());
     std::fprintf(stderr, "\033[K");
     std::fflush(stderr);
 }

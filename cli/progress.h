@@ -10,8 +10,8 @@ class ProgressBar {
 public:
     ProgressBar(std::string label, bool enabled);
     ~ProgressBar();
-    /// Redraws at most ten times a second; fraction in [0, 1].
-    void update(double fraction);
+    /// Redraws at most ten times a second; fraction in [0, 1]; `note` follows the bar.
+    void update(double fraction, const std::string& note = "");
     void finish();
 
 private:

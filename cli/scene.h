@@ -31,6 +31,7 @@ struct Scene {
     MeshReport meshReport;
     std::vector<std::string> warnings;  ///< from loading the grid or the mesh
     std::string transportWhy;           ///< --transport auto: what was chosen, and why
+    double passNoise = -1.0;            ///< a progressive render's last noise estimate
 };
 
 /// How grids named by a scene are read.

@@ -36,7 +36,9 @@ struct PixelSample {
 };
 
 /// The colour of one pixel: RGBA with alpha = 1 - mean transmittance, averaged over spp samples
-/// (pixel centre for one sample, hashed sub-pixel positions for more).
+/// (pixel centre for one sample, hashed sub-pixel positions for more); samples firstSample,
+/// firstSample + 1, ... of the pixel's sequence, so that passes of a progressive render add up
+/// to one render of all their samples.
 template <Attenuation A, Estimator E = Estimator::March, class Density,
           class Inscatter = InlineInscatter, class Emission = NoEmission>
 VDBM_HOSTDEV inline PixelSample shadePixel(const Density& density, const SceneView& s, int x, int y,
@@ -46,10 +48,11 @@ VDBM_HOSTDEV inline PixelSample shadePixel(const Density& density, const SceneVi
     PixelSample out;
     Vec3 sumL{0.0f}, sumT{0.0f};
     const int spp = s.march.spp > 0 ? s.march.spp : 1;
+    const bool spread = (s.march.pixelSamples > 0 ? s.march.pixelSamples : spp) > 1;
     for (int k = 0; k < spp; ++k) {
-        const uint32_t key = pixelKey(x, y, k, s.march.seed);
+        const uint32_t key = pixelKey(x, y, s.march.firstSample + k, s.march.seed);
         float ox = 0.5f, oy = 0.5f;
-        if (spp > 1) {
+        if (spread) {
             ox = hashToUnit(hashCombine(key, 0x51u));
             oy = hashToUnit(hashCombine(key, 0xa7u));
         }

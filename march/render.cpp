@@ -24,6 +24,7 @@ void validateJob(const RenderJob& job)
         fail("shadow steps must be between 0 and 1e8");
     if (!(m.stepSize >= 0.0f) || !(m.shadowStepSize >= 0.0f)) fail("step sizes must be >= 0");
     if (m.spp < 1 || m.spp > 65536) fail("samples per pixel must be between 1 and 65536");
+    if (m.firstSample < 0 || m.pixelSamples < 0) fail("sample indices must be >= 0");
     if (!(m.cutoff >= 0.0f && m.cutoff < 1.0f)) fail("cutoff must be in [0, 1)");
     if (!(m.roulette >= 0.0f && m.roulette < 1.0f)) fail("roulette must be in [0, 1)");
     if (!(m.minDensity >= 0.0f && m.minDensity < 1e30f))

@@ -169,6 +169,8 @@ struct MarchSettings {
                               ///< density cutoff; 0: only zero is empty)
     int spp = 1;              ///< samples per pixel
     uint32_t seed = 0;
+    int firstSample = 0;   ///< index of this render's first sample (a pass of several)
+    int pixelSamples = 0;  ///< a pixel's samples over all passes (0: spp); over 1 jitters them
     Transport transport = Transport::Single;
     int bounces = 1;  ///< path: the most scattering events a path takes
     Octaves octaves;  ///< octaves: the approximation's settings

@@ -505,6 +505,27 @@ TEST_F(Cli, TransportsRenderAndAreReported)
             EXPECT_EQ(j["transport_auto"].get<std::string>().rfind("path (", 0), 0u);
         }
     }
+    // Passes: the stats say how many samples were taken, and the noise reached.
+    const fs::path stats = dir / "passes.json";
+    ASSERT_EQ(run("render " + data("scenes/cloud_grid_sky.json") + " -o " + (dir / "p.exr").string() +
+                  " --res 16x9 --spp 4 --progress --stats-json " + stats.string()),
+              0)
+        << err;
+    EXPECT_NE(err.find("4/4 spp, noise "), std::string::npos) << err;
+    {
+        std::ifstream in(stats);
+        const nlohmann::json j = nlohmann::json::parse(in);
+        EXPECT_EQ(j["spp"], 4);
+        EXPECT_GT(j["relative_noise"].get<double>(), 0.0);
+    }
+    ASSERT_EQ(run("render " + data("scenes/cloud_grid_sky.json") + " -o " + (dir / "p.exr").string() +
+                  " --res 16x9 --spp 64 --time-limit 0.000001 -q --stats-json " + stats.string()),
+              0)
+        << err;
+    {
+        std::ifstream in(stats);
+        EXPECT_EQ(nlohmann::json::parse(in)["spp"], 1);
+    }
     const std::string out = " -o " + (dir / "x.exr").string() + " --res 8x8 ";
     EXPECT_EQ(run("render " + data("scenes/cloud_grid.json") + out + "--env 1"), 1);
     EXPECT_NE(err.find("the environment lights the path transport only"), std::string::npos)

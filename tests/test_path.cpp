@@ -1,6 +1,7 @@
 // Multiple scattering. The path transport (march/path.h): the phase function's sampling,
 // furnaces whose radiance is known exactly at any density and albedo, its one-bounce estimate
 // against single scattering, and the extremes. The octaves' approximation: its closed form.
+#include "march/passes.h"
 #include "march/render.h"
 #include "march/transport_plan.h"
 #include "test_util.h"
@@ -375,6 +376,46 @@ TEST(TransportPlan, FollowsOpticalDepthAndAlbedo)
         }
         EXPECT_FALSE(plan.why.empty());
     }
+}
+
+/// A progressive render's passes add up to one render of all their samples (to rounding);
+/// its noise estimate halves with four times the passes; a time limit stops it early.
+TEST(Passes, AddUpToOneRenderOfTheirSamples)
+{
+    RenderJob job = cloudJob(24, 16);
+    job.medium.sigmaA = Vec3(0.5f);
+    job.march.bounces = 8;
+    job.environment = Vec3(0.3f);
+    job.lights.push_back(Light{LightType::Directional, normalize(Vec3(0.4f, 0.9f, 0.2f)), Vec3(),
+                               Vec3(1.0f), 3.0f});
+    job.march.spp = 16;
+    const DensitySpec spec = noiseCloud();
+    Image once, passes;
+    renderCpu(spec, job, once);
+    std::vector<double> noise;
+    int taken = 0;
+    const RenderStats st = renderInPasses(
+        job, passes, 0.0, [&](const RenderJob& j, Image& image) { return renderCpu(spec, j, image); },
+        [&](int done, int total, double rse) {
+            EXPECT_EQ(total, 16);
+            EXPECT_EQ(done, int(noise.size()) + 1);
+            noise.push_back(rse);
+        },
+        taken);
+    EXPECT_EQ(taken, 16);
+    EXPECT_GT(st.densitySamples, 0u);
+    ASSERT_EQ(passes.rgba.size(), once.rgba.size());
+    for (size_t i = 0; i < once.rgba.size(); ++i)
+        ASSERT_NEAR(passes.rgba[i], once.rgba[i], 1e-5f * std::max(1.0f, once.rgba[i])) << i;
+    ASSERT_EQ(noise.size(), 16u);
+    EXPECT_EQ(noise[0], 0.0);
+    EXPECT_GT(noise[3], 0.0);
+    EXPECT_NEAR(noise[15] / noise[3], 0.5, 0.15);  // 1 / sqrt(4)
+    const RenderStats quick = renderInPasses(
+        job, passes, 1e-9, [&](const RenderJob& j, Image& image) { return renderCpu(spec, j, image); },
+        {}, taken);
+    EXPECT_EQ(taken, 1);
+    EXPECT_LT(quick.densitySamples, st.densitySamples);
 }
 
 /// The path transport's settings are checked before any work.
