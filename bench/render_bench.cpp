@@ -300,7 +300,8 @@ int transportTable(const std::string& outDir, const DensitySpec& grid, const Den
         return renderOn(dev, spec, job, image);
     };
     // The benchmark's cloud, albedo 0.97, one light; the GPU's frame is larger.
-    const int w = quick ? 96 : (dev.available ? 480 : 160), h = quick ? 54 : (dev.available ? 270 : 90);
+    const int w = quick ? 96 : (dev.available ? 480 : 160),
+              h = quick ? 54 : (dev.available ? 270 : 90);
     const RenderJob base = benchJob(w, h, 1);
     const double refSeconds = quick ? 2.0 : (dev.available ? 40.0 : 150.0);
     const double rowSeconds = quick ? 1.0 : (dev.available ? 10.0 : 40.0);
@@ -345,7 +346,8 @@ int transportTable(const std::string& outDir, const DensitySpec& grid, const Den
         std::vector<Config> configs{{Transport::Single, 1, 1, 1}};
         for (int k : {2, 4, 8}) configs.push_back({Transport::Octaves, k, 1, 1});
         for (int bounces : {16, 1000000})
-            for (int spp : {1, 4, 16, 64, 256}) configs.push_back({Transport::Path, 1, bounces, spp});
+            for (int spp : {1, 4, 16, 64, 256})
+                configs.push_back({Transport::Path, 1, bounces, spp});
         for (const Config& c : configs) {
             RenderJob job = base;
             job.march.transport = c.transport;
@@ -354,14 +356,13 @@ int transportTable(const std::string& outDir, const DensitySpec& grid, const Den
             job.march.spp = c.spp;
             job.march.steps = 256;
             job.march.shadowSteps = 64;
-            const std::string setting =
-                c.transport == Transport::Single    ? "256 steps"
-                : c.transport == Transport::Octaves ? std::to_string(c.octaves) + " octaves, 256 steps"
-                : (c.bounces >= 1000000 ? std::string("unlimited") : std::to_string(c.bounces)) +
-                      " bounces, " + std::to_string(c.spp) + " spp";
-            const double predicted = c.transport == Transport::Path
-                                         ? t4 * c.spp / 4.0
-                                         : 0.0;
+            const std::string setting = c.transport == Transport::Single ? "256 steps"
+                                        : c.transport == Transport::Octaves
+                                            ? std::to_string(c.octaves) + " octaves, 256 steps"
+                                            : (c.bounces >= 1000000 ? std::string("unlimited")
+                                                                    : std::to_string(c.bounces)) +
+                                                  " bounces, " + std::to_string(c.spp) + " spp";
+            const double predicted = c.transport == Transport::Path ? t4 * c.spp / 4.0 : 0.0;
             if (predicted > rowSeconds) {
                 rows << "| " << field << " | " << transportName(c.transport) << " | " << setting
                      << " | not run: about " << fmt("%.0f", predicted) << " s | - | - | - |\n";
@@ -393,7 +394,9 @@ int transportTable(const std::string& outDir, const DensitySpec& grid, const Den
         job.march.transport = Transport::Path;
         job.march.bounces = 16;
         Image image;
-        const auto once = [&] { return onGpu ? renderCuda(grid, job, image) : renderCpu(grid, job, image); };
+        const auto once = [&] {
+            return onGpu ? renderCuda(grid, job, image) : renderCpu(grid, job, image);
+        };
         once();  // warm-up
         RenderStats st = once();
         for (int rep = 1; rep < 3 && onGpu; ++rep) {
@@ -403,8 +406,9 @@ int transportTable(const std::string& outDir, const DensitySpec& grid, const Den
         const double paths = double(job.width) * job.height / st.seconds;
         (onGpu ? gpuRate : cpuRate) = paths;
         speed << "| " << (onGpu ? "GPU" : "CPU") << " | " << job.width << "x" << job.height
-              << " | 16 | 1 | " << fmt("%.1f", st.seconds * 1e3) << " | " << fmt("%.2f", paths / 1e6)
-              << " | " << fmt("%.2f", double(st.densitySamples) / st.seconds / 1e9) << " |\n";
+              << " | 16 | 1 | " << fmt("%.1f", st.seconds * 1e3) << " | "
+              << fmt("%.2f", paths / 1e6) << " | "
+              << fmt("%.2f", double(st.densitySamples) / st.seconds / 1e9) << " |\n";
     }
     md << "# Transport: time and error\n\n"
        << utcNow() << ", " << backendName(dev) << ", " << w << "x" << h
@@ -417,7 +421,8 @@ int transportTable(const std::string& outDir, const DensitySpec& grid, const Den
           "and octaves rows march 256 steps with 64-step shadows.\n\n"
        << "| field | transport | setting | ms | samples | RMSE | relative |\n"
        << "| --- | --- | --- | --- | --- | --- | --- |\n"
-       << rows.str() << "\n" << speed.str();
+       << rows.str() << "\n"
+       << speed.str();
     if (gpuRate > 0.0 && cpuRate > 0.0)
         md << "\nGPU/CPU, paths per second: " << fmt("%.0fx", gpuRate / cpuRate) << "\n";
     return writeTable(outDir, "transport", md.str(), csv.str());

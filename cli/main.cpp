@@ -94,15 +94,15 @@ Vec3 parseRadiance(const std::string& text, const char* flag)
         std::istringstream in(text);
         float grey = 0.0f;
         if (!(in >> grey) || !in.eof())
-            throw std::invalid_argument(std::string(flag) + ": expected R,G,B or one number, got '" +
-                                        text + "'");
+            throw std::invalid_argument(std::string(flag) +
+                                        ": expected R,G,B or one number, got '" + text + "'");
         v = Vec3(grey);
     } else {
         v = parseVec3(text, flag);
     }
     if (!(minComponent(v) >= 0.0f && maxComponent(v) <= 1e12f))
-        throw std::invalid_argument(std::string(flag) + ": radiance must be >= 0 and at most 1e12, got '" +
-                                    text + "'");
+        throw std::invalid_argument(std::string(flag) +
+                                    ": radiance must be >= 0 and at most 1e12, got '" + text + "'");
     return v;
 }
 
@@ -111,8 +111,10 @@ Octaves parseOctaves(const std::string& text)
 {
     Octaves o;
     const auto bad = [&](const std::string& why) {
-        return std::invalid_argument("--ms-approx: " + why + " (expected octaves=K[,a=A][,b=B][,c=C]"
-                                     ", got '" + text + "')");
+        return std::invalid_argument("--ms-approx: " + why +
+                                     " (expected octaves=K[,a=A][,b=B][,c=C]"
+                                     ", got '" +
+                                     text + "')");
     };
     std::istringstream in(text);
     std::string item;
@@ -123,7 +125,8 @@ Octaves parseOctaves(const std::string& text)
         const std::string key = item.substr(0, eq), value = item.substr(eq + 1);
         char* end = nullptr;
         const double v = std::strtod(value.c_str(), &end);
-        if (value.empty() || *end || !std::isfinite(v)) throw bad("'" + value + "' is not a number");
+        if (value.empty() || *end || !std::isfinite(v))
+            throw bad("'" + value + "' is not a number");
         if (key == "octaves") {
             if (v != std::floor(v) || v < 2 || v > 64) throw bad("octaves must be 2 to 64");
             o.count = int(v);
@@ -238,8 +241,8 @@ std::string statsJson(const RenderStats& stats, const Scene& scene, const RunTim
     j["bounces"] = job.march.bounces;
     j["spp"] = job.march.spp;
     if (scene.passNoise >= 0.0) j["relative_noise"] = scene.passNoise;
-    j["estimator"] = job.march.transport == Transport::Path ? "path"
-                                                            : estimatorName(job.march.estimator);
+    j["estimator"] =
+        job.march.transport == Transport::Path ? "path" : estimatorName(job.march.estimator);
     if (job.march.estimator == Estimator::Adaptive) j["step_depth"] = job.march.stepDepth;
     j["attenuation"] = isTracking(job.march.estimator) || job.march.transport == Transport::Path
                            ? "none"
@@ -399,8 +402,7 @@ void renderFrame(const RenderOptions& o, int frame = -1, const ProgressFn& progr
                                                                         : 1;
             m.octaves = plan.octaves;
             scene.transportWhy = plan.why;
-            if (!o.quiet)
-                std::fprintf(stderr, "vdbmarch: transport auto: %s\n", plan.why.c_str());
+            if (!o.quiet) std::fprintf(stderr, "vdbmarch: transport auto: %s\n", plan.why.c_str());
         }
         scene.job.stepLanes = o.stepLanes;
         validateJob(scene.job);

@@ -414,10 +414,26 @@ void readBounds(const Reader& r, const std::string& sceneFile, Scene& scene)
 
 void readRender(const Reader& r, Scene& scene)
 {
-    r.allow({"resolution", "steps", "step_size", "step_size_voxels", "shadow_steps",
-             "shadow_step_size", "shadow_step_size_voxels", "attenuation", "jitter", "spp", "seed",
-             "cutoff", "roulette", "min_density", "exposure", "estimator", "step_depth",
-             "transport", "bounces", "octaves"});
+    r.allow({"resolution",
+             "steps",
+             "step_size",
+             "step_size_voxels",
+             "shadow_steps",
+             "shadow_step_size",
+             "shadow_step_size_voxels",
+             "attenuation",
+             "jitter",
+             "spp",
+             "seed",
+             "cutoff",
+             "roulette",
+             "min_density",
+             "exposure",
+             "estimator",
+             "step_depth",
+             "transport",
+             "bounces",
+             "octaves"});
     RenderJob& job = scene.job;
     if (r.has("resolution")) {
         const json& res = r.raw("resolution");
@@ -456,8 +472,8 @@ void readRender(const Reader& r, Scene& scene)
     scene.exposure = float(r.number("exposure", 0.0, -50.0, 50.0));
     m.bounces = r.integer("bounces", 1, 1, 1000000);
     // More than one bounce asks for the path transport, unless a transport is named.
-    m.transport = r.choice<Transport>("transport", m.bounces > 1 ? "path" : "single",
-                                      kTransportNames);
+    m.transport =
+        r.choice<Transport>("transport", m.bounces > 1 ? "path" : "single", kTransportNames);
     if (m.transport != Transport::Path && m.bounces > 1)
         r.failAt(r.child("bounces"), std::string("the ") + transportName(m.transport) +
                                          " transport scatters once: use transport path");
@@ -523,8 +539,7 @@ Scene parseScene(const std::string& text, const std::string& name, const SceneOp
     if (r.has("bounds")) readBounds(Reader(r.raw("bounds"), "bounds", name), name, scene);
     if (r.has("render")) readRender(Reader(r.raw("render"), "render", name), scene);
     scene.job.environment = readRadiance(r, "environment", Vec3(0.0f));
-    if (maxComponent(scene.job.environment) > 0.0f &&
-        scene.job.march.transport != Transport::Path)
+    if (maxComponent(scene.job.environment) > 0.0f && scene.job.march.transport != Transport::Path)
         r.failAt("environment",
                  "the environment lights the path transport only: set render.bounces above 1 "
                  "(or render.transport \"path\")");

@@ -19,11 +19,13 @@ WorkEstimate estimateWork(const DensitySpec& density, const RenderJob& job)
     const double depth = double(maxComponent(job.medium.sigmaT())) * maxDensity * diagonal;
     const auto steps = [&](int count, float stepSize) {
         switch (m.estimator) {
-        case Estimator::March:
-            return stepSize > 0.0f ? std::max(1.0, std::ceil(diagonal / double(stepSize)))
-                                   : double(count);
-        case Estimator::Adaptive: return std::ceil(depth / double(m.stepDepth)) + 1.0;
-        default: return std::ceil(depth) + 1.0;
+            case Estimator::March:
+                return stepSize > 0.0f ? std::max(1.0, std::ceil(diagonal / double(stepSize)))
+                                       : double(count);
+            case Estimator::Adaptive:
+                return std::ceil(depth / double(m.stepDepth)) + 1.0;
+            default:
+                return std::ceil(depth) + 1.0;
         }
     };
     if (m.transport == Transport::Path) {
@@ -34,10 +36,9 @@ WorkEstimate estimateWork(const DensitySpec& density, const RenderJob& job)
         w.shadowSamplesPerStep = m.marchesShadowRays() ? double(job.lights.size()) : 0.0;
     } else {
         w.samplesPerRay = steps(m.steps, m.stepSize);
-        w.shadowSamplesPerStep =
-            m.marchesShadowRays()
-                ? double(job.lights.size()) * steps(m.shadowSteps, m.shadowStepSize)
-                : 0.0;
+        w.shadowSamplesPerStep = m.marchesShadowRays() ? double(job.lights.size()) *
+                                                             steps(m.shadowSteps, m.shadowStepSize)
+                                                       : 0.0;
     }
     w.samples = double(job.width) * double(job.height) * double(m.spp) * w.samplesPerRay *
                 (1.0 + w.shadowSamplesPerStep);

@@ -55,8 +55,9 @@ void validateJob(const RenderJob& job)
     if (m.transport == Transport::Path) {
         if (m.bounces < 1 || m.bounces > 1000000) fail("bounces must be between 1 and 1e6");
         if (m.estimator != Estimator::March)
-            fail("the path transport tracks its own flights (delta) and shadow rays (ratio): "
-                 "--estimator applies to the single transport");
+            fail(
+                "the path transport tracks its own flights (delta) and shadow rays (ratio): "
+                "--estimator applies to the single transport");
         if (m.cutoff > 0.0f || m.roulette > 0.0f || m.minDensity > 0.0f)
             fail("the path transport is unbiased: it takes no cutoff, roulette or min density");
     } else if (m.bounces != 1) {
@@ -69,16 +70,18 @@ void validateJob(const RenderJob& job)
         if (!(o.a > 0.0f && o.a <= 1.0f && o.b > 0.0f && o.b <= 1.0f && o.c >= 0.0f && o.c <= 1.0f))
             fail("octaves: a and b must be in (0, 1], c in [0, 1]");
         if (isTracking(m.estimator))
-            fail("the octaves' transport raises marched shadow transmittances to powers: it takes "
-                 "the march or adaptive estimator");
+            fail(
+                "the octaves' transport raises marched shadow transmittances to powers: it takes "
+                "the march or adaptive estimator");
     } else if (o.count != 1) {
         fail("octaves need the octaves transport");
     }
     if (!(minComponent(job.environment) >= 0.0f && maxComponent(job.environment) < 1e30f))
         fail("the environment's radiance must be >= 0 and finite");
     if (maxComponent(job.environment) > 0.0f && m.transport != Transport::Path)
-        fail("the environment lights the path transport only (give bounces > 1, or transport "
-             "path)");
+        fail(
+            "the environment lights the path transport only (give bounces > 1, or transport "
+            "path)");
     if (job.stepLanes != 4 && job.stepLanes != 8)
         fail("step lanes (per-step shadow strategy) must be 4 or 8");
 }

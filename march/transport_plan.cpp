@@ -8,7 +8,7 @@ namespace vdbm {
 
 TransportPlan planTransport(const DensitySpec& density, const RenderJob& job)
 {
-    constexpr int kProbes = 5;         // probe rays per image side
+    constexpr int kProbes = 5;          // probe rays per image side
     constexpr double kMaxDepth = 50.0;  // beyond it nothing is seen through: no need to know more
     RenderJob probe = job;
     probe.lights.clear();
@@ -51,8 +51,8 @@ TransportPlan planTransport(const DensitySpec& density, const RenderJob& job)
     } else {
         plan.transport = Transport::Path;
         // Bounces until albedo^n falls below 1e-3 (without absorption: no limit but 1e6).
-        const double n = plan.albedo < 1.0 ? std::ceil(std::log(1e-3) / std::log(plan.albedo))
-                                           : 1e6;
+        const double n =
+            plan.albedo < 1.0 ? std::ceil(std::log(1e-3) / std::log(plan.albedo)) : 1e6;
         plan.bounces = int(std::clamp(n, 2.0, 1e6));
         std::snprintf(why, sizeof why,
                       "path (%d bounces): optical depth %.2g, albedo %.2f: most scattered light "

@@ -256,9 +256,9 @@ TEST_F(Cli, NumericFlagsRefuseNanAndInfinity)
             EXPECT_FALSE(fs::exists(exr)) << flag << " " << value;
         }
     // Ranges are stated as a reader writes them, not with a double's every digit.
-    EXPECT_EQ(run("render " + data("scenes/cloud.json") + " -o " + exr.string() +
-                  " --min-density -1"),
-              105);
+    EXPECT_EQ(
+        run("render " + data("scenes/cloud.json") + " -o " + exr.string() + " --min-density -1"),
+        105);
     EXPECT_NE(err.find("--min-density: '-1' is not in [0, 1e+30]"), std::string::npos) << err;
 }
 
@@ -424,9 +424,9 @@ TEST(WorkEstimate, CountsEveryStepsShadowRaysByTheEstimatorsRule)
 }
 
 /// A frame the host cannot hold (forced past the work estimate's limit) fails naming the scene
-/// and the frame's size, not with "std::bad_alloc", and writes nothing. The process's address space is capped (ulimit -v,
-/// 3 GB) so that what fails does not depend on the machine's memory; a small frame renders
-/// under the same cap.
+/// and the frame's size, not with "std::bad_alloc", and writes nothing. The process's address space
+/// is capped (ulimit -v, 3 GB) so that what fails does not depend on the machine's memory; a small
+/// frame renders under the same cap.
 TEST_F(Cli, FrameTooLargeForHostMemoryFailsNamingItsSize)
 {
 #if VDBM_ASAN
@@ -444,9 +444,9 @@ TEST_F(Cli, FrameTooLargeForHostMemoryFailsNamingItsSize)
               std::string::npos)
         << err;
     EXPECT_EQ(std::count(err.begin(), err.end(), '\n'), 3) << err;  // and two warnings
-    EXPECT_NE(err.find("warning: " + data("scenes/cloud.json") +
-                       ": the 30000x20000 frame takes 8.9 GiB"),
-              std::string::npos)
+    EXPECT_NE(
+        err.find("warning: " + data("scenes/cloud.json") + ": the 30000x20000 frame takes 8.9 GiB"),
+        std::string::npos)
         << err;
     EXPECT_EQ(leftovers(), "");
     EXPECT_EQ(run("render " + data("scenes/cloud.json") + " -o " + exr.string() +
@@ -481,10 +481,11 @@ TEST_F(Cli, TransportsRenderAndAreReported)
     struct Case {
         std::string flags, transport, term;
     };
-    for (const Case& c : {Case{"--bounces 8 --env 0.3,0.5,1", "path", "environment"},
-                          Case{"--transport path --spp 2", "path", "in-scattering"},
-                          Case{"--ms-approx octaves=3,a=0.4", "octaves", "multiple-scattering-octaves"},
-                          Case{"--transport auto", "path", "multiple-scattering"}}) {
+    for (const Case& c :
+         {Case{"--bounces 8 --env 0.3,0.5,1", "path", "environment"},
+          Case{"--transport path --spp 2", "path", "in-scattering"},
+          Case{"--ms-approx octaves=3,a=0.4", "octaves", "multiple-scattering-octaves"},
+          Case{"--transport auto", "path", "multiple-scattering"}}) {
         const fs::path exr = dir / (c.transport + ".exr"), stats = dir / (c.transport + ".json");
         ASSERT_EQ(run("render " + data("scenes/cloud_grid.json") + " -o " + exr.string() +
                       " --res 32x18 --quiet " + c.flags + " --stats-json " + stats.string()),
@@ -507,9 +508,10 @@ TEST_F(Cli, TransportsRenderAndAreReported)
     }
     // Passes: the stats say how many samples were taken, and the noise reached.
     const fs::path stats = dir / "passes.json";
-    ASSERT_EQ(run("render " + data("scenes/cloud_grid_sky.json") + " -o " + (dir / "p.exr").string() +
-                  " --res 16x9 --spp 4 --progress --stats-json " + stats.string()),
-              0)
+    ASSERT_EQ(
+        run("render " + data("scenes/cloud_grid_sky.json") + " -o " + (dir / "p.exr").string() +
+            " --res 16x9 --spp 4 --progress --stats-json " + stats.string()),
+        0)
         << err;
     EXPECT_NE(err.find("4/4 spp, noise "), std::string::npos) << err;
     {
@@ -518,9 +520,10 @@ TEST_F(Cli, TransportsRenderAndAreReported)
         EXPECT_EQ(j["spp"], 4);
         EXPECT_GT(j["relative_noise"].get<double>(), 0.0);
     }
-    ASSERT_EQ(run("render " + data("scenes/cloud_grid_sky.json") + " -o " + (dir / "p.exr").string() +
-                  " --res 16x9 --spp 64 --time-limit 0.000001 -q --stats-json " + stats.string()),
-              0)
+    ASSERT_EQ(
+        run("render " + data("scenes/cloud_grid_sky.json") + " -o " + (dir / "p.exr").string() +
+            " --res 16x9 --spp 64 --time-limit 0.000001 -q --stats-json " + stats.string()),
+        0)
         << err;
     {
         std::ifstream in(stats);
@@ -528,8 +531,7 @@ TEST_F(Cli, TransportsRenderAndAreReported)
     }
     const std::string out = " -o " + (dir / "x.exr").string() + " --res 8x8 ";
     EXPECT_EQ(run("render " + data("scenes/cloud_grid.json") + out + "--env 1"), 1);
-    EXPECT_NE(err.find("the environment lights the path transport only"), std::string::npos)
-        << err;
+    EXPECT_NE(err.find("the environment lights the path transport only"), std::string::npos) << err;
     EXPECT_EQ(run("render " + data("scenes/cloud_grid.json") + out + "--bounces 4 --env -1"), 1);
     EXPECT_NE(err.find("--env: radiance must be >= 0"), std::string::npos) << err;
     EXPECT_EQ(run("render " + data("scenes/cloud_grid.json") + out + "--ms-approx octaves=1"), 1);
@@ -538,8 +540,9 @@ TEST_F(Cli, TransportsRenderAndAreReported)
                   "--ms-approx octaves=4 --estimator ratio"),
               1);
     EXPECT_NE(err.find("takes the march or adaptive estimator"), std::string::npos) << err;
-    EXPECT_EQ(run("render " + data("scenes/cloud_grid.json") + out + "--transport single --bounces 3"),
-              1);
+    EXPECT_EQ(
+        run("render " + data("scenes/cloud_grid.json") + out + "--transport single --bounces 3"),
+        1);
     EXPECT_NE(err.find("3 bounces need the path transport"), std::string::npos) << err;
     EXPECT_FALSE(fs::exists(dir / "x.exr"));
 }

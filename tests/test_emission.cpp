@@ -18,8 +18,8 @@ TEST(Blackbody, ChromaticityFollowsThePlanckianLocus)
     struct Point {
         double kelvin, x, y;
     };
-    for (const Point p : {Point{1000, 0.6528, 0.3444}, Point{3000, 0.4369, 0.4041},
-                          Point{6500, 0.3135, 0.3236}}) {
+    for (const Point p :
+         {Point{1000, 0.6528, 0.3444}, Point{3000, 0.4369, 0.4041}, Point{6500, 0.3135, 0.3236}}) {
         const Vec3 xyz = blackbodyXyz(p.kelvin);
         const double sum = double(xyz.x) + xyz.y + xyz.z;
         EXPECT_NEAR(xyz.x / sum, p.x, 1e-3) << p.kelvin << " K";
@@ -83,9 +83,8 @@ TEST(Emission, EmittingSlabMatchesClosedFormForEveryEstimator)
                     const double mean = sum / n;
                     const double stderr_ = std::sqrt(std::max(0.0, sum2 / n - mean * mean) / n);
                     const double tolerance = isTracking(e) ? 4.0 * stderr_ + 1e-6 : 2e-6 * exact;
-                    EXPECT_NEAR(mean, exact, tolerance)
-                        << estimatorName(e) << " sigma_t=" << sigmaT << " albedo=" << albedo
-                        << " channel " << c;
+                    EXPECT_NEAR(mean, exact, tolerance) << estimatorName(e) << " sigma_t=" << sigmaT
+                                                        << " albedo=" << albedo << " channel " << c;
                     if (isTracking(e) && albedo == 0.0f && sigmaT == 2.0f) {
                         EXPECT_GT(stderr_, 0.0) << estimatorName(e) << ": no noise at all?";
                     }

@@ -112,12 +112,7 @@ TEST(Extremes, GrazingRaysAndZeroLengthSegments)
 // pixel is finite, alpha in [0, 1].
 TEST(Extremes, NoNanOrInfReachesAPixel)
 {
-    DensitySpec spec;
-    FieldLeaf noise;
-    noise.kind = FieldKind::Noise;
-    noise.noise.radii = Vec3(1.2f);
-    noise.noise.threshold = 0.2f;
-    spec.leaves.push_back(noise);
+    const DensitySpec spec = test::noiseCloud();
     struct Case {
         float sigma, intensity, g;
         Vec3 light;

@@ -620,8 +620,10 @@ TEST(Gpu, PathTracingMatchesCpu)
                 same += std::fabs(d) <= 1e-4 * std::max(1.0, std::fabs(double(cpu.rgba[i])));
             }
             const double m = sum / double(n / 4);
-            const double se = std::sqrt(std::max(0.0, sum2 / double(n / 4) - m * m) / double(n / 4));
-            EXPECT_NEAR(m, 0.0, 4.0 * se + 1e-6) << (emits ? "emitting" : "lit") << " channel " << c;
+            const double se =
+                std::sqrt(std::max(0.0, sum2 / double(n / 4) - m * m) / double(n / 4));
+            EXPECT_NEAR(m, 0.0, 4.0 * se + 1e-6)
+                << (emits ? "emitting" : "lit") << " channel " << c;
         }
         EXPECT_GT(double(same), 0.9 * double(n)) << (emits ? "emitting" : "lit");
     }

@@ -15,16 +15,19 @@
 namespace vdbm {
 namespace {
 
-/// The image's mean in channel c and the standard error of that mean over its pixels.
+/// The image's mean in channel c (less the reference's, where one is given: a z-test of an
+/// unbiased image against a nearly noise-free reference) and the standard error of that mean
+/// over its pixels.
 struct ChannelMean {
     double mean = 0.0, stderr_ = 0.0;
 };
-ChannelMean channelMean(const Image& image, int c)
+ChannelMean channelMean(const Image& image, int c, const Image* reference = nullptr)
 {
     const size_t n = size_t(image.width) * size_t(image.height);
     double sum = 0.0, sum2 = 0.0;
     for (size_t p = 0; p < n; ++p) {
-        const double v = image.rgba[p * 4 + c];
+        const double v =
+            double(image.rgba[p * 4 + c]) - (reference ? reference->rgba[p * 4 + c] : 0.0);
         sum += v;
         sum2 += v * v;
     }
@@ -34,34 +37,7 @@ ChannelMean channelMean(const Image& image, int c)
     return m;
 }
 
-/// The mean of image - reference in channel c over the pixels, and its standard error: a
-/// z-test of an unbiased image against a (nearly) noise-free reference.
-ChannelMean differenceMean(const Image& image, const Image& reference, int c)
-{
-    const size_t n = size_t(image.width) * size_t(image.height);
-    double sum = 0.0, sum2 = 0.0;
-    for (size_t p = 0; p < n; ++p) {
-        const double v = double(image.rgba[p * 4 + c]) - reference.rgba[p * 4 + c];
-        sum += v;
-        sum2 += v * v;
-    }
-    ChannelMean m;
-    m.mean = sum / double(n);
-    m.stderr_ = std::sqrt(std::max(0.0, sum2 / double(n) - m.mean * m.mean) / double(n));
-    return m;
-}
-
-/// A noise cloud of radius 1.2 at the origin (a field with empty regions and sharp edges).
-DensitySpec noiseCloud()
-{
-    DensitySpec spec;
-    FieldLeaf noise;
-    noise.kind = FieldKind::Noise;
-    noise.noise.radii = Vec3(1.2f);
-    noise.noise.threshold = 0.2f;
-    spec.leaves.push_back(noise);
-    return spec;
-}
+using test::noiseCloud;
 
 DensitySpec cloudGrid()
 {
@@ -216,7 +192,7 @@ TEST(Path, OneBounceIsSingleScattering)
             Image image;
             renderCpu(noiseCloud(), job, image);
             for (int ch = 0; ch < 4; ++ch) {
-                const ChannelMean d = differenceMean(image, reference, ch);
+                const ChannelMean d = channelMean(image, ch, &reference);
                 EXPECT_NEAR(d.mean, 0.0, 4.0 * d.stderr_ + 2e-4)
                     << "spp " << spps[k] << " channel " << ch << " sigma_s.z " << sigmaS.z;
             }
@@ -239,8 +215,8 @@ TEST(Path, BouncesAddLight)
     RenderJob job = cloudJob(24, 16);
     job.medium.sigmaA = Vec3(0.3f);
     job.medium.sigmaS = Vec3(9.0f);
-    job.lights.push_back(Light{LightType::Directional, normalize(Vec3(0.4f, 0.9f, 0.2f)), Vec3(),
-                               Vec3(1.0f), 3.0f});
+    job.lights.push_back(
+        Light{LightType::Directional, normalize(Vec3(0.4f, 0.9f, 0.2f)), Vec3(), Vec3(1.0f), 3.0f});
     job.march.spp = 16;
     Image last;
     for (int bounces : {1, 2, 4, 32}) {
@@ -321,8 +297,8 @@ TEST(Octaves, ScaleSingleScatteringAsTheirClosedFormSays)
     job.medium.sigmaA = Vec3(0.5f);
     job.medium.sigmaS = Vec3(6.0f, 7.0f, 8.0f);
     job.medium.g = 0.6f;
-    job.lights.push_back(Light{LightType::Directional, normalize(Vec3(0.4f, 0.9f, 0.2f)), Vec3(),
-                               Vec3(1.0f), 3.0f});
+    job.lights.push_back(
+        Light{LightType::Directional, normalize(Vec3(0.4f, 0.9f, 0.2f)), Vec3(), Vec3(1.0f), 3.0f});
     job.lights.push_back(
         Light{LightType::Point, Vec3(), Vec3(-1.5f, 0.5f, 1.5f), Vec3(1.0f, 0.6f, 0.3f), 4.0f});
     Image single, octaves, thin;
@@ -363,8 +339,9 @@ TEST(TransportPlan, FollowsOpticalDepthAndAlbedo)
         float sigmaT, albedo;
         Transport expected;
     };
-    for (const Case c : {Case{0.05f, 0.9f, Transport::Single}, Case{30.0f, 0.05f, Transport::Single},
-                         Case{0.8f, 0.9f, Transport::Octaves}, Case{30.0f, 0.97f, Transport::Path}}) {
+    for (const Case c :
+         {Case{0.05f, 0.9f, Transport::Single}, Case{30.0f, 0.05f, Transport::Single},
+          Case{0.8f, 0.9f, Transport::Octaves}, Case{30.0f, 0.97f, Transport::Path}}) {
         job.medium.sigmaS = Vec3(c.sigmaT * c.albedo);
         job.medium.sigmaA = Vec3(c.sigmaT * (1.0f - c.albedo));
         const TransportPlan plan = planTransport(noiseCloud(), job);
@@ -386,8 +363,8 @@ TEST(Passes, AddUpToOneRenderOfTheirSamples)
     job.medium.sigmaA = Vec3(0.5f);
     job.march.bounces = 8;
     job.environment = Vec3(0.3f);
-    job.lights.push_back(Light{LightType::Directional, normalize(Vec3(0.4f, 0.9f, 0.2f)), Vec3(),
-                               Vec3(1.0f), 3.0f});
+    job.lights.push_back(
+        Light{LightType::Directional, normalize(Vec3(0.4f, 0.9f, 0.2f)), Vec3(), Vec3(1.0f), 3.0f});
     job.march.spp = 16;
     const DensitySpec spec = noiseCloud();
     Image once, passes;
@@ -395,7 +372,8 @@ TEST(Passes, AddUpToOneRenderOfTheirSamples)
     std::vector<double> noise;
     int taken = 0;
     const RenderStats st = renderInPasses(
-        job, passes, 0.0, [&](const RenderJob& j, Image& image) { return renderCpu(spec, j, image); },
+        job, passes, 0.0,
+        [&](const RenderJob& j, Image& image) { return renderCpu(spec, j, image); },
         [&](int done, int total, double rse) {
             EXPECT_EQ(total, 16);
             EXPECT_EQ(done, int(noise.size()) + 1);
@@ -412,8 +390,8 @@ TEST(Passes, AddUpToOneRenderOfTheirSamples)
     EXPECT_GT(noise[3], 0.0);
     EXPECT_NEAR(noise[15] / noise[3], 0.5, 0.15);  // 1 / sqrt(4)
     const RenderStats quick = renderInPasses(
-        job, passes, 1e-9, [&](const RenderJob& j, Image& image) { return renderCpu(spec, j, image); },
-        {}, taken);
+        job, passes, 1e-9,
+        [&](const RenderJob& j, Image& image) { return renderCpu(spec, j, image); }, {}, taken);
     EXPECT_EQ(taken, 1);
     EXPECT_LT(quick.densitySamples, st.densitySamples);
 }
@@ -437,7 +415,8 @@ TEST(Path, SettingsAreChecked)
     job.march.bounces = 1;
     job.environment = Vec3(1.0f);
     EXPECT_THROW(validateJob(job), std::invalid_argument);  // the environment needs paths
-    const ShadowPlan plan = planShadows(DensitySpec{}, cloudJob(8, 8), ShadowStrategy::PerLight, 132);
+    const ShadowPlan plan =
+        planShadows(DensitySpec{}, cloudJob(8, 8), ShadowStrategy::PerLight, 132);
     EXPECT_EQ(plan.strategy, ShadowStrategy::Inline);
     EXPECT_STREQ(plan.fallback, "per-light is built for single scattering");
 }

@@ -175,8 +175,8 @@ TEST(Scene, TransportBouncesAndEnvironment)
               "scene.json: render.bounces: the single transport scatters once: use transport path");
     EXPECT_EQ(errorOf(scene(R"("render": {"bounces": 0})")),
               "scene.json: render.bounces: must be between 1 and 1000000");
-    EXPECT_EQ(errorOf(scene(R"("render": {"transport": "photons"})")).rfind(
-                  "scene.json: render.transport: ", 0),
+    EXPECT_EQ(errorOf(scene(R"("render": {"transport": "photons"})"))
+                  .rfind("scene.json: render.transport: ", 0),
               0u);
     EXPECT_EQ(errorOf(scene(R"("environment": 1)")),
               "scene.json: environment: the environment lights the path transport only: set "
@@ -197,12 +197,12 @@ TEST(Scene, MissingFileIsNamed)
 
 TEST(Scene, BundledScenesParse)
 {
-    for (const char* name : {"cloud.json", "cutout.json", "fog.json", "cloud_grid.json", "cloud_grid_grey.json"}) {
+    for (const char* name :
+         {"cloud.json", "cutout.json", "fog.json", "cloud_grid.json", "cloud_grid_grey.json"}) {
         const std::string path = std::string(VDBMARCH_DATA) + "/scenes/" + name;
         EXPECT_NO_THROW(loadScene(path)) << path;
     }
 }
-
 
 // "bounds": a mesh relative to the scene file, its transform, and the closed-mesh rule.
 TEST(Scene, MeshBoundsAreReadAndChecked)
@@ -217,8 +217,9 @@ TEST(Scene, MeshBoundsAreReadAndChecked)
     std::ofstream(dir / "meshes/open.obj") << cube;
     std::ofstream(dir / "meshes/cube.obj") << cube << "f 2 3 7 6\n";
     const auto scene = [&](const std::string& bounds) {
-        std::ofstream(dir / "s.json") << R"({"density": {"type": "box", "min": [-2,-2,-2], "max": [2,2,2]}, "bounds": )"
-                                     << bounds << "}";
+        std::ofstream(dir / "s.json")
+            << R"({"density": {"type": "box", "min": [-2,-2,-2], "max": [2,2,2]}, "bounds": )"
+            << bounds << "}";
         return (dir / "s.json").string();
     };
     const auto error = [&](const std::string& bounds) {
@@ -229,7 +230,8 @@ TEST(Scene, MeshBoundsAreReadAndChecked)
         }
         return std::string("no error");
     };
-    const Scene s = loadScene(scene(R"({"mesh": "meshes/cube.obj", "transform": {"scale": 2, "translate": [1, 0, 0]}})"));
+    const Scene s = loadScene(
+        scene(R"({"mesh": "meshes/cube.obj", "transform": {"scale": 2, "translate": [1, 0, 0]}})"));
     ASSERT_TRUE(s.density.hasBounds);
     EXPECT_EQ(s.meshReport.triangles, 12u);
     EXPECT_TRUE(s.meshReport.closed());
@@ -237,16 +239,24 @@ TEST(Scene, MeshBoundsAreReadAndChecked)
     EXPECT_NEAR(s.density.bounds.box.hi.x, 3.0f, 1e-5f);
     EXPECT_TRUE(s.warnings.empty());
 
-    EXPECT_NE(error(R"({"mesh": "meshes/open.obj"})").find("not closed (4 boundary edges"), std::string::npos)
+    EXPECT_NE(error(R"({"mesh": "meshes/open.obj"})").find("not closed (4 boundary edges"),
+              std::string::npos)
         << error(R"({"mesh": "meshes/open.obj"})");
     const Scene p = loadScene(scene(R"({"mesh": "meshes/open.obj", "parity": true})"));
     ASSERT_EQ(p.warnings.size(), 1u);
     EXPECT_NE(p.warnings[0].find("crossing parity"), std::string::npos);
-    EXPECT_NE(error(R"({"mesh": "meshes/none.obj"})").find("s.json: bounds.mesh: "), std::string::npos);
-    EXPECT_NE(error(R"({"mesh": "meshes/none.obj"})").find("none.obj: cannot open the file"), std::string::npos);
-    EXPECT_NE(error(R"({"mesh": "meshes/cube.obj", "transform": {"scale": 0}})").find("singular"), std::string::npos);
-    EXPECT_NE(error(R"({"mesh": "meshes/cube.obj", "transform": {"matrix": [1, 2]}})").find("12 or 16"), std::string::npos);
-    EXPECT_NE(error(R"({"mesh": "meshes/cube.obj", "colour": 1})").find("bounds.colour: unknown key"), std::string::npos);
+    EXPECT_NE(error(R"({"mesh": "meshes/none.obj"})").find("s.json: bounds.mesh: "),
+              std::string::npos);
+    EXPECT_NE(error(R"({"mesh": "meshes/none.obj"})").find("none.obj: cannot open the file"),
+              std::string::npos);
+    EXPECT_NE(error(R"({"mesh": "meshes/cube.obj", "transform": {"scale": 0}})").find("singular"),
+              std::string::npos);
+    EXPECT_NE(
+        error(R"({"mesh": "meshes/cube.obj", "transform": {"matrix": [1, 2]}})").find("12 or 16"),
+        std::string::npos);
+    EXPECT_NE(
+        error(R"({"mesh": "meshes/cube.obj", "colour": 1})").find("bounds.colour: unknown key"),
+        std::string::npos);
     EXPECT_NE(error(R"({"transform": {}})").find("missing key 'mesh'"), std::string::npos);
 }
 

@@ -48,6 +48,18 @@ inline RenderJob slabJob(float sigmaT, float albedo, float E, int width, int hei
     return job;
 }
 
+/// A noise cloud of radius 1.2 at the origin: a field with empty regions and sharp edges.
+inline DensitySpec noiseCloud()
+{
+    DensitySpec spec;
+    FieldLeaf noise;
+    noise.kind = FieldKind::Noise;
+    noise.noise.radii = Vec3(1.2f);
+    noise.noise.threshold = 0.2f;
+    spec.leaves.push_back(noise);
+    return spec;
+}
+
 /// Rays grazing the box [-1, 1]^3 and the unit sphere at the origin (tests of the extremes, on
 /// the CPU and on the device); the fifth leaves from a corner: a zero-length segment.
 inline std::vector<Ray> grazingRays()
@@ -67,8 +79,8 @@ inline std::vector<Ray> raysToward(Vec3 center)
 {
     std::vector<Ray> rays;
     for (int k = 0; k < 8; ++k)
-        rays.push_back({center + Vec3(3.0f * k, 20.0f, 300.0f),
-                        normalize(Vec3(-0.01f * k, -0.05f, -1.0f))});
+        rays.push_back(
+            {center + Vec3(3.0f * k, 20.0f, 300.0f), normalize(Vec3(-0.01f * k, -0.05f, -1.0f))});
     return rays;
 }
 
