@@ -1014,15 +1014,27 @@ int main(int argc, char** argv)
             LoadOptions lo;
             lo.gridName = convGrid;
             lo.nan = convNan ? NanPolicy::ReplaceWithZero : NanPolicy::Refuse;
-            const GridInfo g = convertToNanoVdb(convIn, convOut, lo);
+            // The input is read before the output is written, so that its errors name it.
+            OutputFiles outputs;
+            outputs.add(convOut, "output");
+            const auto grid = loadGrid(convIn, lo);
+            outputs.write(convOut, [&](const std::string& file) { writeNanoVdb(*grid, file); });
+            outputs.publish();
+            const GridInfo& g = grid->info;
             std::fprintf(stderr, "vdbmarch: %s: grid '%s' (%llu voxels) written to %s\n",
                          convIn.c_str(), g.name.c_str(), (unsigned long long)g.activeVoxels,
                          convOut.c_str());
             return 0;
         }
         if (*bake) {
+            OutputFiles outputs;
+            outputs.add(bakeOut, "output");
             const Scene scene = loadScene(bakeScene);
-            const GridInfo g = bakeToVdb(scene.density, voxelSize, bakeOut);
+            GridInfo g;
+            outputs.write(bakeOut, [&](const std::string& file) {
+                g = bakeToVdb(scene.density, voxelSize, file);
+            });
+            outputs.publish();
             if (!bakeQuiet)
                 std::fprintf(stderr,
                              "vdbmarch: %s: %llu active voxels, values %g..%g, written to %s\n",

@@ -547,6 +547,35 @@ TEST_F(Cli, TransportsRenderAndAreReported)
     EXPECT_FALSE(fs::exists(dir / "x.exr"));
 }
 
+/// bake and convert write their outputs as render does (cli/outputs.h): a bad output path is
+/// refused before any work, a failed run leaves neither the file nor a temporary, and the
+/// errors name the file they are about.
+TEST_F(Cli, BakeAndConvertWriteCompleteFilesOrNone)
+{
+    EXPECT_EQ(run("bake " + data("scenes/cloud.json") + " " + (dir / "no/such/x.vdb").string() +
+                  " --voxel-size 0.05"),
+              1);
+    EXPECT_NE(err.find("no/such/x.vdb: folder"), std::string::npos) << err;
+    EXPECT_EQ(run("bake " + data("scenes/cloud.json") + " " + (dir / "x.vdb").string() +
+                  " --voxel-size 0.00001"),
+              1);
+    EXPECT_NE(err.find((dir / "x.vdb").string() + ": the field's bounds hold"), std::string::npos)
+        << err;
+    const fs::path broken = dir / "broken.vdb";
+    std::ofstream(broken) << "not a vdb file";
+    EXPECT_EQ(run("convert " + broken.string() + " " + (dir / "x.nvdb").string()), 1);
+    EXPECT_EQ(err.rfind("vdbmarch: " + broken.string() + ": ", 0), 0u) << err;
+    fs::remove(broken);
+    EXPECT_EQ(leftovers(), "");
+    ASSERT_EQ(run("bake " + data("scenes/cloud.json") + " " + (dir / "x.vdb").string() +
+                  " --voxel-size 0.05"),
+              0)
+        << err;
+    ASSERT_EQ(run("convert " + (dir / "x.vdb").string() + " " + (dir / "x.nvdb").string()), 0)
+        << err;
+    EXPECT_EQ(leftovers(), "x.nvdb x.vdb ");
+}
+
 TEST_F(Cli, VersionAndHelp)
 {
     EXPECT_EQ(run("--version"), 0);

@@ -56,9 +56,10 @@ std::string printable(const std::string& text)
         } else if (u < 0x80) {
             out += char(u);
         } else {
-            const size_t n = u >= 0xc2 && u <= 0xdf ? 2 : u >= 0xe0 && u <= 0xef ? 3
-                             : u >= 0xf0 && u <= 0xf4                     ? 4
-                                                                          : 0;
+            const size_t n = u >= 0xc2 && u <= 0xdf   ? 2
+                             : u >= 0xe0 && u <= 0xef ? 3
+                             : u >= 0xf0 && u <= 0xf4 ? 4
+                                                      : 0;
             bool valid = n > 0 && i + n <= text.size();
             for (size_t k = 1; valid && k < n; ++k)
                 valid = (static_cast<unsigned char>(text[i + k]) & 0xc0) == 0x80;
@@ -252,8 +253,8 @@ std::string parseVdbFile(const std::string& path)
 
 void parseInChild(const std::string& path, uint64_t fileSize)
 {
-    const IsolatedResult r = runIsolated("vdb", path, (2ull << 30) + fileSize * 64,
-                                         unsigned(10 + fileSize / (8 << 20)));
+    const IsolatedResult r =
+        runIsolated("vdb", path, (2ull << 30) + fileSize * 64, unsigned(10 + fileSize / (8 << 20)));
     if (!r.ok) fail(path, r.reason("VDB"));
 }
 
@@ -638,43 +639,25 @@ std::vector<GridInfo> describeFile(const std::string& path)
     return out;
 }
 
-namespace {
-
-std::string temporaryBeside(const std::string& path)
+void writeNanoVdb(LoadedGrid& grid, const std::string& out)
 {
-    const auto slash = path.find_last_of('/');
-    const std::string dir = slash == std::string::npos ? "" : path.substr(0, slash + 1);
-    const std::string base = slash == std::string::npos ? path : path.substr(slash + 1);
-    return dir + "." + base + ".tmp" + std::to_string(::getpid());
-}
-
-void publishFile(const std::string& tmp, const std::string& path)
-{
-    if (std::rename(tmp.c_str(), path.c_str()) != 0) {
-        const std::string why = std::strerror(errno);
-        std::remove(tmp.c_str());
-        fail(path, "cannot write: " + why);
+    // Rendering needs only min/max node statistics and no checksum; a file gets both in full.
+    if (nanovdb::FloatGrid* g = grid.handle.grid<float>()) {
+        nanovdb::gridStats(*g, nanovdb::StatsMode::All);
+        nanovdb::updateChecksum(*g, nanovdb::ChecksumMode::Full);
+    }
+    try {
+        nanovdb::io::writeGrid(out, grid.handle, nanovdb::io::Codec::NONE);
+    } catch (const std::exception& e) {
+        std::remove(out.c_str());
+        fail(out, std::string("cannot write: ") + e.what());
     }
 }
-
-}  // namespace
 
 GridInfo convertToNanoVdb(const std::string& in, const std::string& out, const LoadOptions& options)
 {
     const auto grid = loadGrid(in, options);
-    // Rendering needs only min/max node statistics and no checksum; a file gets both in full.
-    if (nanovdb::FloatGrid* g = grid->handle.grid<float>()) {
-        nanovdb::gridStats(*g, nanovdb::StatsMode::All);
-        nanovdb::updateChecksum(*g, nanovdb::ChecksumMode::Full);
-    }
-    const std::string tmp = temporaryBeside(out);
-    try {
-        nanovdb::io::writeGrid(tmp, grid->handle, nanovdb::io::Codec::NONE);
-    } catch (const std::exception& e) {
-        std::remove(tmp.c_str());
-        fail(out, std::string("cannot write: ") + e.what());
-    }
-    publishFile(tmp, out);
+    writeNanoVdb(*grid, out);
     return grid->info;
 }
 
@@ -724,16 +707,14 @@ GridInfo bakeToVdb(const DensitySpec& density, double voxelSize, const std::stri
     grid->setGridClass(openvdb::GRID_FOG_VOLUME);
     if (grid->activeVoxelCount() == 0)
         fail(out, "the baked grid is empty (voxel size too large for the field?)");
-    const std::string tmp = temporaryBeside(out);
     try {
-        openvdb::io::File file(tmp);
+        openvdb::io::File file(out);
         file.write({grid});
         file.close();
     } catch (const std::exception& e) {
-        std::remove(tmp.c_str());
+        std::remove(out.c_str());
         fail(out, std::string("cannot write: ") + e.what());
     }
-    publishFile(tmp, out);
     GridInfo info;
     fillInfo(info, *grid);
     return info;

@@ -69,12 +69,18 @@ std::shared_ptr<LoadedGrid> loadGrid(const std::string& path, const LoadOptions&
 /// Every grid in a file, float or not (`vdbmarch info`).
 std::vector<GridInfo> describeFile(const std::string& path);
 
-/// .vdb (float grid) to .nvdb, written atomically. Returns what was converted.
+/// Writes a loaded grid to `out` as .nvdb, with full statistics and checksum (rendering needs
+/// neither; a file gets both). Writes `out` itself: a caller that wants the file complete or
+/// absent writes a temporary and renames it (the CLI: cli/outputs.h).
+void writeNanoVdb(LoadedGrid& grid, const std::string& out);
+
+/// .vdb (float grid) to .nvdb: loadGrid, then writeNanoVdb. Returns what was converted.
 GridInfo convertToNanoVdb(const std::string& in, const std::string& out,
                           const LoadOptions& options = {});
 
 /// Voxelizes a procedural density into a VDB fog grid named "density" with the given voxel
-/// size (world units), written atomically. Samples voxel centres; keeps values > 0 active.
+/// size (world units), written to `out` (as writeNanoVdb writes). Samples voxel centres; keeps
+/// values > 0 active.
 GridInfo bakeToVdb(const DensitySpec& density, double voxelSize, const std::string& out);
 
 /// The render-ready field of a loaded grid (host pointers).
