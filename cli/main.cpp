@@ -397,9 +397,10 @@ void renderFrame(const RenderOptions& o, int frame = -1, const ProgressFn& progr
             const TransportPlan plan = planTransport(scene.density, scene.job);
             MarchSettings& m = scene.job.march;
             m.transport = plan.transport;
-            m.bounces = plan.transport == Transport::Path && !o.bounces ? plan.bounces
-                        : plan.transport == Transport::Path             ? m.bounces
-                                                                        : 1;
+            // A path takes the plan's bounces unless --bounces gave them.
+            m.bounces = plan.transport != Transport::Path ? 1
+                        : o.bounces                       ? *o.bounces
+                                                          : plan.bounces;
             m.octaves = plan.octaves;
             scene.transportWhy = plan.why;
             if (!o.quiet) std::fprintf(stderr, "vdbmarch: transport auto: %s\n", plan.why.c_str());
