@@ -177,7 +177,8 @@ void applyOverrides(const RenderOptions& o, Scene& scene)
     if (o.stepDepth) job.march.stepDepth = *o.stepDepth;
     if (o.bounces) {
         job.march.bounces = *o.bounces;
-        if (*o.bounces > 1 && o.transport.empty()) job.march.transport = Transport::Path;
+        if (o.transport.empty())
+            job.march.transport = transportForBounces(*o.bounces, job.march.transport);
     }
     if (!o.msApprox.empty()) {
         job.march.octaves = parseOctaves(o.msApprox);
@@ -186,7 +187,7 @@ void applyOverrides(const RenderOptions& o, Scene& scene)
     if (!o.transport.empty()) valueIn(kTransportNames, o.transport, job.march.transport);
     // `auto` is decided once the density is loaded (renderFrame, planTransport).
     if (job.march.transport == Transport::Octaves && job.march.octaves.count == 1)
-        job.march.octaves.count = 4;  // the default approximation: 4 octaves
+        job.march.octaves.count = Octaves::kApproximation;
     if (job.march.transport != Transport::Octaves) job.march.octaves.count = 1;
     if (!o.environment.empty()) job.environment = parseRadiance(o.environment, "--env");
     if (!o.camera.empty())
@@ -227,7 +228,10 @@ std::string statsJson(const RenderStats& stats, const Scene& scene, const RunTim
     // The terms the kernels were specialized with (dispatchInscatter, dispatchEmission).
     j["terms"] = nlohmann::json::array();
     if (!job.lights.empty()) j["terms"].push_back("in-scattering");
-    if (job.medium.emits()) j["terms"].push_back("emission");
+    if (job.medium.emits()) {
+        j["terms"].push_back("emission");
+        j["emission"] = nameIn(kEmissionMapNames, job.emitter.map);
+    }
     if (job.march.transport == Transport::Path && job.march.bounces > 1)
         j["terms"].push_back("multiple-scattering");
     if (maxComponent(job.environment) > 0.0f) j["terms"].push_back("environment");
@@ -1031,16 +1035,27 @@ int main(int argc, char** argv)
             OutputFiles outputs;
             outputs.add(bakeOut, "output");
             const Scene scene = loadScene(bakeScene);
+            // An emitter's procedural field is baked beside the density: a temperature in
+            // kelvin, or the emission field's value.
+            std::vector<BakedChannel> channels;
+            const EmitterSpec& e = scene.job.emitter;
+            if (e.map == EmissionMap::Temperature && !e.source.hasGrid)
+                channels.push_back({"temperature", e.source.field, e.scale, e.offset});
+            if (e.map == EmissionMap::Field && !e.source.hasGrid)
+                channels.push_back({"emission", e.source.field, 1.0f, 0.0f});
             GridInfo g;
             outputs.write(bakeOut, [&](const std::string& file) {
-                g = bakeToVdb(scene.density, voxelSize, file);
+                g = bakeToVdb(scene.density, voxelSize, file, channels);
             });
             outputs.publish();
             if (!bakeQuiet)
                 std::fprintf(stderr,
-                             "vdbmarch: %s: %llu active voxels, values %g..%g, written to %s\n",
+                             "vdbmarch: %s: %llu active voxels, values %g..%g%s%s%s, written "
+                             "to %s\n",
                              bakeScene.c_str(), (unsigned long long)g.activeVoxels, g.minValue,
-                             g.maxValue, bakeOut.c_str());
+                             g.maxValue, channels.empty() ? "" : ", with the grid '",
+                             channels.empty() ? "" : channels[0].name.c_str(),
+                             channels.empty() ? "" : "'", bakeOut.c_str());
             return 0;
         }
         std::cout << app.help();

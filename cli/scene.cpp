@@ -189,14 +189,77 @@ Vec3 readRadiance(const Reader& r, const char* key, Vec3 fallback)
     return color * float(e.number("intensity", 1.0, 0.0, 1e12));
 }
 
-Medium readMedium(const Reader& r)
+FieldLeaf readField(const Reader& r);
+std::string gridPath(const Reader& r, const std::string& file, const std::string& sceneFile,
+                     const SceneOptions& options);
+
+/// An emitter's f(x): {"field": FIELD}, a procedural field, or {"grid": NAME, "file": F}, a
+/// float grid of the density's grid file, or of F where given.
+EmissionSource readEmissionSource(const Reader& o, const std::string& sceneFile,
+                                  const SceneOptions& options, const Scene& scene)
+{
+    if (o.has("field") && o.has("grid")) o.fail("give a field or a grid, not both");
+    if (o.has("field")) return readField(o.sub(o.raw("field"), o.child("field")));
+    if (!o.has("grid")) o.fail("missing key 'field' (a procedural field) or 'grid'");
+    LoadOptions lo = options.grid;
+    lo.gridName = o.string("grid", "");
+    if (lo.gridName.empty()) o.failAt(o.child("grid"), "expected a grid's name");
+    std::string path = scene.gridFile;
+    if (o.has("file"))
+        path = gridPath(o, o.string("file", ""), sceneFile, options);
+    else if (path.empty())
+        o.failAt(o.child("grid"),
+                 "a grid of the density's file needs a grid density (or give 'file')");
+    std::shared_ptr<LoadedGrid> grid;
+    try {
+        grid = loadGrid(path, lo);
+    } catch (const VolumeError& e) {
+        o.failAt(o.child(o.has("file") ? "file" : "grid"), e.what());
+    }
+    return EmissionSource(makeGridField(*grid, 1.0f, true), grid);
+}
+
+/// medium.emission: a radiance (readRadiance); an emission field times a colour, {"field" or
+/// "grid", "color", "intensity"}; or a temperature field, {"temperature": {"field" or "grid",
+/// "scale", "offset"}, "intensity"} (docs/scene-format.md).
+void readEmission(const Reader& r, Medium& m, const std::string& sceneFile,
+                  const SceneOptions& options, Scene& scene)
+{
+    EmitterSpec& emitter = scene.job.emitter;
+    const bool object = r.has("emission") && r.raw("emission").is_object();
+    const Reader e = object ? r.sub(r.raw("emission"), r.child("emission")) : r;
+    if (object && e.has("temperature") && e.raw("temperature").is_object()) {
+        e.allow({"temperature", "intensity"});
+        const Reader t = e.sub(e.raw("temperature"), e.child("temperature"));
+        t.allow({"field", "grid", "file", "scale", "offset"});
+        EmissionSource source = readEmissionSource(t, sceneFile, options, scene);
+        const float scale = float(t.requiredNumber("scale", 1e-6, 1e6));
+        const float offset = float(t.number("offset", 0.0, -1e6, 1e6));
+        try {
+            emitter = temperatureEmitter(std::move(source), scale, offset);
+        } catch (const std::invalid_argument& x) {
+            t.fail(x.what());
+        }
+        m.emission = Vec3(float(e.number("intensity", 1.0, 0.0, 1e12)));
+    } else if (object && (e.has("field") || e.has("grid"))) {
+        e.allow({"field", "grid", "file", "color", "intensity"});
+        emitter = fieldEmitter(readEmissionSource(e, sceneFile, options, scene));
+        m.emission = e.vec3("color", Vec3(1.0f), 0.0, 1e12, true) *
+                     float(e.number("intensity", 1.0, 0.0, 1e12));
+    } else {
+        m.emission = readRadiance(r, "emission", m.emission);
+    }
+}
+
+Medium readMedium(const Reader& r, const std::string& sceneFile, const SceneOptions& options,
+                  Scene& scene)
 {
     r.allow({"sigma_a", "sigma_s", "g", "emission"});
     Medium m;
     m.sigmaA = r.vec3("sigma_a", m.sigmaA, 0.0, 1e12, true);
     m.sigmaS = r.vec3("sigma_s", m.sigmaS, 0.0, 1e12, true);
     m.g = float(r.number("g", m.g, -0.999, 0.999));
-    m.emission = readRadiance(r, "emission", m.emission);
+    readEmission(r, m, sceneFile, options, scene);
     if (maxComponent(m.emission) > 0.0f && !m.emits())
         r.failAt(r.child("emission"),
                  "an emitting medium needs absorption (sigma_a > 0 where it emits): absorbing "
@@ -295,14 +358,11 @@ FieldLeaf readField(const Reader& r)
     return f;
 }
 
-/// A "grid" density: {"type": "grid", "file": "x.vdb", "grid": "density", "scale": 1, "skip_empty":
-/// true}.
-void readGridField(const Reader& r, const std::string& sceneFile, const SceneOptions& options,
-                   Scene& scene)
+/// A grid file's path: `file` (r's key "file") relative to the scene's folder, with the frame
+/// number put into its pattern where a frame is rendered.
+std::string gridPath(const Reader& r, const std::string& file, const std::string& sceneFile,
+                     const SceneOptions& options)
 {
-    r.allow({"type", "file", "grid", "scale", "skip_empty"});
-    const std::string file = r.string("file", "");
-    if (file.empty()) r.fail("missing key 'file'");
     const std::filesystem::path base = std::filesystem::path(sceneFile).parent_path();
     std::string path = std::filesystem::path(file).is_absolute() ? file : (base / file).string();
     if (options.frame >= 0) {
@@ -312,6 +372,19 @@ void readGridField(const Reader& r, const std::string& sceneFile, const SceneOpt
             r.failAt(r.child("file"), e.what());
         }
     }
+    return path;
+}
+
+/// A "grid" density: {"type": "grid", "file": "x.vdb", "grid": "density", "scale": 1, "skip_empty":
+/// true}.
+void readGridField(const Reader& r, const std::string& sceneFile, const SceneOptions& options,
+                   Scene& scene)
+{
+    r.allow({"type", "file", "grid", "scale", "skip_empty"});
+    const std::string file = r.string("file", "");
+    if (file.empty()) r.fail("missing key 'file'");
+    const std::string path = gridPath(r, file, sceneFile, options);
+    scene.gridFile = path;
     LoadOptions lo = options.grid;
     lo.gridName = r.string("grid", "");
     const float scale = float(r.number("scale", 1.0, 0.0, 1e12));
@@ -471,9 +544,9 @@ void readRender(const Reader& r, Scene& scene)
     m.minDensity = float(r.number("min_density", 0.0, 0.0, 1e30));
     scene.exposure = float(r.number("exposure", 0.0, -50.0, 50.0));
     m.bounces = r.integer("bounces", 1, 1, 1000000);
-    // More than one bounce asks for the path transport, unless a transport is named.
-    m.transport =
-        r.choice<Transport>("transport", m.bounces > 1 ? "path" : "single", kTransportNames);
+    m.transport = r.choice<Transport>(
+        "transport", transportName(transportForBounces(m.bounces, Transport::Single)),
+        kTransportNames);
     if (m.transport != Transport::Path && m.bounces > 1)
         r.failAt(r.child("bounces"), std::string("the ") + transportName(m.transport) +
                                          " transport scatters once: use transport path");
@@ -482,12 +555,12 @@ void readRender(const Reader& r, Scene& scene)
             r.failAt(r.child("octaves"), "octaves need \"transport\": \"octaves\"");
         const Reader o = r.sub(r.raw("octaves"), r.child("octaves"));
         o.allow({"count", "a", "b", "c"});
-        m.octaves.count = o.integer("count", 4, 2, 64);
+        m.octaves.count = o.integer("count", Octaves::kApproximation, 2, 64);
         m.octaves.a = float(o.number("a", m.octaves.a, 1e-6, 1.0));
         m.octaves.b = float(o.number("b", m.octaves.b, 1e-6, 1.0));
         m.octaves.c = float(o.number("c", m.octaves.c, 0.0, 1.0));
     } else if (m.transport == Transport::Octaves) {
-        m.octaves.count = 4;
+        m.octaves.count = Octaves::kApproximation;
     }
 }
 
@@ -519,7 +592,6 @@ Scene parseScene(const std::string& text, const std::string& name, const SceneOp
             scene.job.lights.push_back(
                 readLight(Reader(lights[i], "lights[" + std::to_string(i) + "]", name)));
     }
-    if (r.has("medium")) scene.job.medium = readMedium(Reader(r.raw("medium"), "medium", name));
     if (!r.has("density")) r.fail("missing key 'density'");
     const json& density = r.raw("density");
     if (density.is_object() && density.contains("type") && density["type"] == "grid") {
@@ -536,6 +608,10 @@ Scene parseScene(const std::string& text, const std::string& name, const SceneOp
     } else {
         scene.density.leaves.push_back(readField(Reader(density, "density", name)));
     }
+    // After the density: an emitter's grid comes from the density's file by default.
+    if (r.has("medium"))
+        scene.job.medium =
+            readMedium(Reader(r.raw("medium"), "medium", name), name, options, scene);
     if (r.has("bounds")) readBounds(Reader(r.raw("bounds"), "bounds", name), name, scene);
     if (r.has("render")) readRender(Reader(r.raw("render"), "render", name), scene);
     scene.job.environment = readRadiance(r, "environment", Vec3(0.0f));

@@ -1,5 +1,6 @@
 #include "core/blackbody.h"
 
+#include <algorithm>
 #include <cmath>
 
 namespace vdbm {
@@ -123,12 +124,28 @@ Vec3 linearSrgbFromXyz(Vec3 xyz)
 Vec3 blackbodyColor(double kelvin)
 {
     const Vec3 xyz = blackbodyXyz(kelvin);
-    if (!(xyz.y > 0.0f)) return Vec3(0.0f);
+    // Below about 230 K the luminance falls under 1e-30, too faint for a colour in float: black.
+    if (!(xyz.y > 1e-30f)) return Vec3(0.0f);
     Vec3 rgb = linearSrgbFromXyz(xyz * (1.0f / xyz.y));
     rgb = {std::fmax(rgb.x, 0.0f), std::fmax(rgb.y, 0.0f), std::fmax(rgb.z, 0.0f)};
     // Rec. 709 luminance weights: the second row of sRGB's RGB-to-XYZ matrix.
     const float luminance = 0.2126729f * rgb.x + 0.7151522f * rgb.y + 0.0721750f * rgb.z;
     return rgb * (1.0f / luminance);
+}
+
+std::vector<BlackbodyEntry> blackbodyTable(double topKelvin, int entries)
+{
+    std::vector<BlackbodyEntry> table(static_cast<size_t>(entries));
+    const double top = blackbodyXyz(topKelvin).y;
+    for (int i = 1; i < entries; ++i) {
+        const double kelvin = topKelvin * i / (entries - 1);
+        BlackbodyEntry& e = table[size_t(i)];
+        e.color = blackbodyColor(kelvin);
+        const double y = blackbodyXyz(kelvin).y;
+        if (maxComponent(e.color) > 0.0f && y > 0.0)
+            e.logLuminance = float(std::max(-200.0, std::log(y / top)));
+    }
+    return table;
 }
 
 }  // namespace vdbm

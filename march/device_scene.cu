@@ -47,33 +47,50 @@ template class DeviceArray<int32_t>;
 template class DeviceArray<uint32_t>;
 template class DeviceArray<unsigned long long>;
 template class DeviceArray<Light>;
+template class DeviceArray<FieldLeaf>;
+template class DeviceArray<BlackbodyEntry>;
+template class DeviceArray<GridField>;
 template class DeviceArray<BvhNode>;
+
+void DeviceGrid::upload(const GridField& host, const std::string& what)
+{
+    view = host;
+    // The grid buffer only where there is no brick table: samples read the bricks, and only the
+    // tree path (BrickTable's fallback) reads the tree.
+    const BrickTable& t = host.bricks;
+    const bool table = t.cells != nullptr;
+    mBuffer.assign(table ? 0 : size_t(host.grid->gridSize()),
+                   reinterpret_cast<const char*>(host.grid), what.c_str());
+    const MajorantGrid& m = host.majorants;
+    mMajorants.assign(m.values ? size_t(m.n[0]) * m.n[1] * m.n[2] : 0, m.values,
+                      (what + "'s majorant cells").c_str());
+    mBrickCells.assign(table ? size_t(t.n[0]) * t.n[1] * t.n[2] : 0, t.cells,
+                       (what + "'s brick table").c_str());
+    mBricks.assign(table ? size_t(t.brickCount) * BrickTable::kVoxels : 0, t.bricks,
+                   (what + "'s bricks").c_str());
+    mTiles.assign(table ? size_t(t.tileCount) : 0, t.tiles, (what + "'s tile values").c_str());
+    view.grid = table ? nullptr : reinterpret_cast<const nanovdb::FloatGrid*>(mBuffer.get());
+    view.majorants.values = m.values ? mMajorants.get() : nullptr;
+    view.bricks.cells = table ? mBrickCells.get() : nullptr;
+    view.bricks.bricks = mBricks.get();
+    view.bricks.tiles = mTiles.get();
+}
 
 DeviceScene::DeviceScene(const DensitySpec& density, const RenderJob& job)
     : grid(density.grid), bounds(density.bounds)
 {
     mLights.assign(job.lights.size(), job.lights.data(), "the lights");
+    const EmitterSpec& e = job.emitter;
+    if (e.map != EmissionMap::Uniform && !e.source.hasGrid)
+        mEmissionField.assign(1, &e.source.field, "the emission field");
+    if (e.map != EmissionMap::Uniform && e.source.hasGrid) {
+        mEmissionGrid.upload(e.source.grid, "the emission grid");
+        mEmissionGridView.assign(1, &mEmissionGrid.view, "the emission grid");
+    }
+    mBlackbody.assign(e.blackbody.size(), e.blackbody.data(), "the blackbody table");
     if (density.hasGrid) {
-        // The grid buffer only where there is no brick table: samples read the bricks, and
-        // only the tree path (BrickTable's fallback) reads the tree.
-        const BrickTable& t = density.grid.bricks;
-        const bool table = t.cells != nullptr;
-        mGridBuffer.assign(table ? 0 : size_t(density.grid.grid->gridSize()),
-                           reinterpret_cast<const char*>(density.grid.grid), "the grid");
-        const MajorantGrid& m = density.grid.majorants;
-        mMajorants.assign(m.values ? size_t(m.n[0]) * m.n[1] * m.n[2] : 0, m.values,
-                          "the grid's majorant cells");
-        mBrickCells.assign(table ? size_t(t.n[0]) * t.n[1] * t.n[2] : 0, t.cells,
-                           "the grid's brick table");
-        mBricks.assign(table ? size_t(t.brickCount) * BrickTable::kVoxels : 0, t.bricks,
-                       "the grid's bricks");
-        mTiles.assign(table ? size_t(t.tileCount) : 0, t.tiles, "the grid's tile values");
-        grid.grid =
-            table ? nullptr : reinterpret_cast<const nanovdb::FloatGrid*>(mGridBuffer.get());
-        grid.majorants.values = m.values ? mMajorants.get() : nullptr;
-        grid.bricks.cells = table ? mBrickCells.get() : nullptr;
-        grid.bricks.bricks = mBricks.get();
-        grid.bricks.tiles = mTiles.get();
+        mGrid.upload(density.grid, "the grid");
+        grid = mGrid.view;
     }
     if (density.hasBounds) {
         // A bounding mesh's BVH: nodes, triangles in leaf order, their ids.
@@ -85,6 +102,15 @@ DeviceScene::DeviceScene(const DensitySpec& density, const RenderJob& job)
         bounds.verts = mVerts.get();
         bounds.triIds = mTriIds.get();
     }
+}
+
+Emitter DeviceScene::emitter(const Emitter& host) const
+{
+    Emitter e = host;
+    e.field = mEmissionField.get();
+    e.grid = mEmissionGridView.get();
+    e.blackbody = mBlackbody.get();
+    return e;
 }
 
 }  // namespace vdbm

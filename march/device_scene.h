@@ -1,6 +1,6 @@
-// The CUDA backend's copy of a scene in device memory: lights, the grid's majorant cells, its
-// brick table (or its NanoVDB buffer where it has none) and a bounding mesh's BVH, uploaded
-// once per render. Host code only (no kernels); .cu files include it.
+// The CUDA backend's copy of a scene in device memory: lights, the emitter's field and table,
+// the grid's majorant cells, its brick table (or its NanoVDB buffer where it has none) and a
+// bounding mesh's BVH, uploaded once per render. Host code only (no kernels); .cu files include it.
 #pragma once
 
 #include "march/render.h"
@@ -8,6 +8,7 @@
 #include <cuda_runtime.h>
 
 #include <cstddef>
+#include <string>
 
 namespace vdbm {
 
@@ -34,8 +35,23 @@ private:
     size_t mCount = 0;
 };
 
-/// A scene's density and lights on the device: `grid` and `bounds` are the host views with
-/// their pointers replaced by device copies, ready for dispatchField.
+/// A grid on the device: its majorant cells and brick table (or its NanoVDB buffer where it has
+/// none). `view` is the host's GridField with its pointers replaced by the device copies.
+class DeviceGrid {
+public:
+    /// Uploads `host`; `what` names the grid in out-of-memory errors ("the grid").
+    void upload(const GridField& host, const std::string& what);
+    GridField view;
+
+private:
+    DeviceArray<char> mBuffer;
+    DeviceArray<float> mMajorants;
+    DeviceArray<int32_t> mBrickCells;
+    DeviceArray<float> mBricks, mTiles;
+};
+
+/// A scene's density, lights and emitter on the device: `grid` and `bounds` are the host views
+/// with their pointers replaced by device copies, ready for dispatchField.
 class DeviceScene {
 public:
     DeviceScene(const DensitySpec& density, const RenderJob& job);
@@ -43,13 +59,16 @@ public:
     GridField grid;
     MeshBoundsView bounds;
     const Light* lights() const { return mLights.get(); }
+    /// The job's emitter view (makeSceneView's) with its field, grid and table in device memory.
+    Emitter emitter(const Emitter& host) const;
 
 private:
     DeviceArray<Light> mLights;
-    DeviceArray<char> mGridBuffer;
-    DeviceArray<float> mMajorants;
-    DeviceArray<int32_t> mBrickCells;
-    DeviceArray<float> mBricks, mTiles;
+    DeviceArray<FieldLeaf> mEmissionField;
+    DeviceGrid mEmissionGrid;
+    DeviceArray<GridField> mEmissionGridView;
+    DeviceArray<BlackbodyEntry> mBlackbody;
+    DeviceGrid mGrid;
     DeviceArray<BvhNode> mNodes;
     DeviceArray<float> mVerts;
     DeviceArray<uint32_t> mTriIds;

@@ -9,6 +9,7 @@
 //     L += T_i * (1 - exp(-sigma_t rho_i dt)) * (1 - albedo) * L_e(x_i)
 #pragma once
 
+#include "core/blackbody.h"
 #include "density/field.h"
 #include "march/attenuation.h"
 #include "march/scene.h"
@@ -18,10 +19,41 @@
 
 namespace vdbm {
 
+/// Where an emitting medium's radiance varies: L_e(x) = Medium::emission * emitter(x), with
+/// emitter(x) by its map (EmissionMap): 1, the field f(x), or the blackbody radiance at the
+/// temperature offset + scale * f(x) relative to the hottest's, looked up in a table
+/// (core/blackbody.h, blackbodyTable) that reaches to the field's hottest temperature and
+/// holds there. f is a grid (sampled trilinearly in its own index space) where `grid` is set,
+/// else the procedural `field`. The pointers are to host or device memory, as the backend
+/// renders.
+struct Emitter {
+    EmissionMap map = EmissionMap::Uniform;
+    const FieldLeaf* field = nullptr;
+    const GridField* grid = nullptr;
+    float scale = 1.0f, offset = 0.0f;
+    const BlackbodyEntry* blackbody = nullptr;  ///< at 0, hottest / (entries - 1), ..., hottest
+    int entries = 0;
+    float hottest = 0.0f;
+
+    VDBM_HOSTDEV Vec3 operator()(Vec3 x) const
+    {
+        if (map == EmissionMap::Uniform) return Vec3(1.0f);
+        const float f = grid ? GridSampler(*grid)(x) : (*field)(x);
+        if (map == EmissionMap::Field) return Vec3(f);
+        const float u = clampf((offset + scale * f) / hottest, 0.0f, 1.0f) * float(entries - 1);
+        const int i = u < float(entries - 1) ? int(u) : entries - 2;
+        const float w = u - float(i);
+        const BlackbodyEntry &a = blackbody[i], &b = blackbody[i + 1];
+        const float logLuminance = a.logLuminance + w * (b.logLuminance - a.logLuminance);
+        return (a.color * (1.0f - w) + b.color * w) * expf(logLuminance);
+    }
+};
+
 /// Everything a ray needs besides the density: flat, copyable to the device as it is.
 struct SceneView {
     CameraFrame camera;
     Medium medium;
+    Emitter emitter;
     MarchSettings march;
     const Light* lights = nullptr;
     int lightCount = 0;
@@ -214,13 +246,11 @@ VDBM_HOSTDEV inline Vec3 unshadowedLight(const Light& light, Vec3 x, Vec3& toLig
     return e * (1.0f / dist2);
 }
 
-/// The octaves' in-scattered light (Octaves) for light `arriving` = E * T at cosine cosTheta:
-/// sum over k of b^k phase(c^k g) E T^(a^k).
-VDBM_HOSTDEV inline Vec3 octaveLight(const Octaves& o, Vec3 unshadowed, Vec3 arriving,
-                                     float cosTheta, float g)
+/// The octaves' in-scattered light (Octaves) for light E with shadow transmittance T at cosine
+/// cosTheta: sum over k of b^k phase(c^k g) E T^(a^k).
+VDBM_HOSTDEV inline Vec3 octaveLight(const Octaves& o, Vec3 unshadowed, Vec3 T, float cosTheta,
+                                     float g)
 {
-    Vec3 T;
-    for (int c = 0; c < 3; ++c) T[c] = unshadowed[c] > 0.0f ? arriving[c] / unshadowed[c] : 0.0f;
     Vec3 sum{0.0f};
     float ak = 1.0f, bk = 1.0f, ck = 1.0f;
     for (int k = 0; k < o.count; ++k) {
@@ -231,22 +261,34 @@ VDBM_HOSTDEV inline Vec3 octaveLight(const Octaves& o, Vec3 unshadowed, Vec3 arr
     return sum;
 }
 
-/// Light arriving at x from light l: E_l * Tshadow, and the direction toward the light.
-/// Tshadow is estimated from x to where the ray leaves the field (or reaches a point light)
-/// with the primary ray's estimator: `shadowSteps` steps (march), majorant-sized steps
-/// (adaptive) or tracking; march and adaptive use the primary ray's attenuation variant.
+/// Light arriving at a point from one light: E unshadowed, its shadow transmittance T, and the
+/// direction toward the light. value() = E * T.
+struct ArrivingLight {
+    Vec3 unshadowed{0.0f};
+    Vec3 shadow{1.0f};
+    Vec3 toLight{0.0f};
+    VDBM_HOSTDEV Vec3 value() const { return unshadowed * shadow; }
+};
+
+/// Light arriving at x from light l. Its shadow transmittance is estimated from x to where the
+/// ray leaves the field (or reaches a point light) with the primary ray's estimator:
+/// `shadowSteps` steps (march), majorant-sized steps (adaptive) or tracking; march and adaptive
+/// use the primary ray's attenuation variant. Without shadow rays it is 1.
 template <Attenuation A, Estimator E = Estimator::March, class Density>
-VDBM_HOSTDEV inline Vec3 lightArriving(const Density& density, const SceneView& s,
-                                       const Light& light, Vec3 x, uint32_t key, Vec3& toLight,
-                                       uint64_t& samples)
+VDBM_HOSTDEV inline ArrivingLight lightArriving(const Density& density, const SceneView& s,
+                                                const Light& light, Vec3 x, uint32_t key,
+                                                uint64_t& samples)
 {
+    ArrivingLight out;
     float tmax = kInf;
-    const Vec3 e = unshadowedLight(light, x, toLight, tmax);
-    if (!s.march.marchesShadowRays()) return e;
-    const Ray shadow{x, toLight};
+    out.unshadowed = unshadowedLight(light, x, out.toLight, tmax);
+    if (!s.march.marchesShadowRays()) return out;
+    const Ray shadow{x, out.toLight};
     const auto along = alongRay(density, shadow);
-    if constexpr (isTracking(E))
-        return e * trackShadow<E>(density, along, shadow, tmax, s.medium.sigmaT(), key, samples);
+    if constexpr (isTracking(E)) {
+        out.shadow = trackShadow<E>(density, along, shadow, tmax, s.medium.sigmaT(), key, samples);
+        return out;
+    }
     const float u = s.march.jitter ? hashToUnit(key) : 0.5f;
     Transmittance<A> tr;
     const bool cutoff = s.march.cutoff > 0.0f;
@@ -284,7 +326,8 @@ VDBM_HOSTDEV inline Vec3 lightArriving(const Density& density, const SceneView& 
                               stepsFor(seg.length, s.march.shadowSteps, s.march.shadowStepSize));
     });
     samples += taken;
-    return e * (tr.value() * roulette.weight);
+    out.shadow = tr.value() * roulette.weight;
+    return out;
 }
 
 /// How a primary ray gathers the light in-scattered at its lit steps: an Inscatter policy.
@@ -310,16 +353,13 @@ struct InlineInscatter {
     {
         Vec3 sum{0.0f};
         for (int l = first; l < s.lightCount; l += stride) {
-            Vec3 toLight;
-            const Vec3 e = lightArriving<A, E>(density, s, s.lights[l], x,
-                                               hashCombine(key, uint32_t(l)), toLight, samples);
-            if (s.march.octaves.count > 1) {
-                float tmax;
-                sum += octaveLight(s.march.octaves, unshadowedLight(s.lights[l], x, toLight, tmax),
-                                   e, dot(toLight, rayDir), s.medium.g);
-            } else {
-                sum += e * phaseHG(dot(toLight, rayDir), s.medium.g);
-            }
+            const ArrivingLight a = lightArriving<A, E>(density, s, s.lights[l], x,
+                                                        hashCombine(key, uint32_t(l)), samples);
+            const float cosTheta = dot(a.toLight, rayDir);
+            if (s.march.octaves.count > 1)
+                sum += octaveLight(s.march.octaves, a.unshadowed, a.shadow, cosTheta, s.medium.g);
+            else
+                sum += a.value() * phaseHG(cosTheta, s.medium.g);
         }
         return sum;
     }
@@ -327,14 +367,17 @@ struct InlineInscatter {
 
 /// What the medium emits, an Emission policy: L_e(x), the radiance of its absorbing part
 /// (sigma_a * density * L_e per unit length). NoEmission compiles no emission code in;
-/// UniformEmission is the medium's one colour (Medium::emission).
+/// MediumEmission is the medium's colour where its emitter puts it (Emitter).
 struct NoEmission {
     static constexpr bool kAny = false;
     VDBM_HOSTDEV Vec3 operator()(const SceneView&, Vec3) const { return Vec3(0.0f); }
 };
-struct UniformEmission {
+struct MediumEmission {
     static constexpr bool kAny = true;
-    VDBM_HOSTDEV Vec3 operator()(const SceneView& s, Vec3) const { return s.medium.emission; }
+    VDBM_HOSTDEV Vec3 operator()(const SceneView& s, Vec3 x) const
+    {
+        return s.medium.emission * s.emitter(x);
+    }
 };
 
 /// A scene without lights: no shadow or in-scattering code is compiled in.

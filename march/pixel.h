@@ -99,11 +99,11 @@ decltype(auto) dispatchEstimator(const MarchSettings& m, F&& f)
     });
 }
 
-/// Calls f(UniformEmission{}) when the medium emits, else f(NoEmission{}).
+/// Calls f(MediumEmission{}) when the medium emits, else f(NoEmission{}).
 template <class F>
 decltype(auto) dispatchEmission(const Medium& m, F&& f)
 {
-    if (m.emits()) return f(UniformEmission{});
+    if (m.emits()) return f(MediumEmission{});
     return f(NoEmission{});
 }
 

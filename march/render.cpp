@@ -2,15 +2,51 @@
 // the tests and the benchmark read the same decision) and the flat scene view.
 #include "march/render.h"
 
+#include "core/blackbody.h"
+
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 
 #include <algorithm>
+#include <cstdio>
 #include <cstring>
 #include <stdexcept>
 #include <string>
+#include <utility>
 
 namespace vdbm {
+
+EmitterSpec fieldEmitter(EmissionSource source)
+{
+    EmitterSpec e;
+    e.map = EmissionMap::Field;
+    e.source = std::move(source);
+    return e;
+}
+
+EmitterSpec temperatureEmitter(EmissionSource source, float scale, float offset)
+{
+    if (!(scale > 0.0f && scale < 1e12f))
+        throw std::invalid_argument("temperature scale must be > 0");
+    EmitterSpec e;
+    e.map = EmissionMap::Temperature;
+    e.scale = scale;
+    e.offset = offset;
+    e.hottest = offset + scale * source.largest();
+    e.source = std::move(source);
+    // A blackbody's luminance at 500 K is 2e-10 of its luminance at 1000 K: nothing shows.
+    if (!(e.hottest >= 500.0f && e.hottest <= 1e5f)) {
+        char why[160];
+        std::snprintf(why, sizeof why,
+                      "the temperature field's hottest point (offset + scale * its largest "
+                      "value) must be between 500 and 100000 K (it is %g K)",
+                      double(e.hottest));
+        throw std::invalid_argument(why);
+    }
+    constexpr int kEntries = 256;  // within 0.15% of Planck where it shows (Blackbody tests)
+    e.blackbody = blackbodyTable(e.hottest, kEntries);
+    return e;
+}
 
 void validateJob(const RenderJob& job)
 {
@@ -52,6 +88,9 @@ void validateJob(const RenderJob& job)
         fail("camera up must not be parallel to the view direction");
     if (minComponent(job.medium.sigmaA) < 0.0f || minComponent(job.medium.sigmaS) < 0.0f)
         fail("sigma_a and sigma_s must be >= 0");
+    if (job.emitter.map == EmissionMap::Temperature &&
+        (job.emitter.blackbody.size() < 2 || !(job.emitter.hottest > 0.0f)))
+        fail("a temperature emitter needs its blackbody table (temperatureEmitter)");
     if (m.transport == Transport::Path) {
         if (m.bounces < 1 || m.bounces > 1000000) fail("bounces must be between 1 and 1e6");
         if (m.estimator != Estimator::March)
@@ -145,6 +184,15 @@ SceneView makeSceneView(const RenderJob& job, const Light* lights)
     SceneView s;
     s.camera = CameraFrame::make(job.camera, job.width, job.height);
     s.medium = job.medium;
+    const EmitterSpec& e = job.emitter;
+    s.emitter = Emitter{e.map,
+                        &e.source.field,
+                        e.source.hasGrid ? &e.source.grid : nullptr,
+                        e.scale,
+                        e.offset,
+                        e.blackbody.data(),
+                        int(e.blackbody.size()),
+                        e.hottest};
     s.march = job.march;
     s.lights = lights;
     s.lightCount = int(job.lights.size());

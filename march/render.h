@@ -7,15 +7,54 @@
 
 #include <cstdint>
 #include <functional>
+#include <memory>
 #include <string>
 #include <vector>
 
 namespace vdbm {
 
+/// What an emitter's f(x) reads, on the host: a procedural field, or a grid (host pointers;
+/// `owner` keeps its buffer alive).
+struct EmissionSource {
+    FieldLeaf field;
+    bool hasGrid = false;
+    GridField grid;
+    std::shared_ptr<const void> owner;
+
+    EmissionSource() = default;
+    EmissionSource(const FieldLeaf& f) : field(f) {}  // NOLINT: a field is a source
+    EmissionSource(const GridField& g, std::shared_ptr<const void> gridOwner)
+        : hasGrid(true), grid(g), owner(std::move(gridOwner))
+    {
+    }
+    /// The largest value f takes.
+    float largest() const { return hasGrid ? grid.maxValue : field.maxDensity(); }
+};
+
+/// Where an emitting medium's radiance varies, on the host (its view: Emitter, integrator.h):
+/// the map, the source of f and, for temperatures, the blackbody table.
+struct EmitterSpec {
+    EmissionMap map = EmissionMap::Uniform;
+    EmissionSource source;
+    float scale = 1.0f, offset = 0.0f;      ///< temperature: offset + scale * f(x), kelvin
+    std::vector<BlackbodyEntry> blackbody;  ///< temperature: blackbodyTable up to `hottest`
+    float hottest = 0.0f;                   ///< temperature: offset + scale * source.largest()
+};
+
+/// An emission field: L_e(x) = Medium::emission * f(x).
+EmitterSpec fieldEmitter(EmissionSource source);
+
+/// A temperature field, T(x) = offset + scale * f(x) kelvin (scale > 0), and the blackbody
+/// table up to its hottest temperature, where the radiance is Medium::emission (luminance 1
+/// times the emission's intensity). Throws std::invalid_argument where the hottest temperature
+/// is not between 500 K and 1e5 K.
+EmitterSpec temperatureEmitter(EmissionSource source, float scale, float offset);
+
 /// A render request, on the host.
 struct RenderJob {
     Camera camera;
     Medium medium;
+    EmitterSpec emitter;  ///< where the medium's emission varies (uniform unless set)
     std::vector<Light> lights;
     Vec3 environment{0.0f};  ///< constant radiance from every direction (the path transport)
     MarchSettings march;
@@ -52,7 +91,8 @@ using ProgressFn = std::function<void(double)>;
 /// Throws std::invalid_argument when the job cannot be rendered (size, steps, spp, lights).
 void validateJob(const RenderJob& job);
 
-/// The flat view the integrator reads; `lights` must outlive it.
+/// The flat view the integrator reads; `lights` and the job must outlive it (its emitter points
+/// into job.emitter).
 SceneView makeSceneView(const RenderJob& job, const Light* lights);
 
 /// How the CUDA backend spreads a pixel's shadow rays: `inline`, one thread marches the primary

@@ -92,6 +92,15 @@ struct Medium {
     }
 };
 
+/// How an emitting medium's radiance varies in space (Emitter, integrator.h): not at all; as a
+/// procedural field's value (an emission field times the colour); or as the blackbody colour
+/// and brightness of the temperature a procedural field maps to.
+enum class EmissionMap : uint8_t { Uniform, Field, Temperature };
+inline constexpr EnumName<EmissionMap> kEmissionMapNames[] = {
+    {"uniform", EmissionMap::Uniform},
+    {"field", EmissionMap::Field},
+    {"temperature", EmissionMap::Temperature}};
+
 /// Henyey-Greenstein phase function; cosTheta between the light's travel direction and the
 /// scattered direction. Integrates to 1 over the sphere.
 VDBM_HOSTDEV inline float phaseHG(float cosTheta, float g)
@@ -133,6 +142,13 @@ inline constexpr EnumName<Transport> kTransportNames[] = {
     {"single", Transport::Single}, {"octaves", Transport::Octaves}, {"path", Transport::Path}};
 inline const char* transportName(Transport t) { return nameIn(kTransportNames, t); }
 
+/// The transport a request for `bounces` takes where it names none: path for more than one
+/// bounce, else `otherwise`.
+inline Transport transportForBounces(int bounces, Transport otherwise)
+{
+    return bounces > 1 ? Transport::Path : otherwise;
+}
+
 /// Whether the estimator is a tracking one (no steps, no attenuation arithmetic, no cutoffs).
 VDBM_HOSTDEV inline constexpr bool isTracking(Estimator e)
 {
@@ -144,6 +160,8 @@ VDBM_HOSTDEV inline constexpr bool isTracking(Estimator e)
 /// light's shadow transmittance: light that scattered many times arrives less attenuated (a),
 /// weaker (b) and less peaked (c). One octave is single scattering.
 struct Octaves {
+    static constexpr int kApproximation =
+        4;  ///< octaves where the approximation is asked for by name alone
     int count = 1;
     float a = 0.5f;  ///< attenuation: the shadow's optical depth scales by a^k
     float b = 0.5f;  ///< contribution

@@ -43,11 +43,11 @@ TransportPlan planTransport(const DensitySpec& density, const RenderJob& job)
                       depth, plan.albedo, plan.reach);
     } else if (plan.reach < 0.5) {
         plan.transport = Transport::Octaves;
-        plan.octaves.count = 4;
+        plan.octaves.count = Octaves::kApproximation;
         std::snprintf(why, sizeof why,
-                      "octaves (4): optical depth %.2g, albedo %.2f: a moderate share scatters "
+                      "octaves (%d): optical depth %.2g, albedo %.2f: a moderate share scatters "
                       "again (reach %.2f < 0.5)",
-                      depth, plan.albedo, plan.reach);
+                      plan.octaves.count, depth, plan.albedo, plan.reach);
     } else {
         plan.transport = Transport::Path;
         // Bounces until albedo^n falls below 1e-3 (without absorption: no limit but 1e6).

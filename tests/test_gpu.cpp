@@ -537,8 +537,9 @@ TEST(Gpu, ProceduralRenderMatchesCpu)
 }
 
 /// An emitting medium on the device: the same image as the CPU for the grid and a procedural
-/// field, with and without lights, for the march (exact parity) and ratio tracking (the same
-/// hash streams, so the same image too); the per-light strategy asked for falls back to inline.
+/// field, uniform, through an emission field and through a temperature field, with and without
+/// lights, for the march (exact parity) and ratio tracking (the same hash streams, so the same
+/// image too); the per-light strategy asked for falls back to inline.
 TEST(Gpu, EmissionMatchesCpu)
 {
     REQUIRE_CUDA();
@@ -549,24 +550,37 @@ TEST(Gpu, EmissionMatchesCpu)
     leaf.noise.threshold = 0.3f;
     leaf.noise.seed = 3;
     noise.leaves.push_back(leaf);
+    FieldLeaf hot = leaf;  // a temperature or emission field unlike the density
+    hot.noise.seed = 11;
+    hot.noise.threshold = 0.0f;
     for (bool useGrid : {true, false}) {
         const DensitySpec spec = useGrid ? cloudGridSpec() : noise;
         for (Estimator e : {Estimator::March, Estimator::Ratio}) {
             for (bool lit : {true, false}) {
-                RenderJob job = parityJob();
-                job.medium.sigmaA = Vec3(4.0f);
-                job.medium.emission = Vec3(1.5f, 0.6f, 0.2f);
-                job.march.estimator = e;
-                if (!lit) job.lights.clear();
-                Image cpu, gpu;
-                renderCpu(spec, job, cpu);
-                const RenderStats gs = renderCuda(spec, job, gpu, ShadowStrategy::PerLight);
-                const std::string what = std::string(useGrid ? "grid " : "noise ") +
-                                         estimatorName(e) + (lit ? " lit" : " unlit");
-                if (lit) {
-                    EXPECT_NE(gs.device.find("inline"), std::string::npos) << gs.device;
+                // Uniform, an emission field, a temperature field, and (grid) a temperature
+                // grid: the density grid itself.
+                for (int source = 0; source < (useGrid ? 4 : 3); ++source) {
+                    RenderJob job = parityJob();
+                    job.medium.sigmaA = Vec3(4.0f);
+                    job.medium.emission = Vec3(1.5f, 0.6f, 0.2f);
+                    if (source == 1) job.emitter = fieldEmitter(hot);
+                    if (source == 2) job.emitter = temperatureEmitter(hot, 2500.0f, 0.0f);
+                    if (source == 3)
+                        job.emitter = temperatureEmitter(EmissionSource(spec.grid, spec.gridOwner),
+                                                         2500.0f / spec.grid.maxValue, 0.0f);
+                    job.march.estimator = e;
+                    if (!lit) job.lights.clear();
+                    Image cpu, gpu;
+                    renderCpu(spec, job, cpu);
+                    const RenderStats gs = renderCuda(spec, job, gpu, ShadowStrategy::PerLight);
+                    const std::string what = std::string(useGrid ? "grid " : "noise ") +
+                                             estimatorName(e) + (lit ? " lit" : " unlit") +
+                                             " emitter " + std::to_string(source);
+                    if (lit) {
+                        EXPECT_NE(gs.device.find("inline"), std::string::npos) << gs.device;
+                    }
+                    expectParity(cpu, gpu, 1e-4, what);
                 }
-                expectParity(cpu, gpu, 1e-4, what);
             }
         }
     }

@@ -152,6 +152,88 @@ TEST(Scene, EmissionIsAColourATemperatureOrAClearError)
               "scene.json: medium.emission: must be between 0 and 1e+12");
 }
 
+/// An emission field times a colour, and a temperature field with its blackbody table.
+TEST(Scene, EmissionFieldsAndTemperatureFields)
+{
+    const auto medium = [&](const std::string& m) {
+        return "{" + kDensity + R"(, "medium": {"sigma_a": 1, "emission": )" + m + "}}";
+    };
+    const std::string sphere = R"({"type": "sphere", "radius": 1, "density": 2})";
+    Scene s =
+        parseScene(medium(R"({"field": )" + sphere + R"(, "color": [1, 0.5, 0], "intensity": 3})"),
+                   "scene.json");
+    EXPECT_EQ(s.job.emitter.map, EmissionMap::Field);
+    EXPECT_EQ(s.job.emitter.source.field.kind, FieldKind::ConstantSphere);
+    EXPECT_EQ(s.job.medium.emission.y, 1.5f);
+    s = parseScene(medium(R"({"temperature": {"field": )" + sphere +
+                          R"(, "scale": 1000, "offset": 300}, "intensity": 2})"),
+                   "scene.json");
+    EXPECT_EQ(s.job.emitter.map, EmissionMap::Temperature);
+    EXPECT_EQ(s.job.emitter.hottest, 2300.0f);
+    EXPECT_EQ(s.job.emitter.blackbody.size(), 256u);
+    EXPECT_EQ(s.job.medium.emission.x, 2.0f);
+    EXPECT_EQ(parseScene(medium("1"), "scene.json").job.emitter.map, EmissionMap::Uniform);
+
+    EXPECT_EQ(
+        errorOf(medium(R"({"temperature": {"field": )" + sphere + R"(, "scale": 100}})")),
+        "scene.json: medium.emission.temperature: the temperature field's hottest point "
+        "(offset + scale * its largest value) must be between 500 and 100000 K (it is 200 K)");
+    EXPECT_EQ(errorOf(medium(R"({"temperature": {"scale": 100}})")),
+              "scene.json: medium.emission.temperature: missing key 'field' (a procedural field) "
+              "or 'grid'");
+    EXPECT_EQ(errorOf(medium(R"({"temperature": {"field": )" + sphere + "}}")),
+              "scene.json: medium.emission.temperature: missing key 'scale'");
+    EXPECT_EQ(errorOf(medium(R"({"field": {"type": "cube"}})"))
+                  .rfind("scene.json: medium.emission.field.type: ", 0),
+              0u);
+    EXPECT_EQ(errorOf(medium(R"({"field": )" + sphere + R"(, "temperature": 900})")),
+              "scene.json: medium.emission.temperature: unknown key");
+}
+
+/// A temperature or emission grid: by default from the density's grid file, else from "file".
+TEST(Scene, EmissionGridsComeFromTheDensitysFileOrAnother)
+{
+    const std::string name = std::string(VDBMARCH_DATA) + "/scenes/emitting.json";
+    const auto scene = [&](const std::string& density, const std::string& emission) {
+        return R"({"density": )" + density + R"(, "medium": {"sigma_a": 1, "emission": )" +
+               emission + "}}";
+    };
+    const std::string grid = R"({"type": "grid", "file": "../grids/cloud.vdb"})";
+    Scene s = parseScene(
+        scene(grid, R"({"temperature": {"grid": "density", "scale": 2000, "offset": 100}})"), name);
+    EXPECT_EQ(s.job.emitter.map, EmissionMap::Temperature);
+    ASSERT_TRUE(s.job.emitter.source.hasGrid);
+    EXPECT_EQ(s.job.emitter.hottest, 100.0f + 2000.0f * s.job.emitter.source.grid.maxValue);
+    EXPECT_GT(s.job.emitter.source.grid.maxValue, 0.0f);
+    s = parseScene(scene(kDensity.substr(kDensity.find(':') + 1),
+                         R"({"grid": "density", "file": "../grids/cloud.vdb", "color": 2})"),
+                   name);
+    EXPECT_EQ(s.job.emitter.map, EmissionMap::Field);
+    EXPECT_TRUE(s.job.emitter.source.hasGrid);
+
+    const auto errorIn = [&](const std::string& text) {
+        try {
+            parseScene(text, name);
+        } catch (const SceneError& e) {
+            return std::string(e.what());
+        }
+        return std::string("(no error)");
+    };
+    EXPECT_EQ(errorIn(scene(grid, R"({"grid": "flame"})"))
+                  .rfind(name + ": medium.emission.grid: " + std::string(VDBMARCH_DATA) +
+                             "/scenes/../grids/cloud.vdb: ",
+                         0),
+              0u)
+        << errorIn(scene(grid, R"({"grid": "flame"})"));
+    EXPECT_EQ(errorIn(scene(kDensity.substr(kDensity.find(':') + 1), R"({"grid": "density"})")),
+              name +
+                  ": medium.emission.grid: a grid of the density's file needs a grid density "
+                  "(or give 'file')");
+    EXPECT_EQ(
+        errorIn(scene(grid, R"({"grid": "density", "field": {"type": "sphere", "radius": 1}})")),
+        name + ": medium.emission: give a field or a grid, not both");
+}
+
 /// More than one bounce asks for the path transport; the environment lights paths only.
 TEST(Scene, TransportBouncesAndEnvironment)
 {
@@ -197,8 +279,8 @@ TEST(Scene, MissingFileIsNamed)
 
 TEST(Scene, BundledScenesParse)
 {
-    for (const char* name :
-         {"cloud.json", "cutout.json", "fog.json", "cloud_grid.json", "cloud_grid_grey.json"}) {
+    for (const char* name : {"cloud.json", "cutout.json", "fog.json", "cloud_grid.json",
+                             "cloud_grid_grey.json", "fireball.json", "fire_grid.json"}) {
         const std::string path = std::string(VDBMARCH_DATA) + "/scenes/" + name;
         EXPECT_NO_THROW(loadScene(path)) << path;
     }

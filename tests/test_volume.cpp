@@ -1,6 +1,7 @@
 // Grid files: rendering grids against procedural fields and closed forms, empty-space skipping,
 // conversion, and every kind of bad input (each with its own message, no crash, no output).
 #include "cli/scene.h"
+#include "core/blackbody.h"
 #include "march/render.h"
 #include "mesh/mesh.h"
 #include "test_util.h"
@@ -13,8 +14,8 @@
 #include <unistd.h>
 
 #include <cmath>
-#include <filesystem>
 #include <cstring>
+#include <filesystem>
 #include <fstream>
 #include <random>
 #include <type_traits>
@@ -163,6 +164,49 @@ TEST_F(Volume, BakedGridRendersLikeItsProceduralField)
     EXPECT_LT(std::sqrt(err / ref), 0.02) << "relative RMS radiance difference";
     EXPECT_LT(alphaErr, 0.03);
     EXPECT_GT(ref, 0.0);
+}
+
+/// A temperature baked beside its density (bake's channels) emits as its procedural field does:
+/// the baked voxels hold the field's temperatures, linear in x, so trilinear samples are exact;
+/// the renders agree once each is brought to its own hottest temperature (the tables are
+/// relative to it).
+TEST_F(Volume, BakedTemperatureGridEmitsLikeItsField)
+{
+    DensitySpec proc;
+    FieldLeaf box;
+    box.kind = FieldKind::ConstantBox;
+    box.box = ConstantBox{Bounds{Vec3(-0.5f), Vec3(0.5f)}, 1.0f};
+    proc.leaves.push_back(box);
+    FieldLeaf ramp;
+    ramp.kind = FieldKind::LinearRamp;
+    ramp.ramp = LinearRamp{Bounds{Vec3(-0.6f), Vec3(0.6f)}, 0.5f, Vec3(0.4f, 0.0f, 0.0f)};
+    bakeToVdb(proc, 0.02, path("fire.vdb"), {BakedChannel{"temperature", ramp, 3000.0f, 0.0f}});
+    const auto density = loadGrid(path("fire.vdb"));
+    LoadOptions named;
+    named.gridName = "temperature";
+    const auto temperature = loadGrid(path("fire.vdb"), named);
+    EXPECT_EQ(density->info.name, "density");
+    EXPECT_NEAR(temperature->info.maxValue, 3000.0 * (0.5 + 0.4 * 0.52), 0.1);
+
+    RenderJob job = smallJob();
+    job.lights.clear();
+    job.medium.sigmaA = Vec3(2.0f);
+    job.medium.emission = Vec3(1.0f);
+    RenderJob fromField = job, fromGrid = job;
+    fromField.emitter = temperatureEmitter(ramp, 3000.0f, 0.0f);
+    fromGrid.emitter = temperatureEmitter(
+        EmissionSource(makeGridField(*temperature, 1.0f, true), temperature), 1.0f, 0.0f);
+    fromGrid.medium.emission = Vec3(float(blackbodyXyz(fromGrid.emitter.hottest).y /
+                                          blackbodyXyz(fromField.emitter.hottest).y));
+    const Image a = renderSpec(proc, fromField), b = renderSpec(proc, fromGrid);
+    double err = 0.0, ref = 0.0;
+    for (size_t i = 0; i < a.rgba.size(); ++i) {
+        if (i % 4 == 3) continue;
+        err += std::pow(double(a.rgba[i]) - b.rgba[i], 2.0);
+        ref += std::pow(double(a.rgba[i]), 2.0);
+    }
+    EXPECT_GT(ref, 0.0);
+    EXPECT_LT(std::sqrt(err / ref), 3e-3) << "relative RMS radiance difference";
 }
 
 /// A constant grid (value 1 on voxels [0, 39]^3) under a rotated, scaled, translated transform.

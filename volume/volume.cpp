@@ -661,7 +661,8 @@ GridInfo convertToNanoVdb(const std::string& in, const std::string& out, const L
     return grid->info;
 }
 
-GridInfo bakeToVdb(const DensitySpec& density, double voxelSize, const std::string& out)
+GridInfo bakeToVdb(const DensitySpec& density, double voxelSize, const std::string& out,
+                   const std::vector<BakedChannel>& channels)
 {
     if (!(voxelSize > 0.0) || !std::isfinite(voxelSize)) fail(out, "voxel size must be > 0");
     if (density.hasGrid) fail(out, "bake takes a procedural density, not a grid");
@@ -688,28 +689,38 @@ GridInfo bakeToVdb(const DensitySpec& density, double voxelSize, const std::stri
     }
     initOpenVdb();
     const openvdb::CoordBBox bbox(lo, hi);
-    openvdb::tools::Dense<float, openvdb::tools::LayoutXYZ> dense(bbox, 0.0f);
-    dispatchField(density, [&](const auto& field) {
+    // The voxel centres of the density's box, sampled by `value` (on every core), values > 0
+    // kept as active voxels of a fog grid named `name`.
+    const auto voxelize = [&](const char* name, const auto& value) {
+        openvdb::tools::Dense<float, openvdb::tools::LayoutXYZ> dense(bbox, 0.0f);
         tbb::parallel_for(lo.x(), hi.x() + 1, [&](int x) {
-            const auto& sample = makeSampler(field);
             for (int y = lo.y(); y <= hi.y(); ++y)
                 for (int z = lo.z(); z <= hi.z(); ++z) {
                     const Vec3 p{float(x * voxelSize), float(y * voxelSize), float(z * voxelSize)};
-                    dense.setValue(openvdb::Coord(x, y, z), sample(p));
+                    dense.setValue(openvdb::Coord(x, y, z), value(p));
                 }
         });
-        return 0;
+        auto grid = openvdb::FloatGrid::create(0.0f);
+        openvdb::tools::copyFromDense(dense, *grid, 0.0f);
+        grid->setTransform(openvdb::math::Transform::createLinearTransform(voxelSize));
+        grid->setName(name);
+        grid->setGridClass(openvdb::GRID_FOG_VOLUME);
+        return grid;
+    };
+    const openvdb::FloatGrid::Ptr grid = dispatchField(density, [&](const auto& field) {
+        return voxelize("density", [&](Vec3 p) { return makeSampler(field)(p); });
     });
-    auto grid = openvdb::FloatGrid::create(0.0f);
-    openvdb::tools::copyFromDense(dense, *grid, 0.0f);  // values > 0 become active voxels
-    grid->setTransform(openvdb::math::Transform::createLinearTransform(voxelSize));
-    grid->setName("density");
-    grid->setGridClass(openvdb::GRID_FOG_VOLUME);
     if (grid->activeVoxelCount() == 0)
         fail(out, "the baked grid is empty (voxel size too large for the field?)");
+    openvdb::GridPtrVec grids{grid};
+    for (const BakedChannel& c : channels)
+        grids.push_back(voxelize(c.name.c_str(), [&](Vec3 p) {
+            const float f = c.field(p);
+            return f > 0.0f ? c.offset + c.scale * f : 0.0f;
+        }));
     try {
         openvdb::io::File file(out);
-        file.write({grid});
+        file.write(grids);
         file.close();
     } catch (const std::exception& e) {
         std::remove(out.c_str());

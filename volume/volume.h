@@ -78,10 +78,20 @@ void writeNanoVdb(LoadedGrid& grid, const std::string& out);
 GridInfo convertToNanoVdb(const std::string& in, const std::string& out,
                           const LoadOptions& options = {});
 
+/// A grid baked beside the density: `name`, valued offset + scale * field(x) where field(x) > 0
+/// and inactive (0) elsewhere; e.g. a temperature in kelvin.
+struct BakedChannel {
+    std::string name;
+    FieldLeaf field;
+    float scale = 1.0f, offset = 0.0f;
+};
+
 /// Voxelizes a procedural density into a VDB fog grid named "density" with the given voxel
-/// size (world units), written to `out` (as writeNanoVdb writes). Samples voxel centres; keeps
-/// values > 0 active.
-GridInfo bakeToVdb(const DensitySpec& density, double voxelSize, const std::string& out);
+/// size (world units), and each channel into a grid of its name over the same voxels, written to
+/// `out` (as writeNanoVdb writes). Samples voxel centres; keeps values > 0 active. Returns the
+/// density grid's statistics.
+GridInfo bakeToVdb(const DensitySpec& density, double voxelSize, const std::string& out,
+                   const std::vector<BakedChannel>& channels = {});
 
 /// The render-ready field of a loaded grid (host pointers).
 GridField makeGridField(const LoadedGrid& grid, float scale, bool skipEmpty);
