@@ -1,6 +1,7 @@
 // Multiple scattering. The path transport (march/path.h): the phase function's sampling,
 // furnaces whose radiance is known exactly at any density and albedo, its one-bounce estimate
 // against single scattering, and the extremes. The octaves' approximation: its closed form.
+#include "cli/scene.h"
 #include "march/passes.h"
 #include "march/render.h"
 #include "march/transport_plan.h"
@@ -204,6 +205,35 @@ TEST(Path, OneBounceIsSingleScattering)
         // 16x the samples: a quarter of the error (the reference's own bias is far below).
         EXPECT_GT(rmse[0] / rmse[1], 3.0) << rmse[0] << " " << rmse[1];
         EXPECT_LT(rmse[0] / rmse[1], 5.3) << rmse[0] << " " << rmse[1];
+    }
+}
+
+/// One bounce of the path tracer against ratio-tracked single scattering (both unbiased) on the
+/// bundled scenes as their files say, lights, media and emission included: each pixel's
+/// difference has mean 0 within its noise, in every channel.
+TEST(Path, OneBounceMatchesSingleScatteringOnTheBundledScenes)
+{
+    for (const char* name : {"cloud_grid.json", "cutout.json", "fog.json", "fire_grid.json"}) {
+        const Scene scene = loadScene(std::string(VDBMARCH_DATA) + "/scenes/" + name);
+        RenderJob single = scene.job;
+        single.width = 40;
+        single.height = 24;
+        single.march.estimator = Estimator::Ratio;
+        single.march.spp = 64;
+        RenderJob path = single;
+        path.march.estimator = Estimator::March;
+        path.march.transport = Transport::Path;
+        path.march.bounces = 1;
+        Image a, b;
+        renderCpu(scene.density, single, a);
+        renderCpu(scene.density, path, b);
+        double signal = 0.0;
+        for (int ch = 0; ch < 4; ++ch) {
+            const ChannelMean d = channelMean(b, ch, &a);
+            signal += channelMean(a, ch).mean;
+            EXPECT_NEAR(d.mean, 0.0, 4.0 * d.stderr_ + 1e-5) << name << " channel " << ch;
+        }
+        EXPECT_GT(signal, 0.01) << name << ": an image to compare";
     }
 }
 
