@@ -10,6 +10,7 @@
 #include <filesystem>
 #include <fstream>
 #include <initializer_list>
+#include <memory>
 #include <sstream>
 #include <utility>
 #include <vector>
@@ -194,9 +195,10 @@ std::string gridPath(const Reader& r, const std::string& file, const std::string
                      const SceneOptions& options);
 
 /// An emitter's f(x): {"field": FIELD}, a procedural field, or {"grid": NAME, "file": F}, a
-/// float grid of the density's grid file, or of F where given.
+/// float grid of F where given, else of the density's grid file (`densityFile`, parsed once for
+/// both).
 EmissionSource readEmissionSource(const Reader& o, const std::string& sceneFile,
-                                  const SceneOptions& options, const Scene& scene)
+                                  const SceneOptions& options, const GridFile* densityFile)
 {
     if (o.has("field") && o.has("grid")) o.fail("give a field or a grid, not both");
     if (o.has("field")) return readField(o.sub(o.raw("field"), o.child("field")));
@@ -204,15 +206,13 @@ EmissionSource readEmissionSource(const Reader& o, const std::string& sceneFile,
     LoadOptions lo = options.grid;
     lo.gridName = o.string("grid", "");
     if (lo.gridName.empty()) o.failAt(o.child("grid"), "expected a grid's name");
-    std::string path = scene.gridFile;
-    if (o.has("file"))
-        path = gridPath(o, o.string("file", ""), sceneFile, options);
-    else if (path.empty())
+    if (!o.has("file") && !densityFile)
         o.failAt(o.child("grid"),
                  "a grid of the density's file needs a grid density (or give 'file')");
     std::shared_ptr<LoadedGrid> grid;
     try {
-        grid = loadGrid(path, lo);
+        grid = o.has("file") ? loadGrid(gridPath(o, o.string("file", ""), sceneFile, options), lo)
+                             : densityFile->load(lo);
     } catch (const VolumeError& e) {
         o.failAt(o.child(o.has("file") ? "file" : "grid"), e.what());
     }
@@ -223,7 +223,7 @@ EmissionSource readEmissionSource(const Reader& o, const std::string& sceneFile,
 /// "grid", "color", "intensity"}; or a temperature field, {"temperature": {"field" or "grid",
 /// "scale", "offset"}, "intensity"} (docs/scene-format.md).
 void readEmission(const Reader& r, Medium& m, const std::string& sceneFile,
-                  const SceneOptions& options, Scene& scene)
+                  const SceneOptions& options, const GridFile* densityFile, Scene& scene)
 {
     EmitterSpec& emitter = scene.job.emitter;
     const bool object = r.has("emission") && r.raw("emission").is_object();
@@ -232,7 +232,7 @@ void readEmission(const Reader& r, Medium& m, const std::string& sceneFile,
         e.allow({"temperature", "intensity"});
         const Reader t = e.sub(e.raw("temperature"), e.child("temperature"));
         t.allow({"field", "grid", "file", "scale", "offset"});
-        EmissionSource source = readEmissionSource(t, sceneFile, options, scene);
+        EmissionSource source = readEmissionSource(t, sceneFile, options, densityFile);
         const float scale = float(t.requiredNumber("scale", 1e-6, 1e6));
         const float offset = float(t.number("offset", 0.0, -1e6, 1e6));
         try {
@@ -243,7 +243,7 @@ void readEmission(const Reader& r, Medium& m, const std::string& sceneFile,
         m.emission = Vec3(float(e.number("intensity", 1.0, 0.0, 1e12)));
     } else if (object && (e.has("field") || e.has("grid"))) {
         e.allow({"field", "grid", "file", "color", "intensity"});
-        emitter = fieldEmitter(readEmissionSource(e, sceneFile, options, scene));
+        emitter = fieldEmitter(readEmissionSource(e, sceneFile, options, densityFile));
         m.emission = e.vec3("color", Vec3(1.0f), 0.0, 1e12, true) *
                      float(e.number("intensity", 1.0, 0.0, 1e12));
     } else {
@@ -252,14 +252,14 @@ void readEmission(const Reader& r, Medium& m, const std::string& sceneFile,
 }
 
 Medium readMedium(const Reader& r, const std::string& sceneFile, const SceneOptions& options,
-                  Scene& scene)
+                  const GridFile* densityFile, Scene& scene)
 {
     r.allow({"sigma_a", "sigma_s", "g", "emission"});
     Medium m;
     m.sigmaA = r.vec3("sigma_a", m.sigmaA, 0.0, 1e12, true);
     m.sigmaS = r.vec3("sigma_s", m.sigmaS, 0.0, 1e12, true);
     m.g = float(r.number("g", m.g, -0.999, 0.999));
-    readEmission(r, m, sceneFile, options, scene);
+    readEmission(r, m, sceneFile, options, densityFile, scene);
     if (maxComponent(m.emission) > 0.0f && !m.emits())
         r.failAt(r.child("emission"),
                  "an emitting medium needs absorption (sigma_a > 0 where it emits): absorbing "
@@ -376,21 +376,22 @@ std::string gridPath(const Reader& r, const std::string& file, const std::string
 }
 
 /// A "grid" density: {"type": "grid", "file": "x.vdb", "grid": "density", "scale": 1, "skip_empty":
-/// true}.
-void readGridField(const Reader& r, const std::string& sceneFile, const SceneOptions& options,
-                   Scene& scene)
+/// true}. Returns its file, opened, for the other grids the scene may take from it.
+std::unique_ptr<GridFile> readGridField(const Reader& r, const std::string& sceneFile,
+                                        const SceneOptions& options, Scene& scene)
 {
     r.allow({"type", "file", "grid", "scale", "skip_empty"});
     const std::string file = r.string("file", "");
     if (file.empty()) r.fail("missing key 'file'");
     const std::string path = gridPath(r, file, sceneFile, options);
-    scene.gridFile = path;
     LoadOptions lo = options.grid;
     lo.gridName = r.string("grid", "");
     const float scale = float(r.number("scale", 1.0, 0.0, 1e12));
     const bool skip = r.boolean("skip_empty", options.skipEmpty) && options.skipEmpty;
+    std::unique_ptr<GridFile> opened;
     try {
-        scene.grid = loadGrid(path, lo);
+        opened = std::make_unique<GridFile>(path);
+        scene.grid = opened->load(lo);
     } catch (const VolumeError& e) {
         r.failAt(r.child("file"), e.what());
     }
@@ -398,6 +399,7 @@ void readGridField(const Reader& r, const std::string& sceneFile, const SceneOpt
     scene.density.hasGrid = true;
     scene.density.grid = makeGridField(*scene.grid, scale, skip);
     scene.density.gridOwner = scene.grid;
+    return opened;
 }
 
 /// The mesh's placement: {"translate": [x, y, z], "scale": s or [x, y, z], "rotate": [x, y, z]
@@ -594,8 +596,9 @@ Scene parseScene(const std::string& text, const std::string& name, const SceneOp
     }
     if (!r.has("density")) r.fail("missing key 'density'");
     const json& density = r.raw("density");
+    std::unique_ptr<GridFile> densityFile;  // held while the scene is read, then let go
     if (density.is_object() && density.contains("type") && density["type"] == "grid") {
-        readGridField(Reader(density, "density", name), name, options, scene);
+        densityFile = readGridField(Reader(density, "density", name), name, options, scene);
     } else if (density.is_array()) {
         if (density.empty() || density.size() > size_t(FieldSum::kMaxLeaves))
             r.failAt("density", "expected 1 to 8 fields");
@@ -610,8 +613,8 @@ Scene parseScene(const std::string& text, const std::string& name, const SceneOp
     }
     // After the density: an emitter's grid comes from the density's file by default.
     if (r.has("medium"))
-        scene.job.medium =
-            readMedium(Reader(r.raw("medium"), "medium", name), name, options, scene);
+        scene.job.medium = readMedium(Reader(r.raw("medium"), "medium", name), name, options,
+                                      densityFile.get(), scene);
     if (r.has("bounds")) readBounds(Reader(r.raw("bounds"), "bounds", name), name, scene);
     if (r.has("render")) readRender(Reader(r.raw("render"), "render", name), scene);
     scene.job.environment = readRadiance(r, "environment", Vec3(0.0f));

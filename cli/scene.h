@@ -24,7 +24,6 @@ struct Scene {
     RenderJob job;
     DensitySpec density;
     std::shared_ptr<LoadedGrid> grid;  ///< the grid a "grid" density loaded, if any
-    std::string gridFile;              ///< that grid's file (its frame's, for a sequence)
     float exposure = 0.0f;             ///< stops applied to the PNG preview
     float stepVoxels = 0.0f;           ///< primary step in voxels (0: not given in voxels)
     float shadowStepVoxels = 0.0f;

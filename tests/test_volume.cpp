@@ -209,6 +209,35 @@ TEST_F(Volume, BakedTemperatureGridEmitsLikeItsField)
     EXPECT_LT(std::sqrt(err / ref), 3e-3) << "relative RMS radiance difference";
 }
 
+/// A GridFile reads a .vdb once for all the grids loaded from it: the second grid still loads
+/// after the file is gone. A grid loaded twice (converted in place the first time: a level
+/// set) comes out the same both times.
+TEST_F(Volume, GridFileReadsAVdbOnceForAllItsGrids)
+{
+    auto density = boxGrid(0, 9, 0.5f);
+    auto sphere =
+        openvdb::tools::createLevelSetSphere<openvdb::FloatGrid>(1.0f, openvdb::Vec3f(0), 0.1f);
+    sphere->setName("sphere");
+    write(path("two.vdb"), {density, sphere});
+    const GridFile file(path("two.vdb"));
+    const auto first = file.load();
+    fs::remove(path("two.vdb"));
+    LoadOptions named;
+    named.gridName = "sphere";
+    const auto a = file.load(named), b = file.load(named);
+    EXPECT_EQ(first->info.name, "density");
+    EXPECT_EQ(first->info.maxValue, 0.5);
+    EXPECT_EQ(a->info.name, "sphere");
+    EXPECT_EQ(a->info.activeVoxels, b->info.activeVoxels);
+    EXPECT_EQ(a->info.maxValue, b->info.maxValue);
+    EXPECT_EQ(a->warnings, b->warnings);
+    ASSERT_FALSE(a->warnings.empty());
+    EXPECT_EQ(a->warnings[0], "level set 'sphere' converted to a fog volume");
+    EXPECT_EQ(a->phases.read, first->phases.read);  // the one read, reported by each grid
+    named.gridName = "nope";
+    EXPECT_THROW(file.load(named), VolumeError);
+}
+
 /// A constant grid (value 1 on voxels [0, 39]^3) under a rotated, scaled, translated transform.
 /// Trilinear density is 1 on [0, 39] and ramps linearly to 0 over one voxel outside, so a ray
 /// crossing only faces (not edges) integrates to the chord of the box [-0.5, 39.5]^3 in index

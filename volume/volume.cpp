@@ -345,25 +345,27 @@ void checkExtent(const std::string& path, const GridInfo& info)
     }
 }
 
-std::shared_ptr<LoadedGrid> loadOpenVdb(const std::string& path, const LoadOptions& options)
+/// One float grid of a parsed .vdb file (the first where options name none), sanitized and
+/// converted to NanoVDB; `phases` are the file's validation and read, already spent. The
+/// OpenVDB grid is fixed in place (level set to fog, sanitized) the first time; `fixed` keeps
+/// what that changed, by grid name, for a grid loaded again.
+std::shared_ptr<LoadedGrid> loadOpenVdb(const std::string& path, const openvdb::GridPtrVec& grids,
+                                        const LoadPhases& phases, const LoadOptions& options,
+                                        std::map<std::string, std::vector<std::string>>& fixed)
 {
-    LoadPhases phases;
-    const openvdb::GridPtrVecPtr grids = readAllGrids(path, &phases);
-    if (grids->empty()) fail(path, "the file holds no grids");
     openvdb::GridBase::Ptr chosen;
     if (!options.gridName.empty()) {
-        for (const auto& g : *grids)
+        for (const auto& g : grids)
             if (g->getName() == options.gridName) chosen = g;
         if (!chosen)
-            fail(path,
-                 "no grid named '" + options.gridName + "' (grids: " + gridList(*grids) + ")");
+            fail(path, "no grid named '" + options.gridName + "' (grids: " + gridList(grids) + ")");
         if (!chosen->isType<openvdb::FloatGrid>())
             fail(path, "grid '" + options.gridName + "' holds " + chosen->valueType() +
                            " values; expected a float grid");
     } else {
-        for (const auto& g : *grids)
+        for (const auto& g : grids)
             if (!chosen && g->isType<openvdb::FloatGrid>()) chosen = g;
-        if (!chosen) fail(path, "no float grid (grids: " + gridList(*grids) + ")");
+        if (!chosen) fail(path, "no float grid (grids: " + gridList(grids) + ")");
     }
     auto grid = openvdb::gridPtrCast<openvdb::FloatGrid>(chosen);
     const std::string name = grid->getName();
@@ -373,11 +375,17 @@ std::shared_ptr<LoadedGrid> loadOpenVdb(const std::string& path, const LoadOptio
     if (grid->activeVoxelCount() == 0)
         fail(path, "grid '" + name + "' is empty (no active voxels)");
     auto start = std::chrono::steady_clock::now();
-    if (grid->getGridClass() == openvdb::GRID_LEVEL_SET) {
-        openvdb::tools::sdfToFogVolume(*grid);
-        out->warnings.push_back("level set '" + name + "' converted to a fog volume");
+    const auto earlier = fixed.find(name);
+    if (earlier != fixed.end()) {
+        out->warnings = earlier->second;
+    } else {
+        if (grid->getGridClass() == openvdb::GRID_LEVEL_SET) {
+            openvdb::tools::sdfToFogVolume(*grid);
+            out->warnings.push_back("level set '" + name + "' converted to a fog volume");
+        }
+        sanitize(path, *grid, options, out->warnings);
+        fixed[name] = out->warnings;
     }
-    sanitize(path, *grid, options, out->warnings);
     if (grid->activeVoxelCount() == 0)
         fail(path, "grid '" + name + "' is empty (no active voxels)");
     fillInfo(out->info, *grid);
@@ -568,11 +576,34 @@ std::shared_ptr<LoadedGrid> loadNanoVdb(const std::string& path, const LoadOptio
 
 }  // namespace
 
-std::shared_ptr<LoadedGrid> loadGrid(const std::string& path, const LoadOptions& options)
+/// A .vdb file's grids, parsed once (GridFile).
+struct GridFile::Parsed {
+    openvdb::GridPtrVecPtr grids;
+    LoadPhases phases;                                      ///< validation and read
+    std::map<std::string, std::vector<std::string>> fixed;  ///< what loading changed, by grid
+};
+
+GridFile::GridFile(const std::string& path) : mPath(path)
 {
     try {
-        auto loaded = sniff(path) == FileKind::OpenVdb ? loadOpenVdb(path, options)
-                                                       : loadNanoVdb(path, options);
+        if (sniff(path) != FileKind::OpenVdb) return;
+        mParsed = std::make_shared<Parsed>();
+        mParsed->grids = readAllGrids(path, &mParsed->phases);
+        if (mParsed->grids->empty()) fail(path, "the file holds no grids");
+    } catch (const VolumeError&) {
+        throw;
+    } catch (const std::exception& e) {
+        fail(path, e.what());
+    }
+}
+
+std::shared_ptr<LoadedGrid> GridFile::load(const LoadOptions& options) const
+{
+    const std::string& path = mPath;
+    try {
+        auto loaded =
+            mParsed ? loadOpenVdb(path, *mParsed->grids, mParsed->phases, options, mParsed->fixed)
+                    : loadNanoVdb(path, options);
         LoadPhases& p = loaded->phases;
         std::error_code ec;
         p.fileBytes = std::filesystem::file_size(path, ec);
@@ -590,6 +621,11 @@ std::shared_ptr<LoadedGrid> loadGrid(const std::string& path, const LoadOptions&
     } catch (const std::exception& e) {
         fail(path, e.what());
     }
+}
+
+std::shared_ptr<LoadedGrid> loadGrid(const std::string& path, const LoadOptions& options)
+{
+    return GridFile(path).load(options);
 }
 
 std::vector<GridInfo> describeFile(const std::string& path)

@@ -63,7 +63,26 @@ struct LoadedGrid {
     const nanovdb::FloatGrid* grid() const { return handle.grid<float>(); }
 };
 
-/// Reads a float grid from a .vdb or .nvdb file and validates it. Throws VolumeError.
+/// A grid file opened to load one or more of its float grids: a .vdb is validated (in the
+/// crash-isolated child) and parsed once, however many grids are loaded from it, and its
+/// OpenVDB grids are held until the GridFile goes; an .nvdb is read per grid (its reads are
+/// cheap and check their own bytes). Throws VolumeError.
+class GridFile {
+public:
+    explicit GridFile(const std::string& path);
+    /// The grid `options` name (the first float grid where none), validated and ready to
+    /// render. A .vdb's validation and read phases are reported by every grid loaded from it.
+    std::shared_ptr<LoadedGrid> load(const LoadOptions& options = {}) const;
+    const std::string& path() const { return mPath; }
+
+private:
+    struct Parsed;
+    std::string mPath;
+    std::shared_ptr<Parsed> mParsed;  ///< a .vdb's grids
+};
+
+/// Reads a float grid from a .vdb or .nvdb file and validates it: GridFile(path).load(options).
+/// Throws VolumeError.
 std::shared_ptr<LoadedGrid> loadGrid(const std::string& path, const LoadOptions& options = {});
 
 /// Every grid in a file, float or not (`vdbmarch info`).
