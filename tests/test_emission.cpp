@@ -112,14 +112,8 @@ TEST(Emission, EmittingSlabMatchesClosedFormForEveryEstimator)
                 renderCpu(spec, job, image, {}, 1);
                 for (int c = 0; c < 3; ++c) {
                     const double exact = share * Le[c];
-                    double sum = 0.0, sum2 = 0.0;
-                    const int n = job.width * job.height;
-                    for (int p = 0; p < n; ++p) {
-                        sum += image.rgba[p * 4 + c];
-                        sum2 += double(image.rgba[p * 4 + c]) * image.rgba[p * 4 + c];
-                    }
-                    const double mean = sum / n;
-                    const double stderr_ = std::sqrt(std::max(0.0, sum2 / n - mean * mean) / n);
+                    const test::ChannelMean m = test::channelMean(image, c);
+                    const double mean = m.mean, stderr_ = m.stderr_;
                     const double tolerance = isTracking(e) ? 4.0 * stderr_ + 1e-6 : 2e-6 * exact;
                     EXPECT_NEAR(mean, exact, tolerance) << estimatorName(e) << " sigma_t=" << sigmaT
                                                         << " albedo=" << albedo << " channel " << c;
@@ -173,14 +167,8 @@ TEST(Emission, EmissionFieldMatchesClosedFormForEveryEstimator)
                 renderCpu(spec, job, image, {}, 1);
                 for (int c = 0; c < 3; ++c) {
                     const double exact = share * Le[c];
-                    double sum = 0.0, sum2 = 0.0;
-                    const int n = job.width * job.height;
-                    for (int i = 0; i < n; ++i) {
-                        const double v = image.rgba[i * 4 + c];
-                        sum += v, sum2 += v * v;
-                    }
-                    const double mean = sum / n;
-                    const double stderr_ = std::sqrt(std::max(0.0, sum2 / n - mean * mean) / n);
+                    const test::ChannelMean m = test::channelMean(image, c);
+                    const double mean = m.mean, stderr_ = m.stderr_;
                     EXPECT_NEAR(mean, exact, noisy ? 4.0 * stderr_ + 1e-6 : 1e-4 * exact)
                         << what << " channel " << c;
                 }

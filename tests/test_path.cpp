@@ -16,28 +16,8 @@
 namespace vdbm {
 namespace {
 
-/// The image's mean in channel c (less the reference's, where one is given: a z-test of an
-/// unbiased image against a nearly noise-free reference) and the standard error of that mean
-/// over its pixels.
-struct ChannelMean {
-    double mean = 0.0, stderr_ = 0.0;
-};
-ChannelMean channelMean(const Image& image, int c, const Image* reference = nullptr)
-{
-    const size_t n = size_t(image.width) * size_t(image.height);
-    double sum = 0.0, sum2 = 0.0;
-    for (size_t p = 0; p < n; ++p) {
-        const double v =
-            double(image.rgba[p * 4 + c]) - (reference ? reference->rgba[p * 4 + c] : 0.0);
-        sum += v;
-        sum2 += v * v;
-    }
-    ChannelMean m;
-    m.mean = sum / double(n);
-    m.stderr_ = std::sqrt(std::max(0.0, sum2 / double(n) - m.mean * m.mean) / double(n));
-    return m;
-}
-
+using test::channelMean;
+using test::ChannelMean;
 using test::noiseCloud;
 
 DensitySpec cloudGrid()

@@ -1,9 +1,12 @@
-// Helpers shared by the tests: march a bare transmittance ray through any field.
+// Helpers shared by the tests: march a bare transmittance ray through any field, the closed-form
+// slab, an image channel's mean and its standard error.
 #pragma once
 
 #include "march/integrator.h"
 #include "march/render.h"
 
+#include <algorithm>
+#include <cmath>
 #include <random>
 #include <vector>
 
@@ -28,6 +31,28 @@ Vec3 transmittance(const Field& field, const SceneView& s, const Ray& ray, Atten
     return dispatchAttenuation(a, [&](auto tag) {
         return marchRay<decltype(tag)::value>(field, s, ray, 1u).transmittance;
     });
+}
+
+/// The image's mean in channel c (less the reference's, where one is given: a z-test of an
+/// unbiased image against a nearly noise-free reference) and the standard error of that mean
+/// over its pixels.
+struct ChannelMean {
+    double mean = 0.0, stderr_ = 0.0;
+};
+inline ChannelMean channelMean(const Image& image, int c, const Image* reference = nullptr)
+{
+    const size_t n = size_t(image.width) * size_t(image.height);
+    double sum = 0.0, sum2 = 0.0;
+    for (size_t p = 0; p < n; ++p) {
+        const double v =
+            double(image.rgba[p * 4 + c]) - (reference ? reference->rgba[p * 4 + c] : 0.0);
+        sum += v;
+        sum2 += v * v;
+    }
+    ChannelMean m;
+    m.mean = sum / double(n);
+    m.stderr_ = std::sqrt(std::max(0.0, sum2 / double(n) - m.mean * m.mean) / double(n));
+    return m;
 }
 
 /// The single-scattering slab view of design.md's closed form: an orthographic camera looking
