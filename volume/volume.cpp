@@ -710,10 +710,11 @@ GridInfo bakeToVdb(const DensitySpec& density, double voxelSize, const std::stri
         highs[i] = std::ceil(b.hi[i] / voxelSize) + 1.0;
         count *= highs[i] - lows[i] + 1.0;
     }
-    if (!(count <= double(1u << 30))) {
+    // 2^36 samples: over an hour of the costliest field on a few cores.
+    if (!(count <= double(uint64_t(1) << 36))) {
         char what[160];
         std::snprintf(what, sizeof what,
-                      "the field's bounds hold %.3g voxels at voxel size %g (at most 2^30)", count,
+                      "the field's bounds hold %.3g voxels at voxel size %g (at most 2^36)", count,
                       voxelSize);
         fail(out, what);
     }
@@ -724,20 +725,27 @@ GridInfo bakeToVdb(const DensitySpec& density, double voxelSize, const std::stri
         lo[i] = int(lows[i]), hi[i] = int(highs[i]);
     }
     initOpenVdb();
-    const openvdb::CoordBBox bbox(lo, hi);
-    // The voxel centres of the density's box, sampled by `value` (on every core), values > 0
+    // The voxel centres of the density's box, sampled by `value` (on every core) one slab of
+    // leaf-aligned x planes at a time, so that memory holds a slab, not the box; values > 0 are
     // kept as active voxels of a fog grid named `name`.
     const auto voxelize = [&](const char* name, const auto& value) {
-        openvdb::tools::Dense<float, openvdb::tools::LayoutXYZ> dense(bbox, 0.0f);
-        tbb::parallel_for(lo.x(), hi.x() + 1, [&](int x) {
-            for (int y = lo.y(); y <= hi.y(); ++y)
-                for (int z = lo.z(); z <= hi.z(); ++z) {
-                    const Vec3 p{float(x * voxelSize), float(y * voxelSize), float(z * voxelSize)};
-                    dense.setValue(openvdb::Coord(x, y, z), value(p));
-                }
-        });
         auto grid = openvdb::FloatGrid::create(0.0f);
-        openvdb::tools::copyFromDense(dense, *grid, 0.0f);
+        constexpr int kSlab = 8;  // x planes of one leaf
+        for (int x0 = lo.x() & ~(kSlab - 1); x0 <= hi.x(); x0 += kSlab) {
+            const int first = std::max(x0, lo.x()), last = std::min(x0 + kSlab - 1, hi.x());
+            const openvdb::CoordBBox slab(openvdb::Coord(first, lo.y(), lo.z()),
+                                          openvdb::Coord(last, hi.y(), hi.z()));
+            openvdb::tools::Dense<float, openvdb::tools::LayoutXYZ> dense(slab, 0.0f);
+            tbb::parallel_for(lo.y(), hi.y() + 1, [&](int y) {
+                for (int x = first; x <= last; ++x)
+                    for (int z = lo.z(); z <= hi.z(); ++z) {
+                        const Vec3 p{float(x * voxelSize), float(y * voxelSize),
+                                     float(z * voxelSize)};
+                        dense.setValue(openvdb::Coord(x, y, z), value(p));
+                    }
+            });
+            openvdb::tools::copyFromDense(dense, *grid, 0.0f);
+        }
         grid->setTransform(openvdb::math::Transform::createLinearTransform(voxelSize));
         grid->setName(name);
         grid->setGridClass(openvdb::GRID_FOG_VOLUME);
