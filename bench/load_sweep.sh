@@ -1,9 +1,10 @@
 #!/usr/bin/env bash
 # Load time against grid size: bakes data/scenes/cloud.json at several voxel sizes (about 1 M to
 # 100 M active voxels) into DIR (kept, so that a second run skips the bakes) and runs
-# bench/load_bench.sh on each, printing one table per grid.
+# bench/load_bench.sh on each, printing one table per grid (the 108 M voxel bake, 0.0024, took
+# 15 min on 2 cores).
 #
-#   bench/load_sweep.sh DIR [VOXEL_SIZE ...]   (default 0.0125 0.006 0.004 0.0024)
+#   bench/load_sweep.sh DIR [VOXEL_SIZE ...]   (default 0.0125 0.006 0.004 0.0037 0.0024)
 set -euo pipefail
 [ $# -ge 1 ] || { echo "usage: bench/load_sweep.sh DIR [VOXEL_SIZE ...]" >&2; exit 2; }
 root=$(cd "$(dirname "$0")/.." && pwd)
@@ -11,7 +12,7 @@ vdbmarch=${VDBMARCH:-$root/build/cli/vdbmarch}
 dir=$1
 shift
 sizes=("$@")
-[ ${#sizes[@]} -gt 0 ] || sizes=(0.0125 0.006 0.004 0.0024)
+[ ${#sizes[@]} -gt 0 ] || sizes=(0.0125 0.006 0.004 0.0037 0.0024)
 mkdir -p "$dir"
 for v in "${sizes[@]}"; do
   grid=$dir/cloud-$v.vdb
