@@ -1045,7 +1045,10 @@ int main(int argc, char** argv)
                 channels.push_back({"emission", e.source.field, 1.0f, 0.0f});
             GridInfo g;
             outputs.write(bakeOut, [&](const std::string& file) {
-                g = bakeToVdb(scene.density, voxelSize, file, channels);
+                ProgressBar bar("bake", !bakeQuiet);
+                g = bakeToVdb(scene.density, voxelSize, file, channels,
+                              [&](double fraction) { bar.update(fraction); });
+                bar.finish();
             });
             outputs.publish();
             if (!bakeQuiet)

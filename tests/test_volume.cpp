@@ -139,7 +139,8 @@ DensitySpec gridSpec(const std::shared_ptr<LoadedGrid>& g, bool skip = true)
     return spec;
 }
 
-/// A grid baked from a procedural field renders like the field itself.
+/// A grid baked from a procedural field renders like the field itself; the bake reports its
+/// progress plane by plane, up to 1.
 TEST_F(Volume, BakedGridRendersLikeItsProceduralField)
 {
     DensitySpec proc;
@@ -148,7 +149,11 @@ TEST_F(Volume, BakedGridRendersLikeItsProceduralField)
     leaf.cutout =
         SphereCutout{Vec3(0.1f, 0.0f, 0.0f), 1.0f, Vec3(0.5f, 0.4f, 0.5f), 0.6f, 1.0f, 0.2f};
     proc.leaves.push_back(leaf);
-    bakeToVdb(proc, 0.02, path("baked.vdb"));
+    std::vector<double> done;
+    bakeToVdb(proc, 0.02, path("baked.vdb"), {}, [&](double f) { done.push_back(f); });
+    ASSERT_GT(done.size(), 2u);
+    for (size_t i = 1; i < done.size(); ++i) EXPECT_GT(done[i], done[i - 1]);
+    EXPECT_EQ(done.back(), 1.0);  // every plane sampled
     const auto grid = loadGrid(path("baked.vdb"));
     const RenderJob job = smallJob();
     const Image a = renderSpec(proc, job), b = renderSpec(gridSpec(grid), job);

@@ -698,7 +698,8 @@ GridInfo convertToNanoVdb(const std::string& in, const std::string& out, const L
 }
 
 GridInfo bakeToVdb(const DensitySpec& density, double voxelSize, const std::string& out,
-                   const std::vector<BakedChannel>& channels)
+                   const std::vector<BakedChannel>& channels,
+                   const std::function<void(double)>& progress)
 {
     if (!(voxelSize > 0.0) || !std::isfinite(voxelSize)) fail(out, "voxel size must be > 0");
     if (density.hasGrid) fail(out, "bake takes a procedural density, not a grid");
@@ -728,6 +729,8 @@ GridInfo bakeToVdb(const DensitySpec& density, double voxelSize, const std::stri
     // The voxel centres of the density's box, sampled by `value` (on every core) one slab of
     // leaf-aligned x planes at a time, so that memory holds a slab, not the box; values > 0 are
     // kept as active voxels of a fog grid named `name`.
+    const double planes = double(hi.x() - lo.x() + 1) * double(1 + channels.size());
+    double planesDone = 0.0;
     const auto voxelize = [&](const char* name, const auto& value) {
         auto grid = openvdb::FloatGrid::create(0.0f);
         constexpr int kSlab = 8;  // x planes of one leaf
@@ -745,6 +748,8 @@ GridInfo bakeToVdb(const DensitySpec& density, double voxelSize, const std::stri
                     }
             });
             openvdb::tools::copyFromDense(dense, *grid, 0.0f);
+            planesDone += double(last - first + 1);
+            if (progress) progress(planesDone / planes);
         }
         grid->setTransform(openvdb::math::Transform::createLinearTransform(voxelSize));
         grid->setName(name);

@@ -9,6 +9,7 @@
 #include <nanovdb/util/HostBuffer.h>
 
 #include <cstdint>
+#include <functional>
 #include <memory>
 #include <stdexcept>
 #include <string>
@@ -108,9 +109,11 @@ struct BakedChannel {
 /// Voxelizes a procedural density into a VDB fog grid named "density" with the given voxel
 /// size (world units), and each channel into a grid of its name over the same voxels, written to
 /// `out` (as writeNanoVdb writes). Samples voxel centres; keeps values > 0 active. Returns the
-/// density grid's statistics.
+/// density grid's statistics. `progress`, where given, is called with the fraction sampled so
+/// far, from the calling thread.
 GridInfo bakeToVdb(const DensitySpec& density, double voxelSize, const std::string& out,
-                   const std::vector<BakedChannel>& channels = {});
+                   const std::vector<BakedChannel>& channels = {},
+                   const std::function<void(double)>& progress = {});
 
 /// The render-ready field of a loaded grid (host pointers).
 GridField makeGridField(const LoadedGrid& grid, float scale, bool skipEmpty);
