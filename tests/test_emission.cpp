@@ -113,12 +113,12 @@ TEST(Emission, EmittingSlabMatchesClosedFormForEveryEstimator)
                 for (int c = 0; c < 3; ++c) {
                     const double exact = share * Le[c];
                     const test::ChannelMean m = test::channelMean(image, c);
-                    const double mean = m.mean, stderr_ = m.stderr_;
-                    const double tolerance = isTracking(e) ? 4.0 * stderr_ + 1e-6 : 2e-6 * exact;
-                    EXPECT_NEAR(mean, exact, tolerance) << estimatorName(e) << " sigma_t=" << sigmaT
-                                                        << " albedo=" << albedo << " channel " << c;
+                    const double tolerance = isTracking(e) ? 4.0 * m.stderr_ + 1e-6 : 2e-6 * exact;
+                    EXPECT_NEAR(m.mean, exact, tolerance)
+                        << estimatorName(e) << " sigma_t=" << sigmaT << " albedo=" << albedo
+                        << " channel " << c;
                     if (isTracking(e) && albedo == 0.0f && sigmaT == 2.0f) {
-                        EXPECT_GT(stderr_, 0.0) << estimatorName(e) << ": no noise at all?";
+                        EXPECT_GT(m.stderr_, 0.0) << estimatorName(e) << ": no noise at all?";
                     }
                 }
             }
@@ -168,8 +168,7 @@ TEST(Emission, EmissionFieldMatchesClosedFormForEveryEstimator)
                 for (int c = 0; c < 3; ++c) {
                     const double exact = share * Le[c];
                     const test::ChannelMean m = test::channelMean(image, c);
-                    const double mean = m.mean, stderr_ = m.stderr_;
-                    EXPECT_NEAR(mean, exact, noisy ? 4.0 * stderr_ + 1e-6 : 1e-4 * exact)
+                    EXPECT_NEAR(m.mean, exact, noisy ? 4.0 * m.stderr_ + 1e-6 : 1e-4 * exact)
                         << what << " channel " << c;
                 }
             }

@@ -74,7 +74,6 @@ public:
     /// The grid `options` name (the first float grid where none), validated and ready to
     /// render. A .vdb's validation and read phases are reported by every grid loaded from it.
     std::shared_ptr<LoadedGrid> load(const LoadOptions& options = {}) const;
-    const std::string& path() const { return mPath; }
 
 private:
     struct Parsed;
