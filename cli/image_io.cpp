@@ -1,6 +1,7 @@
 #include "cli/image_io.h"
 
 #include <ImfChannelList.h>
+#include <ImfStandardAttributes.h>
 #include <ImfFrameBuffer.h>
 #include <ImfHeader.h>
 #include <ImfInputFile.h>
@@ -9,8 +10,8 @@
 
 #include <zlib.h>
 
-#include <cerrno>
 #include <algorithm>
+#include <cerrno>
 #include <cmath>
 #include <cstdio>
 #include <cstring>
@@ -46,9 +47,9 @@ void writeExr(const std::string& path, const Image& image)
         const char* names[4] = {"R", "G", "B", "A"};
         for (const char* n : names) header.channels().insert(n, Imf::Channel(Imf::FLOAT));
         // Compress the scanline blocks on every core (OpenEXR's pool, started once).
-        static const bool pool = (Imf::setGlobalThreadCount(
-                                      int(std::max(1u, std::thread::hardware_concurrency()))),
-                                  true);
+        static const bool pool =
+            (Imf::setGlobalThreadCount(int(std::max(1u, std::thread::hardware_concurrency()))),
+             true);
         (void)pool;
         Imf::OutputFile file(path.c_str(), header);
         Imf::FrameBuffer fb;
@@ -88,6 +89,41 @@ Image readExr(const std::string& path)
     } catch (const std::exception& e) {
         throw ImageError(path + ": cannot read EXR: " + e.what());
     }
+}
+
+EnvironmentImage readEnvironmentMap(const std::string& path)
+{
+    EnvironmentImage map;
+    try {
+        Imf::InputFile file(path.c_str());
+        const Imf::Header& header = file.header();
+        if (Imf::hasEnvmap(header) && Imf::envmap(header) == Imf::ENVMAP_CUBE)
+            throw ImageError("a cube map; the environment takes a lat-long map");
+        const Imath::Box2i dw = header.dataWindow();
+        map.width = dw.max.x - dw.min.x + 1;
+        map.height = dw.max.y - dw.min.y + 1;
+        map.texels.assign(size_t(map.width) * size_t(map.height), Vec3(0.0f));
+        const Imf::ChannelList& channels = header.channels();
+        const bool rgb =
+            channels.findChannel("R") && channels.findChannel("G") && channels.findChannel("B");
+        if (!rgb && !channels.findChannel("Y"))
+            throw ImageError("no R, G, B channels (nor a luminance Y)");
+        const size_t xStride = sizeof(Vec3), yStride = xStride * size_t(map.width);
+        char* base = reinterpret_cast<char*>(map.texels.data()) -
+                     (size_t(dw.min.x) * xStride + size_t(dw.min.y) * yStride);
+        Imf::FrameBuffer fb;
+        const char* names[3] = {"R", "G", "B"};
+        for (int c = 0; c < (rgb ? 3 : 1); ++c)
+            fb.insert(rgb ? names[c] : "Y",
+                      Imf::Slice(Imf::FLOAT, base + c * sizeof(float), xStride, yStride));
+        file.setFrameBuffer(fb);
+        file.readPixels(dw.min.y, dw.max.y);
+        if (!rgb)
+            for (Vec3& t : map.texels) t = Vec3(t.x);
+    } catch (const std::exception& e) {
+        throw ImageError(path + ": cannot read the environment map: " + e.what());
+    }
+    return map;
 }
 
 namespace {

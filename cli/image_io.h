@@ -6,6 +6,7 @@
 
 #include <stdexcept>
 #include <string>
+#include <vector>
 
 namespace vdbm {
 
@@ -19,6 +20,16 @@ void writeExr(const std::string& path, const Image& image);
 
 /// Reads an RGBA EXR into a float image (channels R, G, B, A must exist).
 Image readExr(const std::string& path);
+
+/// A lat-long environment map's texels, rows top to bottom.
+struct EnvironmentImage {
+    int width = 0, height = 0;
+    std::vector<Vec3> texels;
+};
+/// Reads an EXR's R, G, B channels (a luminance-only file's Y as grey) as an environment map.
+/// Throws ImageError naming the file where it cannot be read, holds neither, or says it is a
+/// cube map.
+EnvironmentImage readEnvironmentMap(const std::string& path);
 
 /// 8-bit sRGB PNG preview of the radiance scaled by 2^exposure, over black (zlib, no other
 /// image library).

@@ -37,7 +37,7 @@ struct RenderOptions {
     std::string input, output, png, statsJson;
     std::string resolution, attenuation, estimator, camera, translate, lookat, up;
     std::string transport, environment, msApprox;
-    std::optional<int> steps, shadowSteps, spp, seed, bounces;
+    std::optional<int> steps, shadowSteps, spp, seed, bounces, envSamples;
     std::optional<float> fov, frame, exposure, cutoff, roulette, minDensity, stepDepth;
     bool passes = false;     ///< --progress: the samples in passes, with the running noise
     double timeLimit = 0.0;  ///< --time-limit: passes until this many seconds are spent
@@ -104,6 +104,22 @@ Vec3 parseRadiance(const std::string& text, const char* flag)
         throw std::invalid_argument(std::string(flag) +
                                     ": radiance must be >= 0 and at most 1e12, got '" + text + "'");
     return v;
+}
+
+/// --env: a lat-long EXR map (a name ending in .exr), else a constant radiance.
+EnvironmentSpec parseEnvironment(const std::string& text)
+{
+    const std::string ext = ".exr";
+    if (text.size() < ext.size() || text.compare(text.size() - ext.size(), ext.size(), ext) != 0)
+        return constantEnvironment(parseRadiance(text, "--env"));
+    try {
+        EnvironmentImage image = readEnvironmentMap(text);
+        return mapEnvironment(std::move(image.texels), image.width, image.height, 1.0f, 0.0f);
+    } catch (const ImageError& e) {
+        throw std::invalid_argument(std::string("--env: ") + e.what());
+    } catch (const std::invalid_argument& e) {
+        throw std::invalid_argument("--env: " + text + ": " + e.what());
+    }
 }
 
 /// --ms-approx: "octaves=K" with optional ",a=A,b=B,c=C" (Octaves).
@@ -189,7 +205,8 @@ void applyOverrides(const RenderOptions& o, Scene& scene)
     if (job.march.transport == Transport::Octaves && job.march.octaves.count == 1)
         job.march.octaves.count = Octaves::kApproximation;
     if (job.march.transport != Transport::Octaves) job.march.octaves.count = 1;
-    if (!o.environment.empty()) job.environment = parseRadiance(o.environment, "--env");
+    if (!o.environment.empty()) job.environment = parseEnvironment(o.environment);
+    if (o.envSamples) job.environment.samples = *o.envSamples;
     if (!o.camera.empty())
         job.camera.projection =
             o.camera == "ortho" ? Projection::Orthographic : Projection::Perspective;
@@ -227,14 +244,18 @@ std::string statsJson(const RenderStats& stats, const Scene& scene, const RunTim
     j["lights"] = job.lights.size();
     // The terms the kernels were specialized with (dispatchInscatter, dispatchEmission).
     j["terms"] = nlohmann::json::array();
-    if (!job.lights.empty()) j["terms"].push_back("in-scattering");
+    if (job.sources() > 0) j["terms"].push_back("in-scattering");
     if (job.medium.emits()) {
         j["terms"].push_back("emission");
         j["emission"] = nameIn(kEmissionMapNames, job.emitter.map);
     }
     if (job.march.transport == Transport::Path && job.march.bounces > 1)
         j["terms"].push_back("multiple-scattering");
-    if (maxComponent(job.environment) > 0.0f) j["terms"].push_back("environment");
+    if (job.environment.any()) {
+        j["terms"].push_back("environment");
+        j["environment"] = nameIn(kEnvironmentTypeNames, job.environment.type);
+        j["environment_samples"] = job.sources() - int(job.lights.size());
+    }
     if (job.march.transport == Transport::Octaves) {
         j["terms"].push_back("multiple-scattering-octaves");
         const Octaves& o = job.march.octaves;
@@ -743,7 +764,13 @@ int main(int argc, char** argv)
                      "--spp; the stats say how many were taken")
         ->check(finiteIn(0.0, 1e7));
     render->add_option("--env", ro.environment,
-                       "path: constant environment radiance, R,G,B or one number (default 0)");
+                       "environment light: a lat-long EXR map (FILE.exr), or a constant radiance "
+                       "R,G,B or one number (default: the scene's, else none)");
+    render
+        ->add_option("--env-samples", ro.envSamples,
+                     "directions toward the environment per lit sample, each with a shadow ray "
+                     "(single scattering and octaves; default 1)")
+        ->check(CLI::Range(1, 1024));
     render
         ->add_option("--step-depth", ro.stepDepth,
                      "adaptive: the most optical depth one step may hold (default 0.1)")

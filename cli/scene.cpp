@@ -1,5 +1,6 @@
 #include "cli/scene.h"
 
+#include "cli/image_io.h"
 #include "core/blackbody.h"
 
 #include <nlohmann/json.hpp>
@@ -178,16 +179,69 @@ Light readLight(const Reader& r)
 
 /// A radiance at `key`: a number or RGB, or {"color" or "temperature" (a blackbody's colour of
 /// luminance 1), "intensity"}; `fallback` where the key is absent.
-Vec3 readRadiance(const Reader& r, const char* key, Vec3 fallback)
+/// The radiance an object gives by "color" or "temperature", times "intensity".
+Vec3 radianceOf(const Reader& e)
 {
-    if (!r.has(key) || !r.raw(key).is_object()) return r.vec3(key, fallback, 0.0, 1e12, true);
-    const Reader e = r.sub(r.raw(key), r.child(key));
-    e.allow({"color", "temperature", "intensity"});
     if (e.has("color") && e.has("temperature")) e.fail("give a color or a temperature, not both");
     Vec3 color = e.vec3("color", Vec3(1.0f), 0.0, 1e12, true);
     // A blackbody's luminance at 500 K is 2e-10 of its luminance at 1000 K: nothing shows.
     if (e.has("temperature")) color = blackbodyColor(e.requiredNumber("temperature", 500, 1e5));
     return color * float(e.number("intensity", 1.0, 0.0, 1e12));
+}
+
+Vec3 readRadiance(const Reader& r, const char* key, Vec3 fallback)
+{
+    if (!r.has(key) || !r.raw(key).is_object()) return r.vec3(key, fallback, 0.0, 1e12, true);
+    const Reader e = r.sub(r.raw(key), r.child(key));
+    e.allow({"color", "temperature", "intensity"});
+    return radianceOf(e);
+}
+
+/// The environment at `environment`: a radiance from every direction (a number, RGB, or
+/// {"color" or "temperature", "intensity"}); {"gradient": {"zenith", "horizon"}, "intensity"};
+/// or {"map": FILE.exr, "rotation": degrees, "intensity"}. The object forms take "samples",
+/// the directions per lit sample.
+EnvironmentSpec readEnvironment(const Reader& r, const std::string& sceneFile)
+{
+    if (!r.raw("environment").is_object())
+        return constantEnvironment(readRadiance(r, "environment", Vec3(0.0f)));
+    const Reader e = r.sub(r.raw("environment"), "environment");
+    e.allow({"color", "temperature", "gradient", "map", "rotation", "intensity", "samples"});
+    const int samples = e.integer("samples", 1, 1, 1024);
+    const int forms =
+        int(e.has("gradient")) + int(e.has("map")) + int(e.has("color") || e.has("temperature"));
+    if (forms > 1) e.fail("give one of color (or temperature), gradient and map");
+    if (e.has("rotation") && !e.has("map")) e.failAt(e.child("rotation"), "turns a map only");
+    EnvironmentSpec env;
+    const float intensity = float(e.number("intensity", 1.0, 0.0, 1e12));
+    if (e.has("gradient")) {
+        const Reader g = e.sub(e.raw("gradient"), e.child("gradient"));
+        g.allow({"zenith", "horizon"});
+        if (!g.has("zenith") || !g.has("horizon"))
+            g.fail("give the colours at the zenith and at the horizon");
+        env = gradientEnvironment(g.vec3("zenith", Vec3(), 0.0, 1e12, true) * intensity,
+                                  g.vec3("horizon", Vec3(), 0.0, 1e12, true) * intensity);
+    } else if (e.has("map")) {
+        const std::string file = e.string("map", "");
+        if (file.empty()) e.failAt(e.child("map"), "expected an EXR file's name");
+        const std::filesystem::path base = std::filesystem::path(sceneFile).parent_path();
+        const std::string path =
+            std::filesystem::path(file).is_absolute() ? file : (base / file).string();
+        const float rotation = float(e.number("rotation", 0.0, -360.0, 360.0));
+        try {
+            EnvironmentImage image = readEnvironmentMap(path);
+            env = mapEnvironment(std::move(image.texels), image.width, image.height, intensity,
+                                 rotation);
+        } catch (const ImageError& err) {
+            e.failAt(e.child("map"), err.what());
+        } catch (const std::invalid_argument& err) {
+            e.failAt(e.child("map"), path + ": " + err.what());
+        }
+    } else {
+        env = constantEnvironment(radianceOf(e));
+    }
+    env.samples = samples;
+    return env;
 }
 
 FieldLeaf readField(const Reader& r);
@@ -617,11 +671,7 @@ Scene parseScene(const std::string& text, const std::string& name, const SceneOp
                                       densityFile.get(), scene);
     if (r.has("bounds")) readBounds(Reader(r.raw("bounds"), "bounds", name), name, scene);
     if (r.has("render")) readRender(Reader(r.raw("render"), "render", name), scene);
-    scene.job.environment = readRadiance(r, "environment", Vec3(0.0f));
-    if (maxComponent(scene.job.environment) > 0.0f && scene.job.march.transport != Transport::Path)
-        r.failAt("environment",
-                 "the environment lights the path transport only: set render.bounces above 1 "
-                 "(or render.transport \"path\")");
+    if (r.has("environment")) scene.job.environment = readEnvironment(r, name);
     applyVoxelSteps(scene);
     return scene;
 }

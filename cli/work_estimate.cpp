@@ -33,12 +33,12 @@ WorkEstimate estimateWork(const DensitySpec& density, const RenderJob& job)
         // times before it leaves (fewer where it is absorbed), at most `bounces` times.
         const double events = std::min(double(m.bounces), 1.0 + depth * depth);
         w.samplesPerRay = (events + 1.0) * (std::ceil(depth) + 1.0);
-        w.shadowSamplesPerStep = m.marchesShadowRays() ? double(job.lights.size()) : 0.0;
+        w.shadowSamplesPerStep = m.marchesShadowRays() ? double(job.sources()) : 0.0;
     } else {
         w.samplesPerRay = steps(m.steps, m.stepSize);
-        w.shadowSamplesPerStep = m.marchesShadowRays() ? double(job.lights.size()) *
-                                                             steps(m.shadowSteps, m.shadowStepSize)
-                                                       : 0.0;
+        w.shadowSamplesPerStep =
+            m.marchesShadowRays() ? double(job.sources()) * steps(m.shadowSteps, m.shadowStepSize)
+                                  : 0.0;
     }
     w.samples = double(job.width) * double(job.height) * double(m.spp) * w.samplesPerRay *
                 (1.0 + w.shadowSamplesPerStep);

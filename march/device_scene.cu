@@ -49,6 +49,7 @@ template class DeviceArray<unsigned long long>;
 template class DeviceArray<Light>;
 template class DeviceArray<FieldLeaf>;
 template class DeviceArray<BlackbodyEntry>;
+template class DeviceArray<Vec3>;
 template class DeviceArray<GridField>;
 template class DeviceArray<BvhNode>;
 
@@ -88,6 +89,11 @@ DeviceScene::DeviceScene(const DensitySpec& density, const RenderJob& job)
         mEmissionGridView.assign(1, &mEmissionGrid.view, "the emission grid");
     }
     mBlackbody.assign(e.blackbody.size(), e.blackbody.data(), "the blackbody table");
+    const EnvironmentSpec& env = job.environment;
+    mEnvironmentTexels.assign(env.texels.size(), env.texels.data(), "the environment map");
+    mEnvironmentRows.assign(env.rowCdf.size(), env.rowCdf.data(), "the environment map's rows");
+    mEnvironmentColumns.assign(env.columnCdf.size(), env.columnCdf.data(),
+                               "the environment map's columns");
     if (density.hasGrid) {
         mGrid.upload(density.grid, "the grid");
         grid = mGrid.view;
@@ -110,6 +116,15 @@ Emitter DeviceScene::emitter(const Emitter& host) const
     e.field = mEmissionField.get();
     e.grid = mEmissionGridView.get();
     e.blackbody = mBlackbody.get();
+    return e;
+}
+
+Environment DeviceScene::environment(const Environment& host) const
+{
+    Environment e = host;
+    e.map.texels = mEnvironmentTexels.get();
+    e.map.rowCdf = mEnvironmentRows.get();
+    e.map.columnCdf = mEnvironmentColumns.get();
     return e;
 }
 

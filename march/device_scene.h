@@ -1,4 +1,5 @@
-// The CUDA backend's copy of a scene in device memory: lights, the emitter's field and table,
+// The CUDA backend's copy of a scene in device memory: lights, the emitter's field and table, the
+// environment map and its sampling tables,
 // the grid's majorant cells, its brick table (or its NanoVDB buffer where it has none) and a
 // bounding mesh's BVH, uploaded once per render. Host code only (no kernels); .cu files include it.
 #pragma once
@@ -61,6 +62,8 @@ public:
     const Light* lights() const { return mLights.get(); }
     /// The job's emitter view (makeSceneView's) with its field, grid and table in device memory.
     Emitter emitter(const Emitter& host) const;
+    /// The job's environment view with its map's texels and tables in device memory.
+    Environment environment(const Environment& host) const;
 
 private:
     DeviceArray<Light> mLights;
@@ -68,6 +71,8 @@ private:
     DeviceGrid mEmissionGrid;
     DeviceArray<GridField> mEmissionGridView;
     DeviceArray<BlackbodyEntry> mBlackbody;
+    DeviceArray<Vec3> mEnvironmentTexels;
+    DeviceArray<float> mEnvironmentRows, mEnvironmentColumns;
     DeviceGrid mGrid;
     DeviceArray<BvhNode> mNodes;
     DeviceArray<float> mVerts;

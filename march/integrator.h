@@ -7,11 +7,15 @@
 // where T_i is the transmittance from the camera to the start of step i. Alpha = 1 - T.
 // An emitting medium adds its absorbed share of each step (docs/design.md, "Emission"):
 //     L += T_i * (1 - exp(-sigma_t rho_i dt)) * (1 - albedo) * L_e(x_i)
+// The environment (environment.h) is one more source of E_l: each lit step draws
+// Environment::samples directions, each of weight 1 / samples; and the ray sees it past its end,
+// L += T L_env(ray direction) (traceRay, pixel.h).
 #pragma once
 
 #include "core/blackbody.h"
 #include "density/field.h"
 #include "march/attenuation.h"
+#include "march/environment.h"
 #include "march/scene.h"
 #include "march/tracking.h"
 
@@ -57,8 +61,11 @@ struct SceneView {
     MarchSettings march;
     const Light* lights = nullptr;
     int lightCount = 0;
-    Vec3 environment{0.0f};  ///< radiance arriving from every direction at infinity
+    Environment environment;
     int width = 0, height = 0;
+
+    /// What lit samples gather light from: the lights, then the environment's directions.
+    VDBM_HOSTDEV int sources() const { return lightCount + environment.samples; }
 };
 
 /// Densities that can tell how far an empty region reaches (grids) skip it: the march jumps to
@@ -246,6 +253,21 @@ VDBM_HOSTDEV inline Vec3 unshadowedLight(const Light& light, Vec3 x, Vec3& toLig
     return e * (1.0f / dist2);
 }
 
+/// Source `source` (SceneView::sources) seen from x on a ray along rayDir, without its shadow:
+/// a light's E_l (unshadowedLight), or one of the environment's directions drawn from `key`,
+/// its radiance over the density it was drawn with and over the directions per sample.
+VDBM_HOSTDEV inline Vec3 unshadowedSource(const SceneView& s, int source, Vec3 x, Vec3 rayDir,
+                                          uint32_t key, Vec3& toLight, float& tmax)
+{
+    if (source < s.lightCount) return unshadowedLight(s.lights[source], x, toLight, tmax);
+    tmax = kInf;
+    const EnvironmentSample e = s.environment.sample(
+        rayDir, s.medium.g, hashToUnit(hashCombine(key, 0x656e31u)),
+        hashToUnit(hashCombine(key, 0x656e32u)), hashToUnit(hashCombine(key, 0x656e33u)));
+    toLight = e.toLight;
+    return e.value * (1.0f / float(s.environment.samples));
+}
+
 /// The octaves' in-scattered light (Octaves) for light E with shadow transmittance T at cosine
 /// cosTheta: sum over k of b^k phase(c^k g) E T^(a^k).
 VDBM_HOSTDEV inline Vec3 octaveLight(const Octaves& o, Vec3 unshadowed, Vec3 T, float cosTheta,
@@ -270,18 +292,19 @@ struct ArrivingLight {
     VDBM_HOSTDEV Vec3 value() const { return unshadowed * shadow; }
 };
 
-/// Light arriving at x from light l. Its shadow transmittance is estimated from x to where the
-/// ray leaves the field (or reaches a point light) with the primary ray's estimator:
-/// `shadowSteps` steps (march), majorant-sized steps (adaptive) or tracking; march and adaptive
-/// use the primary ray's attenuation variant. Without shadow rays it is 1.
+/// Light arriving at x, on a ray along rayDir, from source l (unshadowedSource). Its shadow
+/// transmittance is estimated from x to where the shadow ray leaves the field (or reaches a
+/// point light) with the primary ray's estimator: `shadowSteps` steps (march), majorant-sized
+/// steps (adaptive) or tracking; march and adaptive use the primary ray's attenuation variant.
+/// Without shadow rays it is 1.
 template <Attenuation A, Estimator E = Estimator::March, class Density>
 VDBM_HOSTDEV inline ArrivingLight lightArriving(const Density& density, const SceneView& s,
-                                                const Light& light, Vec3 x, uint32_t key,
+                                                int source, Vec3 x, Vec3 rayDir, uint32_t key,
                                                 uint64_t& samples)
 {
     ArrivingLight out;
     float tmax = kInf;
-    out.unshadowed = unshadowedLight(light, x, out.toLight, tmax);
+    out.unshadowed = unshadowedSource(s, source, x, rayDir, key, out.toLight, tmax);
     if (!s.march.marchesShadowRays()) return out;
     const Ray shadow{x, out.toLight};
     const auto along = alongRay(density, shadow);
@@ -332,10 +355,11 @@ VDBM_HOSTDEV inline ArrivingLight lightArriving(const Density& density, const Sc
 
 /// How a primary ray gathers the light in-scattered at its lit steps: an Inscatter policy.
 /// InlineInscatter (the `inline` shadow strategy) sums, at each lit step x, the contributions of
-/// lights first, first + stride, ...: every light, one after another, by default; the CUDA
-/// `per-light` policy (march/lanes.cuh) gives each lane of a group its own subset and adds the
-/// lanes' sums. It returns sum_l phase(cos) * E_l * Tshadow_l, or with the octaves' transport
-/// (Octaves) sum_l octaveLight.
+/// sources first, first + stride, ... (SceneView::sources: lights and environment directions):
+/// every source, one after another, by default; the CUDA `per-light` policy (march/lanes.cuh)
+/// gives each lane of a group its own subset and adds the lanes' sums. It returns
+/// sum_l phase(cos) * E_l * Tshadow_l, or with the octaves' transport (Octaves) sum_l
+/// octaveLight.
 ///
 /// A policy with kDealsSteps (the CUDA `per-step` strategy, march/lanes.cuh) is handed each lit
 /// step instead, with the weight the step's in-scattered light takes (addStep), and the ray's
@@ -352,8 +376,8 @@ struct InlineInscatter {
                                  uint32_t key, uint64_t& samples) const
     {
         Vec3 sum{0.0f};
-        for (int l = first; l < s.lightCount; l += stride) {
-            const ArrivingLight a = lightArriving<A, E>(density, s, s.lights[l], x,
+        for (int l = first; l < s.sources(); l += stride) {
+            const ArrivingLight a = lightArriving<A, E>(density, s, l, x, rayDir,
                                                         hashCombine(key, uint32_t(l)), samples);
             const float cosTheta = dot(a.toLight, rayDir);
             if (s.march.octaves.count > 1)
@@ -380,7 +404,8 @@ struct MediumEmission {
     }
 };
 
-/// A scene without lights: no shadow or in-scattering code is compiled in.
+/// A scene without lights or environment directions: no shadow or in-scattering code is
+/// compiled in.
 struct NoInscatter {
     static constexpr bool kAny = false;
     static constexpr bool kDealsSteps = false;
@@ -414,7 +439,7 @@ VDBM_HOSTDEV inline RaySample marchRay(const Density& density, const SceneView& 
     const auto along = alongRay(density, ray);
     uint64_t taken = 0;
     uint32_t stepBase = 0;  // steps of earlier segments: shadow-ray keys stay distinct
-    const bool lit = Inscatter::kAny && s.lightCount > 0;
+    const bool lit = Inscatter::kAny && s.sources() > 0;
     const bool together = lit && s.march.marchesShadowRays();  // advance: lanes in step
     [[maybe_unused]] Inscatter dealt = inscatter;  // a policy that deals out steps keeps them
     // n steps over [t0, t0 + length]: a segment (march) or a majorant span (adaptive).
@@ -503,7 +528,7 @@ VDBM_HOSTDEV inline RaySample trackRay(const Density& density, const SceneView& 
     HashStream rng{hashCombine(key, 0x74726bu)};
     Vec3 T{1.0f}, radiance{0.0f};
     const auto along = alongRay(density, ray);
-    const bool lit = Inscatter::kAny && s.lightCount > 0;
+    const bool lit = Inscatter::kAny && s.sources() > 0;
     uint32_t collision = 0;  // tentative collisions with density: keys of their shadow rays
     forEachSegment(density, ray, 0.0f, kInf, [&](const Interval& seg) {
         return forEachCollision(

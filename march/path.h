@@ -13,7 +13,9 @@
 //     light, T_l by ratio tracking; the next direction is drawn from the Henyey-Greenstein
 //     phase function exactly, so it leaves the weight unchanged; Russian roulette plays on
 //     the weight once its largest channel falls below 1;
-//   - a flight that leaves the field sees the environment's radiance times the weight.
+//   - a flight that leaves the field sees the environment's radiance in its direction times
+//     the weight (the environment is reached only so: its sampled directions light
+//     single-scattering samples, not paths' scattering events).
 // A path takes at most `bounces` scattering events; the flight after the last one still
 // counts the environment it reaches, so that lights and the environment are both lit through
 // `bounces` events. Alpha is 1 - the camera flight's escape weight (an unbiased estimate of
@@ -23,36 +25,6 @@
 #include "march/integrator.h"
 
 namespace vdbm {
-
-/// Two unit vectors that make (e1, e2, n) an orthonormal basis (Duff et al. 2017).
-VDBM_HOSTDEV VDBM_FORCEINLINE void orthonormalBasis(Vec3 n, Vec3& e1, Vec3& e2)
-{
-    const float sign = n.z >= 0.0f ? 1.0f : -1.0f;
-    const float a = -1.0f / (sign + n.z);
-    const float b = n.x * n.y * a;
-    e1 = Vec3(1.0f + sign * n.x * n.x * a, sign * b, -sign * n.x);
-    e2 = Vec3(b, sign + n.y * n.y * a, -n.y);
-}
-
-/// Cosine between the travel direction and the scattered one, drawn from the Henyey-Greenstein
-/// phase function by inverting its distribution (u in [0, 1)).
-VDBM_HOSTDEV inline float sampleHGCosine(float g, float u)
-{
-    if (fabsf(g) < 1e-3f) return 1.0f - 2.0f * u;
-    const float s = (1.0f - g * g) / (1.0f - g + 2.0f * g * u);
-    return clampf((1.0f + g * g - s * s) / (2.0f * g), -1.0f, 1.0f);
-}
-
-/// A direction scattered from the travel direction d, drawn from the phase function.
-VDBM_HOSTDEV inline Vec3 sampleHG(Vec3 d, float g, float u0, float u1)
-{
-    const float cosTheta = sampleHGCosine(g, u0);
-    const float sinTheta = sqrtf(maxf(0.0f, 1.0f - cosTheta * cosTheta));
-    const float phi = 2.0f * kPi * u1;
-    Vec3 e1, e2;
-    orthonormalBasis(d, e1, e2);
-    return normalize(e1 * (sinTheta * cosf(phi)) + e2 * (sinTheta * sinf(phi)) + d * cosTheta);
-}
 
 /// How a free flight ended.
 enum class Flight : uint8_t { Escaped, Scattered, Absorbed };
@@ -136,26 +108,25 @@ VDBM_HOSTDEV inline RaySample tracePath(const Density& density, const SceneView&
     out.transmittance = Vec3(0.0f);
     PathState p;
     p.ray = cameraRay;
-    const bool lit = Inscatter::kAny && s.lightCount > 0;
-    const bool sky = maxComponent(s.environment) > 0.0f;
+    const bool lit = Inscatter::kAny && s.sources() > 0;
+    const bool sky = s.environment.any();
     HashStream rng{hashCombine(key, 0x706174u)};
     for (int events = 0;; ++events) {
         float t = 0.0f;
         const Flight f = flyFree(density, s, p, events == 0, rng, t, out.primarySamples, emission);
         if (f == Flight::Escaped) {
             if (events == 0) out.transmittance = p.weight;
-            p.radiance += p.weight * s.environment;
+            if (sky) p.radiance += p.weight * s.environment.radiance(p.ray.dir);
             break;
         }
         // A scattering past the last one allowed ends the path, as does absorption.
         if (f == Flight::Absorbed || events >= s.march.bounces) break;
         const Vec3 x = p.ray.at(t);
         if (lit)
-            p.radiance += p.weight * inscatter.template operator()<Attenuation::Incremental,
-                                                                   Estimator::Ratio>(
-                                         density, s, x, p.ray.dir,
-                                         hashCombine(key, uint32_t(events) + 1u),
-                                         out.shadowSamples);
+            p.radiance += p.weight *
+                          inscatter.template operator()<Attenuation::Incremental, Estimator::Ratio>(
+                              density, s, x, p.ray.dir, hashCombine(key, uint32_t(events) + 1u),
+                              out.shadowSamples);
         if (events + 1 >= s.march.bounces && !sky) break;  // nothing left to reach
         const float q = maxComponent(p.weight);
         if (q < 1.0f) {

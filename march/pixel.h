@@ -9,19 +9,25 @@
 
 namespace vdbm {
 
-/// One primary ray with the estimator E (Path: one path, path.h).
+/// One primary ray with the estimator E (Path: one path, path.h). Past the medium the ray sees
+/// the environment through its transmittance (a path counts it where it escapes).
 template <Attenuation A, Estimator E, class Density, class Inscatter, class Emission>
 VDBM_HOSTDEV VDBM_FORCEINLINE RaySample traceRay(const Density& density, const SceneView& s,
                                                  const Ray& ray, uint32_t key,
                                                  const Inscatter& inscatter,
                                                  const Emission& emission)
 {
-    if constexpr (E == Estimator::Path)
+    if constexpr (E == Estimator::Path) {
         return tracePath(density, s, ray, key, inscatter, emission);
-    else if constexpr (isTracking(E))
-        return trackRay<A, E>(density, s, ray, key, inscatter, emission);
-    else
-        return marchRay<A, E>(density, s, ray, key, inscatter, emission);
+    } else {
+        RaySample r;
+        if constexpr (isTracking(E))
+            r = trackRay<A, E>(density, s, ray, key, inscatter, emission);
+        else
+            r = marchRay<A, E>(density, s, ray, key, inscatter, emission);
+        if (s.environment.any()) r.radiance += r.transmittance * s.environment.radiance(ray.dir);
+        return r;
+    }
 }
 
 /// Key of the hash sequence for pixel (x, y), sample `sample`: the same on every backend.
@@ -107,11 +113,12 @@ decltype(auto) dispatchEmission(const Medium& m, F&& f)
     return f(NoEmission{});
 }
 
-/// Calls f(InlineInscatter{}) when the scene has lights, else f(NoInscatter{}).
+/// Calls f(InlineInscatter{}) when the scene has sources of in-scattered light (lights or
+/// environment directions, SceneView::sources), else f(NoInscatter{}).
 template <class F>
-decltype(auto) dispatchInscatter(int lightCount, F&& f)
+decltype(auto) dispatchInscatter(int sources, F&& f)
 {
-    if (lightCount > 0) return f(InlineInscatter{});
+    if (sources > 0) return f(InlineInscatter{});
     return f(NoInscatter{});
 }
 

@@ -8,6 +8,7 @@
 #include <tbb/parallel_for.h>
 
 #include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <cstring>
 #include <stdexcept>
@@ -45,6 +46,77 @@ EmitterSpec temperatureEmitter(EmissionSource source, float scale, float offset)
     }
     constexpr int kEntries = 256;  // within 0.15% of Planck where it shows (Blackbody tests)
     e.blackbody = blackbodyTable(e.hottest, kEntries);
+    return e;
+}
+
+EnvironmentSpec constantEnvironment(Vec3 color)
+{
+    EnvironmentSpec e;
+    e.type = maxComponent(color) > 0.0f ? EnvironmentType::Constant : EnvironmentType::None;
+    e.color = color;
+    return e;
+}
+
+EnvironmentSpec gradientEnvironment(Vec3 zenith, Vec3 horizon)
+{
+    EnvironmentSpec e;
+    e.type = EnvironmentType::Gradient;
+    e.color = zenith;
+    e.horizon = horizon;
+    return e;
+}
+
+EnvironmentSpec mapEnvironment(std::vector<Vec3> texels, int width, int height, float intensity,
+                               float rotationDegrees)
+{
+    char why[200];
+    if (!(width >= 2 && height >= 1 && width == 2 * height &&
+          texels.size() == size_t(width) * size_t(height))) {
+        std::snprintf(why, sizeof why,
+                      "a lat-long environment map is twice as wide as it is high (this one is "
+                      "%dx%d)",
+                      width, height);
+        throw std::invalid_argument(why);
+    }
+    if (!(intensity >= 0.0f && intensity < 1e30f))
+        throw std::invalid_argument("the environment's intensity must be >= 0 and finite");
+    if (!(std::fabs(rotationDegrees) <= 1e6f))
+        throw std::invalid_argument("the environment's rotation must be finite");
+    EnvironmentSpec e;
+    e.type = EnvironmentType::Map;
+    e.width = width;
+    e.height = height;
+    e.rotationDegrees = rotationDegrees;
+    e.rowCdf.assign(size_t(height) + 1, 0.0f);
+    e.columnCdf.assign(size_t(height) * size_t(width + 1), 0.0f);
+    double total = 0.0;
+    std::vector<double> row(size_t(width) + 1);
+    for (int y = 0; y < height; ++y) {
+        const double sinTheta = std::sin(double(kPi) * (y + 0.5) / height);
+        row[0] = 0.0;
+        for (int x = 0; x < width; ++x) {
+            Vec3& t = texels[size_t(y) * size_t(width) + size_t(x)];
+            if (!(minComponent(t) >= 0.0f && maxComponent(t) < 1e30f)) {
+                std::snprintf(why, sizeof why,
+                              "environment map texel (%d, %d) is negative or not finite", x, y);
+                throw std::invalid_argument(why);
+            }
+            t = t * intensity;
+            row[size_t(x) + 1] = row[size_t(x)] + double(luminance(t)) * sinTheta;
+        }
+        float* cdf = e.columnCdf.data() + size_t(y) * size_t(width + 1);
+        for (int x = 0; x <= width; ++x)
+            cdf[x] = row[width] > 0.0 ? float(row[size_t(x)] / row[size_t(width)])
+                                      : float(x) / float(width);
+        cdf[width] = 1.0f;
+        total += row[size_t(width)];
+        e.rowCdf[size_t(y) + 1] = float(total);  // normalized below
+    }
+    if (!(total > 0.0)) return EnvironmentSpec{};  // black: no environment
+    for (int y = 1; y <= height; ++y) e.rowCdf[size_t(y)] = float(e.rowCdf[size_t(y)] / total);
+    e.rowCdf[size_t(height)] = 1.0f;
+    e.pdfScale = float(double(width) * height / (2.0 * double(kPi) * double(kPi) * total));
+    e.texels = std::move(texels);
     return e;
 }
 
@@ -115,12 +187,17 @@ void validateJob(const RenderJob& job)
     } else if (o.count != 1) {
         fail("octaves need the octaves transport");
     }
-    if (!(minComponent(job.environment) >= 0.0f && maxComponent(job.environment) < 1e30f))
+    const EnvironmentSpec& env = job.environment;
+    const Vec3 envLow = vmin(env.color, env.horizon), envHigh = vmax(env.color, env.horizon);
+    if (!(minComponent(envLow) >= 0.0f && maxComponent(envHigh) < 1e30f))
         fail("the environment's radiance must be >= 0 and finite");
-    if (maxComponent(job.environment) > 0.0f && m.transport != Transport::Path)
-        fail(
-            "the environment lights the path transport only (give bounces > 1, or transport "
-            "path)");
+    if (env.any() && (env.samples < 1 || env.samples > 1024))
+        fail("environment samples must be between 1 and 1024");
+    if (env.type == EnvironmentType::Map &&
+        (env.texels.size() != size_t(env.width) * size_t(env.height) ||
+         env.rowCdf.size() != size_t(env.height) + 1 ||
+         env.columnCdf.size() != size_t(env.height) * size_t(env.width + 1)))
+        fail("an environment map needs its texels and tables (mapEnvironment)");
     if (job.stepLanes != 4 && job.stepLanes != 8)
         fail("step lanes (per-step shadow strategy) must be 4 or 8");
 }
@@ -145,7 +222,7 @@ const char* fallbackWhy(bool perStep, const RenderJob& job)
 ShadowPlan planShadows(const DensitySpec& density, const RenderJob& job, ShadowStrategy asked,
                        int multiprocessors)
 {
-    const int lights = int(job.lights.size());
+    const int lights = job.sources();
     const MarchSettings& m = job.march;
     // Lanes are built for the march estimator of single scattering in a medium that does not
     // emit.
@@ -196,7 +273,17 @@ SceneView makeSceneView(const RenderJob& job, const Light* lights)
     s.march = job.march;
     s.lights = lights;
     s.lightCount = int(job.lights.size());
-    s.environment = job.environment;
+    const EnvironmentSpec& env = job.environment;
+    Environment& sky = s.environment;
+    sky.type = env.type;
+    sky.color = env.color;
+    sky.horizon = env.horizon;
+    const float rotation = env.rotationDegrees * kPi / 180.0f;
+    sky.cosRotation = std::cos(rotation);
+    sky.sinRotation = std::sin(rotation);
+    sky.map = EnvironmentMap{env.texels.data(), env.rowCdf.data(), env.columnCdf.data(),
+                             env.width,         env.height,        env.pdfScale};
+    sky.samples = job.sources() - int(job.lights.size());
     s.width = job.width;
     s.height = job.height;
     return s;

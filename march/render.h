@@ -50,17 +50,55 @@ EmitterSpec fieldEmitter(EmissionSource source);
 /// is not between 500 K and 1e5 K.
 EmitterSpec temperatureEmitter(EmissionSource source, float scale, float offset);
 
+/// The environment on the host (its view: Environment, environment.h): the sky's colours, or
+/// a lat-long map's texels and sampling tables.
+struct EnvironmentSpec {
+    EnvironmentType type = EnvironmentType::None;
+    Vec3 color{0.0f};              ///< constant: the radiance; gradient: at the zenith
+    Vec3 horizon{0.0f};            ///< gradient: at and below the horizon
+    float rotationDegrees = 0.0f;  ///< map: turned about +y
+    int width = 0, height = 0;     ///< map
+    std::vector<Vec3> texels;      ///< map: rows top to bottom, times the intensity
+    std::vector<float> rowCdf, columnCdf;
+    float pdfScale = 0.0f;
+    int samples = 1;  ///< directions per lit sample (single scattering and octaves)
+
+    bool any() const { return type != EnvironmentType::None; }
+};
+
+/// Radiance `color` from every direction (none where it is 0).
+EnvironmentSpec constantEnvironment(Vec3 color);
+
+/// A sky of radiance `zenith` straight up, fading linearly in the direction's height to
+/// `horizon` at the horizon, and `horizon` below it.
+EnvironmentSpec gradientEnvironment(Vec3 zenith, Vec3 horizon);
+
+/// A lat-long map of width x height texels (width = 2 height; rows top to bottom, OpenEXR's
+/// convention: EnvironmentMap) times `intensity`, turned by `rotationDegrees` about +y, with
+/// its sampling tables. Throws std::invalid_argument for another shape, or a texel that is
+/// negative or not finite (naming it).
+EnvironmentSpec mapEnvironment(std::vector<Vec3> texels, int width, int height, float intensity,
+                               float rotationDegrees);
+
 /// A render request, on the host.
 struct RenderJob {
     Camera camera;
     Medium medium;
     EmitterSpec emitter;  ///< where the medium's emission varies (uniform unless set)
     std::vector<Light> lights;
-    Vec3 environment{0.0f};  ///< constant radiance from every direction (the path transport)
+    EnvironmentSpec environment;
     MarchSettings march;
     int width = 640, height = 360;
     /// CUDA, `per-step` shadow strategy: lanes per pixel, 4 or 8.
     int stepLanes = 8;
+
+    /// What a lit sample gathers light from (SceneView::sources): the lights, and the
+    /// environment's directions where single scattering or the octaves see it.
+    int sources() const
+    {
+        const bool direct = environment.any() && march.transport != Transport::Path;
+        return int(lights.size()) + (direct ? environment.samples : 0);
+    }
 };
 
 /// RGBA float framebuffer, rows top to bottom.
@@ -91,8 +129,8 @@ using ProgressFn = std::function<void(double)>;
 /// Throws std::invalid_argument when the job cannot be rendered (size, steps, spp, lights).
 void validateJob(const RenderJob& job);
 
-/// The flat view the integrator reads; `lights` and the job must outlive it (its emitter points
-/// into job.emitter).
+/// The flat view the integrator reads; `lights` and the job must outlive it (its emitter and
+/// environment point into job.emitter and job.environment).
 SceneView makeSceneView(const RenderJob& job, const Light* lights);
 
 /// How the CUDA backend spreads a pixel's shadow rays: `inline`, one thread marches the primary
@@ -118,7 +156,7 @@ inline const char* strategyName(ShadowStrategy strategy)
 }
 
 /// Lanes per pixel for the per-light strategy: the smallest of 2, 4, 8, 32 that holds every
-/// light (1 for one light or none).
+/// light (RenderJob::sources: environment directions count; 1 for one or none).
 inline int perLightLanes(int lights)
 {
     if (lights <= 1) return 1;

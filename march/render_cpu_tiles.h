@@ -77,7 +77,7 @@ SampleCounts renderCpuField(const Field& field, const SceneView& view, Image& im
                             const ProgressFn& progress)
 {
     return dispatchEstimator(view.march, [&](auto a, auto e) {
-        return dispatchInscatter(view.lightCount, [&](auto inscatter) {
+        return dispatchInscatter(view.sources(), [&](auto inscatter) {
             return dispatchEmission(view.medium, [&](auto emission) {
                 return detail::renderTiles<decltype(a)::value, decltype(e)::value>(
                     field, view, inscatter, emission, image, progress);

@@ -132,6 +132,7 @@ RenderStats renderCuda(const DensitySpec& density, const RenderJob& job, Image& 
     RenderLaunch launch;
     launch.view = makeSceneView(job, scene.lights());
     launch.view.emitter = scene.emitter(launch.view.emitter);
+    launch.view.environment = scene.environment(launch.view.environment);
     launch.plan = planShadows(density, job, strategy, dev.multiprocessors);
     launch.frame = frame.get();
     launch.counters = counters.get();

@@ -140,7 +140,7 @@ KernelInfo launchRender(const Field& field, const RenderLaunch& r)
     return dispatchEstimator(r.view.march, [&](auto a, auto e) {
         constexpr Attenuation A = decltype(a)::value;
         constexpr Estimator E = decltype(e)::value;
-        return dispatchInscatter(r.view.lightCount, [&](auto scene) {
+        return dispatchInscatter(r.view.sources(), [&](auto scene) {
             using Scene = decltype(scene);
             return dispatchEmission(r.view.medium, [&](auto emission) -> KernelInfo {
                 using Emission = decltype(emission);

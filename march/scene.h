@@ -109,6 +109,37 @@ VDBM_HOSTDEV inline float phaseHG(float cosTheta, float g)
     return (1.0f - g * g) / (4.0f * kPi * denom * sqrtf(denom));
 }
 
+/// Two unit vectors that make (e1, e2, n) an orthonormal basis (Duff et al. 2017).
+VDBM_HOSTDEV VDBM_FORCEINLINE void orthonormalBasis(Vec3 n, Vec3& e1, Vec3& e2)
+{
+    const float sign = n.z >= 0.0f ? 1.0f : -1.0f;
+    const float a = -1.0f / (sign + n.z);
+    const float b = n.x * n.y * a;
+    e1 = Vec3(1.0f + sign * n.x * n.x * a, sign * b, -sign * n.x);
+    e2 = Vec3(b, sign + n.y * n.y * a, -n.y);
+}
+
+/// Cosine between the travel direction and the scattered one, drawn from the Henyey-Greenstein
+/// phase function by inverting its distribution (u in [0, 1)).
+VDBM_HOSTDEV inline float sampleHGCosine(float g, float u)
+{
+    if (fabsf(g) < 1e-3f) return 1.0f - 2.0f * u;
+    const float s = (1.0f - g * g) / (1.0f - g + 2.0f * g * u);
+    return clampf((1.0f + g * g - s * s) / (2.0f * g), -1.0f, 1.0f);
+}
+
+/// A direction scattered from the travel direction d, drawn from the phase function: its
+/// density over the sphere is phaseHG(dot(d, result), g).
+VDBM_HOSTDEV inline Vec3 sampleHG(Vec3 d, float g, float u0, float u1)
+{
+    const float cosTheta = sampleHGCosine(g, u0);
+    const float sinTheta = sqrtf(maxf(0.0f, 1.0f - cosTheta * cosTheta));
+    const float phi = 2.0f * kPi * u1;
+    Vec3 e1, e2;
+    orthonormalBasis(d, e1, e2);
+    return normalize(e1 * (sinTheta * cosf(phi)) + e2 * (sinTheta * sinf(phi)) + d * cosTheta);
+}
+
 /// How transmittance and in-scattering are estimated along primary and shadow rays
 /// (integrator.h, tracking.h; docs/accuracy.md compares them):
 ///   march      fixed steps per segment (midpoints, or jittered): biased by O(dt^2), no noise
@@ -160,8 +191,8 @@ VDBM_HOSTDEV inline constexpr bool isTracking(Estimator e)
 /// light's shadow transmittance: light that scattered many times arrives less attenuated (a),
 /// weaker (b) and less peaked (c). One octave is single scattering.
 struct Octaves {
-    static constexpr int kApproximation =
-        4;  ///< octaves where the approximation is asked for by name alone
+    /// Octaves where the approximation is asked for by name alone.
+    static constexpr int kApproximation = 4;
     int count = 1;
     float a = 0.5f;  ///< attenuation: the shadow's optical depth scales by a^k
     float b = 0.5f;  ///< contribution

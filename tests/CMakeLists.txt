@@ -15,6 +15,7 @@ add_executable(vdbmarch_tests
   test_isolate.cpp
   test_emission.cpp
   test_path.cpp
+  test_environment.cpp
   main.cpp)
 find_package(OpenVDB REQUIRED)
 target_link_libraries(vdbmarch_tests PRIVATE vdbmarch_cli vdbmarch_volume vdbmarch_mesh OpenVDB::openvdb GTest::gtest)

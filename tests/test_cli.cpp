@@ -530,8 +530,27 @@ TEST_F(Cli, TransportsRenderAndAreReported)
         EXPECT_EQ(nlohmann::json::parse(in)["spp"], 1);
     }
     const std::string out = " -o " + (dir / "x.exr").string() + " --res 8x8 ";
-    EXPECT_EQ(run("render " + data("scenes/cloud_grid.json") + out + "--env 1"), 1);
-    EXPECT_NE(err.find("the environment lights the path transport only"), std::string::npos) << err;
+    // Single scattering gathers the environment by its sampled directions; a map that cannot
+    // be read is named, and nothing is written.
+    ASSERT_EQ(run("render " + data("scenes/cloud_grid.json") + out +
+                  "--env 1 --env-samples 2 -q --stats-json " + stats.string()),
+              0)
+        << err;
+    {
+        std::ifstream in(stats);
+        const auto j = nlohmann::json::parse(in);
+        EXPECT_EQ(j["environment"], "constant");
+        EXPECT_EQ(j["environment_samples"], 2);
+    }
+    std::filesystem::remove(dir / "x.exr");
+    EXPECT_EQ(run("render " + data("scenes/cloud_grid.json") + out + "--env " +
+                  (dir / "no-such-sky.exr").string()),
+              1);
+    EXPECT_NE(err.find("--env: " + (dir / "no-such-sky.exr").string() +
+                       ": cannot read the environment map"),
+              std::string::npos)
+        << err;
+    EXPECT_FALSE(std::filesystem::exists(dir / "x.exr"));
     EXPECT_EQ(run("render " + data("scenes/cloud_grid.json") + out + "--bounces 4 --env -1"), 1);
     EXPECT_NE(err.find("--env: radiance must be >= 0"), std::string::npos) << err;
     EXPECT_EQ(run("render " + data("scenes/cloud_grid.json") + out + "--ms-approx octaves=1"), 1);

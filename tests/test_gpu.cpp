@@ -211,6 +211,26 @@ void expectParity(const Image& cpu, const Image& gpu, double rel, const std::str
                           << gpu.rgba[at];
 }
 
+/// Parity of images whose samples are random draws from the same hash streams: a draw on the
+/// other side of a decision (a libm ulp apart) changes a pixel, so 97% of the values match to
+/// 1e-3 and the sums to 1%.
+void expectMostlyParity(const Image& cpu, const Image& gpu, const std::string& what)
+{
+    ASSERT_EQ(cpu.rgba.size(), gpu.rgba.size());
+    size_t close = 0;
+    double sumCpu = 0.0, sumGpu = 0.0;
+    for (size_t i = 0; i < cpu.rgba.size(); ++i) {
+        const double a = cpu.rgba[i], b = gpu.rgba[i];
+        ASSERT_TRUE(std::isfinite(b)) << what << " value " << i;
+        close += std::fabs(a - b) <= 1e-3 * std::max(std::fabs(a), 1e-2);
+        sumCpu += a;
+        sumGpu += b;
+    }
+    EXPECT_GT(double(close), 0.97 * double(cpu.rgba.size())) << what;
+    EXPECT_NEAR(sumGpu / sumCpu, 1.0, 0.01) << what;
+    EXPECT_GT(sumCpu, 100.0) << what << ": the medium is visible";
+}
+
 /// A shadow strategy as the parity tests run it: per-step with 4 and 8 lanes.
 struct StrategyCase {
     ShadowStrategy strategy;
@@ -605,7 +625,7 @@ TEST(Gpu, PathTracingMatchesCpu)
     job.medium.sigmaS = Vec3(12.0f);
     job.march.transport = Transport::Path;
     job.march.bounces = 1000000;
-    job.environment = Vec3(1.0f);
+    job.environment = constantEnvironment(Vec3(1.0f));
     Image gpu;
     const RenderStats fs = renderCuda(spec, job, gpu);
     EXPECT_NE(fs.device.find("inline"), std::string::npos) << fs.device;
@@ -618,7 +638,7 @@ TEST(Gpu, PathTracingMatchesCpu)
         job.march.transport = Transport::Path;
         job.march.bounces = 16;
         job.march.spp = 4;
-        job.environment = Vec3(0.1f, 0.2f, 0.4f);
+        job.environment = constantEnvironment(Vec3(0.1f, 0.2f, 0.4f));
         if (emits) job.medium.emission = Vec3(1.5f, 0.6f, 0.2f);
         Image cpu;
         renderCpu(spec, job, cpu);
@@ -739,19 +759,57 @@ TEST(Gpu, EstimatorsMatchCpu)
                 EXPECT_EQ(cs.densitySamples, gs.densitySamples) << what;
                 continue;
             }
-            size_t close = 0;
-            double sumCpu = 0.0, sumGpu = 0.0;
-            for (size_t i = 0; i < cpu.rgba.size(); ++i) {
-                const double a = cpu.rgba[i], b = gpu.rgba[i];
-                ASSERT_TRUE(std::isfinite(b)) << what << " value " << i;
-                close += std::fabs(a - b) <= 1e-3 * std::max(std::fabs(a), 1e-2);
-                sumCpu += a;
-                sumGpu += b;
-            }
-            EXPECT_GT(double(close), 0.97 * double(cpu.rgba.size())) << what;
-            EXPECT_NEAR(sumGpu / sumCpu, 1.0, 0.01) << what;
-            EXPECT_GT(sumCpu, 100.0) << what << ": the medium is visible";
+            expectMostlyParity(cpu, gpu, what);
             EXPECT_NE(gs.device.find("inline"), std::string::npos) << what << ": " << gs.device;
+        }
+    }
+}
+
+/// The environment on the device: a gradient sky and a lat-long map with a bright texel, lit
+/// by lights or by the environment alone, with every shadow strategy (single scattering, march
+/// and ratio) and the path transport, render what the CPU does.
+TEST(Gpu, EnvironmentMatchesCpu)
+{
+    REQUIRE_CUDA();
+    std::vector<Vec3> texels(64 * 32, Vec3(0.1f, 0.15f, 0.3f));
+    texels[6 * 64 + 40] = Vec3(400.0f, 350.0f, 300.0f);
+    const EnvironmentSpec skies[] = {
+        gradientEnvironment(Vec3(0.2f, 0.4f, 1.0f), Vec3(0.9f, 0.8f, 0.7f)),
+        mapEnvironment(texels, 64, 32, 1.0f, 30.0f)};
+    const DensitySpec spec = cloudGridSpec();
+    for (const EnvironmentSpec& sky : skies) {
+        const std::string name = nameIn(kEnvironmentTypeNames, sky.type);
+        for (bool lit : {true, false}) {
+            for (const StrategyCase& c : kStrategies) {
+                RenderJob job = parityJob();
+                job.environment = sky;
+                job.environment.samples = 2;
+                job.stepLanes = c.stepLanes;
+                if (!lit) job.lights.clear();
+                Image cpu, gpu;
+                renderCpu(spec, job, cpu);
+                renderCuda(spec, job, gpu, c.strategy);
+                expectMostlyParity(cpu, gpu, name + (lit ? " lit " : " unlit ") + c.name());
+            }
+        }
+        RenderJob job = parityJob();
+        job.environment = sky;
+        job.march.estimator = Estimator::Ratio;
+        job.march.spp = 4;
+        Image cpu, gpu;
+        renderCpu(spec, job, cpu);
+        renderCuda(spec, job, gpu);
+        expectMostlyParity(cpu, gpu, name + " ratio");
+        job = parityJob();
+        job.environment = sky;
+        job.march.transport = Transport::Path;
+        job.march.bounces = 8;
+        job.march.spp = 4;
+        renderCpu(spec, job, cpu);
+        renderCuda(spec, job, gpu);
+        for (int c = 0; c < 4; ++c) {
+            const test::ChannelMean m = test::channelMean(gpu, c, &cpu);
+            EXPECT_NEAR(m.mean, 0.0, 4.0 * m.stderr_ + 1e-6) << name << " path channel " << c;
         }
     }
 }

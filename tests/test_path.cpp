@@ -99,7 +99,7 @@ TEST(Path, WhiteFurnaceIsOneEverywhere)
     for (const Case& c : cases) {
         RenderJob job = cloudJob(24, 16);
         job.medium.g = c.g;
-        job.environment = Vec3(1.0f);
+        job.environment = constantEnvironment(Vec3(1.0f));
         Image image;
         renderCpu(c.spec, job, image);
         double alpha = 0.0;
@@ -131,7 +131,7 @@ TEST(Path, EmittingFurnaceIsItsEmission)
         job.medium.sigmaA = Vec3((1.0f - albedo) * 8.0f);
         job.medium.sigmaS = Vec3(albedo * 8.0f);
         job.medium.emission = Le;
-        job.environment = Le;
+        job.environment = constantEnvironment(Le);
         job.march.spp = 4;
         Image image;
         renderCpu(noiseCloud(), job, image);
@@ -272,7 +272,7 @@ TEST(Path, NoNanOrInfAtTheExtremes)
         job.medium.sigmaS = Vec3(c.albedo * c.sigma, c.albedo * c.sigma * 0.5f, c.albedo * c.sigma);
         job.medium.g = c.g;
         job.march.bounces = 64;
-        job.environment = Vec3(0.2f);
+        job.environment = constantEnvironment(Vec3(0.2f));
         Light l;
         l.type = LightType::Point;
         l.position = c.light;
@@ -372,7 +372,7 @@ TEST(Passes, AddUpToOneRenderOfTheirSamples)
     RenderJob job = cloudJob(24, 16);
     job.medium.sigmaA = Vec3(0.5f);
     job.march.bounces = 8;
-    job.environment = Vec3(0.3f);
+    job.environment = constantEnvironment(Vec3(0.3f));
     job.lights.push_back(
         Light{LightType::Directional, normalize(Vec3(0.4f, 0.9f, 0.2f)), Vec3(), Vec3(1.0f), 3.0f});
     job.march.spp = 16;
@@ -423,8 +423,12 @@ TEST(Path, SettingsAreChecked)
     job.march.transport = Transport::Single;
     EXPECT_THROW(validateJob(job), std::invalid_argument);  // 4 bounces
     job.march.bounces = 1;
-    job.environment = Vec3(1.0f);
-    EXPECT_THROW(validateJob(job), std::invalid_argument);  // the environment needs paths
+    job.environment = constantEnvironment(Vec3(1.0f));
+    EXPECT_NO_THROW(validateJob(job));  // single scattering gathers the environment too
+    job.environment.samples = 0;
+    EXPECT_THROW(validateJob(job), std::invalid_argument);  // directions per lit sample
+    job.environment = constantEnvironment(Vec3(1.0f, -1.0f, 1.0f));
+    EXPECT_THROW(validateJob(job), std::invalid_argument);
     const ShadowPlan plan =
         planShadows(DensitySpec{}, cloudJob(8, 8), ShadowStrategy::PerLight, 132);
     EXPECT_EQ(plan.strategy, ShadowStrategy::Inline);

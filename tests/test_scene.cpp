@@ -1,4 +1,5 @@
 // Scene files: each kind of malformed scene gives its own error, naming the key path.
+#include "cli/image_io.h"
 #include "cli/scene.h"
 #include "core/blackbody.h"
 
@@ -14,10 +15,10 @@ namespace {
 
 const std::string kDensity = R"("density": {"type": "sphere", "radius": 1})";
 
-std::string errorOf(const std::string& text)
+std::string errorOf(const std::string& text, const std::string& name = "scene.json")
 {
     try {
-        parseScene(text, "scene.json");
+        parseScene(text, name);
     } catch (const SceneError& e) {
         return e.what();
     }
@@ -234,7 +235,7 @@ TEST(Scene, EmissionGridsComeFromTheDensitysFileOrAnother)
         name + ": medium.emission: give a field or a grid, not both");
 }
 
-/// More than one bounce asks for the path transport; the environment lights paths only.
+/// More than one bounce asks for the path transport.
 TEST(Scene, TransportBouncesAndEnvironment)
 {
     const auto scene = [&](const std::string& rest) { return "{" + kDensity + ", " + rest + "}"; };
@@ -249,9 +250,12 @@ TEST(Scene, TransportBouncesAndEnvironment)
     s = parseScene(scene(R"("render": {"bounces": 4}, "environment": {"color": [0.2, 0.4, 1], )"
                          R"("intensity": 2})"),
                    "scene.json");
-    EXPECT_EQ(s.job.environment.y, 0.8f);
+    EXPECT_EQ(s.job.environment.type, EnvironmentType::Constant);
+    EXPECT_EQ(s.job.environment.color.y, 0.8f);
     s = parseScene(scene(R"("render": {"bounces": 4}, "environment": 0.5)"), "scene.json");
-    EXPECT_EQ(s.job.environment.z, 0.5f);
+    EXPECT_EQ(s.job.environment.color.z, 0.5f);
+    EXPECT_EQ(parseScene(scene(R"("environment": 0)"), "scene.json").job.environment.type,
+              EnvironmentType::None);
 
     EXPECT_EQ(errorOf(scene(R"("render": {"transport": "single", "bounces": 3})")),
               "scene.json: render.bounces: the single transport scatters once: use transport path");
@@ -260,11 +264,70 @@ TEST(Scene, TransportBouncesAndEnvironment)
     EXPECT_EQ(errorOf(scene(R"("render": {"transport": "photons"})"))
                   .rfind("scene.json: render.transport: ", 0),
               0u);
-    EXPECT_EQ(errorOf(scene(R"("environment": 1)")),
-              "scene.json: environment: the environment lights the path transport only: set "
-              "render.bounces above 1 (or render.transport \"path\")");
     EXPECT_EQ(errorOf(scene(R"("render": {"bounces": 2}, "environment": [1, -1, 1])")),
               "scene.json: environment[1]: must be between 0 and 1e+12");
+}
+
+/// The environment's forms: a constant (any transport), a gradient sky, a lat-long EXR map
+/// beside the scene; maps that are not lat-long, or not EXR, are refused naming the file.
+TEST(Scene, EnvironmentForms)
+{
+    const auto scene = [&](const std::string& env) {
+        return "{" + kDensity + R"(, "environment": )" + env + "}";
+    };
+    Scene s = parseScene(scene(R"({"color": 1, "samples": 4})"), "scene.json");
+    EXPECT_EQ(s.job.environment.type, EnvironmentType::Constant);
+    EXPECT_EQ(s.job.environment.samples, 4);
+    EXPECT_EQ(s.job.sources(), 4);  // single scattering gathers it
+    s = parseScene(scene(R"({"gradient": {"zenith": [0.2, 0.4, 1], "horizon": 1}, )"
+                         R"("intensity": 0.5})"),
+                   "scene.json");
+    EXPECT_EQ(s.job.environment.type, EnvironmentType::Gradient);
+    EXPECT_EQ(s.job.environment.color.z, 0.5f);
+    EXPECT_EQ(s.job.environment.horizon.x, 0.5f);
+
+    const std::string dir = ::testing::TempDir() + "/vdbm_env";
+    std::filesystem::create_directories(dir);
+    Image map;
+    map.width = 8;
+    map.height = 4;
+    map.rgba.assign(8 * 4 * 4, 0.25f);
+    map.rgba[(1 * 8 + 2) * 4 + 1] = 9.0f;
+    writeExr(dir + "/sky.exr", map);
+    s = parseScene(scene(R"({"map": "sky.exr", "rotation": 90, "intensity": 2})"),
+                   dir + "/scene.json");
+    const EnvironmentSpec& env = s.job.environment;
+    EXPECT_EQ(env.type, EnvironmentType::Map);
+    ASSERT_EQ(env.width, 8);
+    EXPECT_EQ(env.texels[1 * 8 + 2].y, 18.0f);
+    EXPECT_EQ(env.rotationDegrees, 90.0f);
+    EXPECT_EQ(env.rowCdf.back(), 1.0f);
+
+    map.width = 4;  // square: not lat-long
+    map.rgba.resize(4 * 4 * 4);
+    writeExr(dir + "/square.exr", map);
+    EXPECT_EQ(errorOf(scene(R"({"map": "square.exr"})"), dir + "/scene.json"),
+              dir + "/scene.json: environment.map: " + dir +
+                  "/square.exr: a lat-long environment map is twice as wide as it is high "
+                  "(this one is 4x4)");
+    writeTextFile(dir + "/broken.exr", "not an EXR at all");
+    const std::string broken = errorOf(scene(R"({"map": "broken.exr"})"), dir + "/scene.json");
+    EXPECT_EQ(broken.rfind(dir + "/scene.json: environment.map: " + dir +
+                               "/broken.exr: cannot read the environment map: ",
+                           0),
+              0u)
+        << broken;
+    EXPECT_NE(errorOf(scene(R"({"map": "missing.exr"})"), dir + "/scene.json").find("missing.exr"),
+              std::string::npos);
+    EXPECT_EQ(errorOf(scene(R"({"gradient": {"zenith": 1}})")),
+              "scene.json: environment.gradient: give the colours at the zenith and at the "
+              "horizon");
+    EXPECT_EQ(errorOf(scene(R"({"color": 1, "rotation": 4})")),
+              "scene.json: environment.rotation: turns a map only");
+    EXPECT_EQ(errorOf(scene(R"({"color": 1, "map": "sky.exr"})")),
+              "scene.json: environment: give one of color (or temperature), gradient and map");
+    EXPECT_EQ(errorOf(scene(R"({"color": 1, "samples": 0})")),
+              "scene.json: environment.samples: must be between 1 and 1024");
 }
 
 TEST(Scene, MissingFileIsNamed)
