@@ -49,7 +49,7 @@ struct EnvironmentMap {
         row = clampi(int(polar * (float(height) / kPi)), 0, height - 1);
         sinTheta = sinf(polar);
     }
-    VDBM_HOSTDEV Vec3 radiance(Vec3 d) const
+    VDBM_HOSTDEV VDBM_NOINLINE Vec3 radiance(Vec3 d) const
     {
         int column, row;
         float sinTheta;
