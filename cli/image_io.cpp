@@ -1,11 +1,11 @@
 #include "cli/image_io.h"
 
 #include <ImfChannelList.h>
-#include <ImfStandardAttributes.h>
 #include <ImfFrameBuffer.h>
 #include <ImfHeader.h>
 #include <ImfInputFile.h>
 #include <ImfOutputFile.h>
+#include <ImfStandardAttributes.h>
 #include <ImfThreading.h>
 
 #include <zlib.h>
@@ -19,6 +19,7 @@
 #include <fstream>
 #include <memory>
 #include <thread>
+#include <utility>
 #include <vector>
 
 namespace vdbm {
@@ -124,6 +125,17 @@ EnvironmentImage readEnvironmentMap(const std::string& path)
         throw ImageError(path + ": cannot read the environment map: " + e.what());
     }
     return map;
+}
+
+EnvironmentSpec loadEnvironmentMap(const std::string& path, float intensity, float rotationDegrees)
+{
+    EnvironmentImage image = readEnvironmentMap(path);
+    try {
+        return mapEnvironment(std::move(image.texels), image.width, image.height, intensity,
+                              rotationDegrees);
+    } catch (const std::invalid_argument& e) {
+        throw ImageError(path + ": " + e.what());
+    }
 }
 
 namespace {

@@ -31,6 +31,11 @@ struct EnvironmentImage {
 /// cube map.
 EnvironmentImage readEnvironmentMap(const std::string& path);
 
+/// The environment of a lat-long EXR map (readEnvironmentMap, mapEnvironment) times
+/// `intensity`, turned by `rotationDegrees`. Throws ImageError naming the file where it cannot
+/// be read or is no lat-long map.
+EnvironmentSpec loadEnvironmentMap(const std::string& path, float intensity, float rotationDegrees);
+
 /// 8-bit sRGB PNG preview of the radiance scaled by 2^exposure, over black (zlib, no other
 /// image library).
 void writePng(const std::string& path, const Image& image, float exposure);

@@ -113,12 +113,9 @@ EnvironmentSpec parseEnvironment(const std::string& text)
     if (text.size() < ext.size() || text.compare(text.size() - ext.size(), ext.size(), ext) != 0)
         return constantEnvironment(parseRadiance(text, "--env"));
     try {
-        EnvironmentImage image = readEnvironmentMap(text);
-        return mapEnvironment(std::move(image.texels), image.width, image.height, 1.0f, 0.0f);
+        return loadEnvironmentMap(text, 1.0f, 0.0f);
     } catch (const ImageError& e) {
         throw std::invalid_argument(std::string("--env: ") + e.what());
-    } catch (const std::invalid_argument& e) {
-        throw std::invalid_argument("--env: " + text + ": " + e.what());
     }
 }
 

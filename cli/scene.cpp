@@ -197,6 +197,13 @@ Vec3 readRadiance(const Reader& r, const char* key, Vec3 fallback)
     return radianceOf(e);
 }
 
+/// A file a scene names: `file` itself where absolute, else relative to the scene's folder.
+std::string fromSceneFolder(const std::string& sceneFile, const std::string& file)
+{
+    const std::filesystem::path base = std::filesystem::path(sceneFile).parent_path();
+    return std::filesystem::path(file).is_absolute() ? file : (base / file).string();
+}
+
 /// The environment at `environment`: a radiance from every direction (a number, RGB, or
 /// {"color" or "temperature", "intensity"}); {"gradient": {"zenith", "horizon"}, "intensity"};
 /// or {"map": FILE.exr, "rotation": degrees, "intensity"}. The object forms take "samples",
@@ -224,18 +231,11 @@ EnvironmentSpec readEnvironment(const Reader& r, const std::string& sceneFile)
     } else if (e.has("map")) {
         const std::string file = e.string("map", "");
         if (file.empty()) e.failAt(e.child("map"), "expected an EXR file's name");
-        const std::filesystem::path base = std::filesystem::path(sceneFile).parent_path();
-        const std::string path =
-            std::filesystem::path(file).is_absolute() ? file : (base / file).string();
         const float rotation = float(e.number("rotation", 0.0, -360.0, 360.0));
         try {
-            EnvironmentImage image = readEnvironmentMap(path);
-            env = mapEnvironment(std::move(image.texels), image.width, image.height, intensity,
-                                 rotation);
+            env = loadEnvironmentMap(fromSceneFolder(sceneFile, file), intensity, rotation);
         } catch (const ImageError& err) {
             e.failAt(e.child("map"), err.what());
-        } catch (const std::invalid_argument& err) {
-            e.failAt(e.child("map"), path + ": " + err.what());
         }
     } else {
         env = constantEnvironment(radianceOf(e));
@@ -417,8 +417,7 @@ FieldLeaf readField(const Reader& r)
 std::string gridPath(const Reader& r, const std::string& file, const std::string& sceneFile,
                      const SceneOptions& options)
 {
-    const std::filesystem::path base = std::filesystem::path(sceneFile).parent_path();
-    std::string path = std::filesystem::path(file).is_absolute() ? file : (base / file).string();
+    std::string path = fromSceneFolder(sceneFile, file);
     if (options.frame >= 0) {
         try {
             path = withFrame(path, options.frame);
@@ -505,9 +504,7 @@ void readBounds(const Reader& r, const std::string& sceneFile, Scene& scene)
     r.allow({"mesh", "transform", "parity"});
     const std::string file = r.string("mesh", "");
     if (file.empty()) r.fail("missing key 'mesh'");
-    const std::filesystem::path base = std::filesystem::path(sceneFile).parent_path();
-    const std::string path =
-        std::filesystem::path(file).is_absolute() ? file : (base / file).string();
+    const std::string path = fromSceneFolder(sceneFile, file);
     const Affine toWorld = r.has("transform")
                                ? readTransform(r.sub(r.raw("transform"), r.child("transform")))
                                : Affine{};
