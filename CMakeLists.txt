@@ -45,7 +45,20 @@ if(VDBMARCH_CUDA)
   find_package(CUDAToolkit REQUIRED)
 endif()
 
-# Floors, lowest first: core < mesh < density < march, volume < cli, bench, tests.
+# The Python module: on where pybind11 and the interpreter's headers are found. Debian's
+# pybind11-dev and python3-numpy serve /usr/bin/python3, not a pyenv or venv first in PATH.
+if(NOT DEFINED Python_EXECUTABLE AND EXISTS /usr/bin/python3)
+  set(Python_EXECUTABLE /usr/bin/python3)
+endif()
+set(PYBIND11_FINDPYTHON ON)
+find_package(pybind11 CONFIG QUIET)
+option(VDBMARCH_PYTHON "Build the Python module (pybind11)" ${pybind11_FOUND})
+if(VDBMARCH_PYTHON)
+  # The static libraries go into the module, a shared object, as well as into the executables.
+  set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+endif()
+
+# Floors, lowest first: core < mesh < density < march, volume < cli, bench, tests, python.
 add_subdirectory(core)
 add_subdirectory(mesh)
 add_subdirectory(density)
@@ -61,4 +74,7 @@ if(VDBMARCH_TESTS)
 endif()
 if(VDBMARCH_FUZZ)
   add_subdirectory(fuzz)
+endif()
+if(VDBMARCH_PYTHON)
+  add_subdirectory(python)
 endif()

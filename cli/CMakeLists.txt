@@ -1,7 +1,7 @@
 # The scene reader and image writers are a library so the tests can use them; `vdbmarch` is the
 # executable. PNGs are written with zlib alone: an image library's start-up cost (OpenImageIO
 # loads ~150 shared libraries, 0.4 s per run) would be paid by every render.
-add_library(vdbmarch_cli STATIC scene.cpp image_io.cpp outputs.cpp progress.cpp chart.cpp sweep.cpp
+add_library(vdbmarch_cli STATIC scene.cpp run.cpp image_io.cpp outputs.cpp progress.cpp chart.cpp sweep.cpp
   work_estimate.cpp)
 target_include_directories(vdbmarch_cli PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(vdbmarch_cli PUBLIC vdbmarch_march vdbmarch_volume vdbmarch_mesh nlohmann_json::nlohmann_json OpenEXR::OpenEXR

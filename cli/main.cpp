@@ -3,13 +3,12 @@
 #include "cli/image_io.h"
 #include "cli/outputs.h"
 #include "cli/progress.h"
+#include "cli/run.h"
 #include "cli/scene.h"
 #include "cli/sweep.h"
-#include "cli/work_estimate.h"
 #include "core/isolate.h"
 #include "march/attenuation_bench.h"
 #include "march/passes.h"
-#include "march/transport_plan.h"
 
 #include <CLI/CLI.hpp>
 
@@ -33,267 +32,11 @@ namespace {
 
 using namespace vdbm;
 
-struct RenderOptions {
-    std::string input, output, png, statsJson;
-    std::string resolution, attenuation, estimator, camera, translate, lookat, up;
-    std::string transport, environment, msApprox;
-    std::optional<int> steps, shadowSteps, spp, seed, bounces, envSamples;
-    std::optional<float> fov, frame, exposure, cutoff, roulette, minDensity, stepDepth;
-    bool passes = false;     ///< --progress: the samples in passes, with the running noise
-    double timeLimit = 0.0;  ///< --time-limit: passes until this many seconds are spent
-    std::optional<float> stepVoxels, shadowStepVoxels;
-    std::string gridName;
-    std::string backend = "auto", shadowStrategy = "auto";
-    bool jitter = false, quiet = false, nanToZero = false, noSkip = false;
-    bool force = false;  ///< render what the work estimate refuses
-    int threads = 0;
-    int stepLanes = 8;
-    std::string frames;   ///< a sequence: "A", "A-B" or "A-B:STEP" (empty: one frame)
-    bool resume = false;  ///< a sequence: keep frames whose outputs are already complete
-};
-
-bool isGridFile(const std::string& path)
-{
-    auto ends = [&](const char* ext) {
-        const std::string e(ext);
-        return path.size() >= e.size() && path.compare(path.size() - e.size(), e.size(), e) == 0;
-    };
-    return ends(".vdb") || ends(".nvdb");
-}
-
-SceneOptions sceneOptions(bool nanToZero, bool noSkip)
-{
-    SceneOptions o;
-    o.grid.nan = nanToZero ? NanPolicy::ReplaceWithZero : NanPolicy::Refuse;
-    o.skipEmpty = !noSkip;
-    return o;
-}
-
 void printWarnings(const std::string& file, const std::vector<std::string>& warnings, bool quiet)
 {
     if (quiet) return;
     for (const std::string& w : warnings)
         std::fprintf(stderr, "vdbmarch: warning: %s: %s\n", file.c_str(), w.c_str());
-}
-
-Vec3 parseVec3(const std::string& text, const char* flag)
-{
-    Vec3 v;
-    char c1 = 0, c2 = 0;
-    std::istringstream in(text);
-    if (!(in >> v.x >> c1 >> v.y >> c2 >> v.z) || c1 != ',' || c2 != ',' || !in.eof())
-        throw std::invalid_argument(std::string(flag) + ": expected X,Y,Z, got '" + text + "'");
-    return v;
-}
-
-/// A radiance on the command line: one number (grey) or R,G,B, each finite and >= 0.
-Vec3 parseRadiance(const std::string& text, const char* flag)
-{
-    Vec3 v;
-    if (text.find(',') == std::string::npos) {
-        std::istringstream in(text);
-        float grey = 0.0f;
-        if (!(in >> grey) || !in.eof())
-            throw std::invalid_argument(std::string(flag) +
-                                        ": expected R,G,B or one number, got '" + text + "'");
-        v = Vec3(grey);
-    } else {
-        v = parseVec3(text, flag);
-    }
-    if (!(minComponent(v) >= 0.0f && maxComponent(v) <= 1e12f))
-        throw std::invalid_argument(std::string(flag) +
-                                    ": radiance must be >= 0 and at most 1e12, got '" + text + "'");
-    return v;
-}
-
-/// --env: a lat-long EXR map (a name ending in .exr), else a constant radiance.
-EnvironmentSpec parseEnvironment(const std::string& text)
-{
-    const std::string ext = ".exr";
-    if (text.size() < ext.size() || text.compare(text.size() - ext.size(), ext.size(), ext) != 0)
-        return constantEnvironment(parseRadiance(text, "--env"));
-    try {
-        return loadEnvironmentMap(text, 1.0f, 0.0f);
-    } catch (const ImageError& e) {
-        throw std::invalid_argument(std::string("--env: ") + e.what());
-    }
-}
-
-/// --ms-approx: "octaves=K" with optional ",a=A,b=B,c=C" (Octaves).
-Octaves parseOctaves(const std::string& text)
-{
-    Octaves o;
-    const auto bad = [&](const std::string& why) {
-        return std::invalid_argument("--ms-approx: " + why +
-                                     " (expected octaves=K[,a=A][,b=B][,c=C]"
-                                     ", got '" +
-                                     text + "')");
-    };
-    std::istringstream in(text);
-    std::string item;
-    bool counted = false;
-    while (std::getline(in, item, ',')) {
-        const auto eq = item.find('=');
-        if (eq == std::string::npos) throw bad("'" + item + "' has no value");
-        const std::string key = item.substr(0, eq), value = item.substr(eq + 1);
-        char* end = nullptr;
-        const double v = std::strtod(value.c_str(), &end);
-        if (value.empty() || *end || !std::isfinite(v))
-            throw bad("'" + value + "' is not a number");
-        if (key == "octaves") {
-            if (v != std::floor(v) || v < 2 || v > 64) throw bad("octaves must be 2 to 64");
-            o.count = int(v);
-            counted = true;
-        } else if (key == "a" || key == "b" || key == "c") {
-            if (!(v >= (key == "c" ? 0.0 : 1e-6) && v <= 1.0))
-                throw bad(key + (key == "c" ? " must be in [0, 1]" : " must be in (0, 1]"));
-            (key == "a" ? o.a : key == "b" ? o.b : o.c) = float(v);
-        } else {
-            throw bad("unknown key '" + key + "'");
-        }
-    }
-    if (!counted) throw bad("octaves=K missing");
-    return o;
-}
-
-void applyOverrides(const RenderOptions& o, Scene& scene)
-{
-    RenderJob& job = scene.job;
-    if (!o.resolution.empty()) {
-        int w = 0, h = 0;
-        char x = 0, extra = 0;
-        if (std::sscanf(o.resolution.c_str(), "%d%c%d%c", &w, &x, &h, &extra) != 3 ||
-            (x != 'x' && x != 'X') || w < 1 || h < 1 || w > 65536 || h > 65536)
-            throw std::invalid_argument("--res: expected WxH between 1x1 and 65536x65536, got '" +
-                                        o.resolution + "'");
-        job.width = w;
-        job.height = h;
-    }
-    if (o.steps) job.march.steps = *o.steps, job.march.stepSize = 0.0f, scene.stepVoxels = 0.0f;
-    if (o.shadowSteps)
-        job.march.shadowSteps = *o.shadowSteps, job.march.shadowStepSize = 0.0f,
-        scene.shadowStepVoxels = 0.0f;
-    if (o.stepVoxels || o.shadowStepVoxels) {
-        if (!scene.grid) throw std::invalid_argument("--step-voxels needs a grid density");
-        if (o.stepVoxels) scene.stepVoxels = *o.stepVoxels;
-        if (o.shadowStepVoxels) scene.shadowStepVoxels = *o.shadowStepVoxels;
-        applyVoxelSteps(scene);
-    }
-    if (o.spp) job.march.spp = *o.spp;
-    if (o.seed) job.march.seed = uint32_t(*o.seed);
-    if (o.cutoff) job.march.cutoff = *o.cutoff;
-    if (o.roulette) job.march.roulette = *o.roulette;
-    if (o.minDensity) job.march.minDensity = *o.minDensity;
-    if (o.jitter) job.march.jitter = true;
-    if (!o.attenuation.empty()) job.march.attenuation = attenuationFromName(o.attenuation);
-    if (!o.estimator.empty()) job.march.estimator = estimatorFromName(o.estimator);
-    if (o.stepDepth) job.march.stepDepth = *o.stepDepth;
-    if (o.bounces) {
-        job.march.bounces = *o.bounces;
-        if (o.transport.empty())
-            job.march.transport = transportForBounces(*o.bounces, job.march.transport);
-    }
-    if (!o.msApprox.empty()) {
-        job.march.octaves = parseOctaves(o.msApprox);
-        job.march.transport = Transport::Octaves;
-    }
-    if (!o.transport.empty()) valueIn(kTransportNames, o.transport, job.march.transport);
-    // `auto` is decided once the density is loaded (renderFrame, planTransport).
-    if (job.march.transport == Transport::Octaves && job.march.octaves.count == 1)
-        job.march.octaves.count = Octaves::kApproximation;
-    if (job.march.transport != Transport::Octaves) job.march.octaves.count = 1;
-    if (!o.environment.empty()) job.environment = parseEnvironment(o.environment);
-    if (o.envSamples) job.environment.samples = *o.envSamples;
-    if (!o.camera.empty())
-        job.camera.projection =
-            o.camera == "ortho" ? Projection::Orthographic : Projection::Perspective;
-    if (!o.translate.empty()) job.camera.position = parseVec3(o.translate, "--translate");
-    if (!o.lookat.empty()) job.camera.lookAt = parseVec3(o.lookat, "--lookat");
-    if (!o.up.empty()) job.camera.up = parseVec3(o.up, "--up");
-    if (o.fov) job.camera.fovDegrees = *o.fov;
-    if (o.frame) job.camera.frameWidth = *o.frame;
-    if (o.exposure) scene.exposure = *o.exposure;
-}
-
-/// The run's phases outside the render: wall seconds.
-struct RunTimes {
-    double load = 0;   ///< the scene and its files, up to a render-ready density
-    double write = 0;  ///< the EXR (and PNG) written
-};
-
-/// The process's peak resident memory in bytes (0 where it cannot be asked).
-uint64_t peakHostBytes()
-{
-    rusage u{};
-    return getrusage(RUSAGE_SELF, &u) == 0 ? uint64_t(u.ru_maxrss) * 1024 : 0;
-}
-
-std::string statsJson(const RenderStats& stats, const Scene& scene, const RunTimes& times)
-{
-    const RenderJob& job = scene.job;
-    nlohmann::json j;
-    j["backend"] = stats.backend;
-    j["device"] = stats.device;
-    j["resolution"] = {job.width, job.height};
-    j["steps"] = job.march.steps;
-    j["step_size"] = job.march.stepSize;
-    j["shadow_steps"] = job.march.shadowSteps;
-    j["lights"] = job.lights.size();
-    // The terms the kernels were specialized with (dispatchInscatter, dispatchEmission).
-    j["terms"] = nlohmann::json::array();
-    if (job.sources() > 0) j["terms"].push_back("in-scattering");
-    if (job.medium.emits()) {
-        j["terms"].push_back("emission");
-        j["emission"] = nameIn(kEmissionMapNames, job.emitter.map);
-    }
-    if (job.march.transport == Transport::Path && job.march.bounces > 1)
-        j["terms"].push_back("multiple-scattering");
-    if (job.environment.any()) {
-        j["terms"].push_back("environment");
-        j["environment"] = nameIn(kEnvironmentTypeNames, job.environment.type);
-        j["environment_samples"] = job.sources() - int(job.lights.size());
-    }
-    if (job.march.transport == Transport::Octaves) {
-        j["terms"].push_back("multiple-scattering-octaves");
-        const Octaves& o = job.march.octaves;
-        j["octaves"] = {{"count", o.count}, {"a", o.a}, {"b", o.b}, {"c", o.c}};
-    }
-    j["transport"] = transportName(job.march.transport);
-    if (!scene.transportWhy.empty()) j["transport_auto"] = scene.transportWhy;
-    j["bounces"] = job.march.bounces;
-    j["spp"] = job.march.spp;
-    if (scene.passNoise >= 0.0) j["relative_noise"] = scene.passNoise;
-    j["estimator"] =
-        job.march.transport == Transport::Path ? "path" : estimatorName(job.march.estimator);
-    if (job.march.estimator == Estimator::Adaptive) j["step_depth"] = job.march.stepDepth;
-    j["attenuation"] = isTracking(job.march.estimator) || job.march.transport == Transport::Path
-                           ? "none"
-                           : attenuationName(job.march.attenuation);
-    j["jitter"] = job.march.jitter;
-    j["cutoff"] = job.march.cutoff;
-    j["roulette"] = job.march.roulette;
-    j["density_samples"] = stats.densitySamples;
-    j["shadow_samples"] = stats.shadowSamples;
-    j["seconds"] = stats.seconds;
-    j["setup_seconds"] = stats.setupSeconds;
-    if (stats.backend == "cuda") {
-        j["kernel_seconds"] = stats.kernelSeconds;
-        j["copy_seconds"] = stats.copySeconds;
-    }
-    j["samples_per_second"] =
-        stats.seconds > 0 ? double(stats.densitySamples) / stats.seconds : 0.0;
-    j["load_seconds"] = times.load;
-    j["write_seconds"] = times.write;
-    if (scene.grid) {
-        const LoadPhases& p = scene.grid->phases;
-        j["load"] = {{"validate_seconds", p.validate}, {"read_seconds", p.read},
-                     {"sanitize_seconds", p.sanitize}, {"convert_seconds", p.convert},
-                     {"tables_seconds", p.tables},     {"file_bytes", p.fileBytes},
-                     {"grid_bytes", p.gridBytes},      {"majorant_bytes", p.majorantBytes},
-                     {"brick_bytes", p.brickBytes}};
-    }
-    j["peak_host_bytes"] = peakHostBytes();
-    return j.dump(2) + "\n";
 }
 
 /// Results of an earlier run (attenuation.csv, e.g. from the GPU machine) to chart with ours.
@@ -392,12 +135,6 @@ int runAttenuationBench(const std::string& outDir, bool quick,
 /// finished fraction instead of a progress bar of its own.
 void renderFrame(const RenderOptions& o, int frame = -1, const ProgressFn& progress = {})
 {
-    SceneOptions so = sceneOptions(o.nanToZero, o.noSkip);
-    so.frame = frame;
-    if (!o.gridName.empty() && !isGridFile(o.input))
-        throw std::invalid_argument(o.input +
-                                    ": --grid picks a grid of a .vdb or .nvdb input; in a scene, "
-                                    "name it in the density's \"grid\" key");
     // Every output is checked before any work, and all are published together at the end.
     OutputFiles outputs;
     outputs.add(o.output, "--output");
@@ -405,97 +142,39 @@ void renderFrame(const RenderOptions& o, int frame = -1, const ProgressFn& progr
     if (!o.statsJson.empty()) outputs.add(o.statsJson, "--stats-json");
     RunTimes times;
     auto start = std::chrono::steady_clock::now();
-    Scene scene =
-        isGridFile(o.input) ? sceneForGrid(o.input, o.gridName, so) : loadScene(o.input, so);
+    Scene scene = loadInput(o, frame);
     times.load = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     printWarnings(o.input, scene.warnings, o.quiet);
     if (scene.mesh && !o.quiet)
         std::fprintf(stderr,
                      "vdbmarch: bounded by a mesh of %zu triangles (BVH of %zu nodes, depth %d)\n",
                      scene.meshReport.triangles, scene.mesh->nodes.size(), scene.mesh->depth);
-    try {
-        applyOverrides(o, scene);
-        if (o.transport == "auto") {
-            const TransportPlan plan = planTransport(scene.density, scene.job);
-            MarchSettings& m = scene.job.march;
-            m.transport = plan.transport;
-            // A path takes the plan's bounces unless --bounces gave them.
-            m.bounces = plan.transport != Transport::Path ? 1
-                        : o.bounces                       ? *o.bounces
-                                                          : plan.bounces;
-            m.octaves = plan.octaves;
-            scene.transportWhy = plan.why;
-            if (!o.quiet) std::fprintf(stderr, "vdbmarch: transport auto: %s\n", plan.why.c_str());
-        }
-        scene.job.stepLanes = o.stepLanes;
-        validateJob(scene.job);
-        const WorkEstimate work = estimateWork(scene.density, scene.job);
-        printWarnings(o.input, checkWork(work, scene.job, o.force), o.quiet);
-    } catch (const std::invalid_argument& e) {
-        throw std::invalid_argument(o.input + ": " + e.what());
-    }
+    printWarnings(o.input, prepareScene(o, scene), o.quiet);
     Image image;
     RenderStats stats;
     {
         std::optional<ProgressBar> bar;
         if (!progress) bar.emplace("rendering", !o.quiet);
         const ProgressFn report = progress ? progress : [&](double f) { bar->update(f); };
-        bool cuda = o.backend == "cuda";
-        if (o.backend == "auto") {
-            const CudaDevice dev = probeCuda();
-            cuda = dev.available;
-            if (!o.quiet)
-                std::fprintf(
-                    stderr, "vdbmarch: backend auto: %s\n",
-                    cuda ? ("cuda (" + dev.name + ")").c_str() : ("cpu; " + dev.reason).c_str());
-        }
-        // The flag's values are the strategies' names (checked by CLI11 below).
-        ShadowStrategy strategy = ShadowStrategy::Auto;
-        valueIn(kShadowStrategyNames, o.shadowStrategy, strategy);
-        try {
-            if (o.passes || o.timeLimit > 0.0) {
-                const RenderPassFn once = [&](const RenderJob& job, Image& pass) {
-                    return cuda ? renderCuda(scene.density, job, pass, strategy)
-                                : renderCpu(scene.density, job, pass, {}, o.threads);
-                };
-                const auto begun = std::chrono::steady_clock::now();
-                auto printed = begun;
-                const bool tty = ::isatty(2);
-                const PassFn passDone = [&](int done, int total, double noise) {
-                    scene.passNoise = noise;
-                    const auto now = std::chrono::steady_clock::now();
-                    const double spent = std::chrono::duration<double>(now - begun).count();
-                    double fraction = double(done) / total;
-                    if (o.timeLimit > 0.0) fraction = std::max(fraction, spent / o.timeLimit);
-                    char note[96];
-                    std::snprintf(note, sizeof note, "%d/%d spp, noise %.2f%%", done, total,
-                                  noise * 100.0);
-                    if (bar && tty) {
-                        bar->update(std::min(1.0, fraction), note);
-                    } else if (o.passes && !o.quiet &&
-                               (done == total || now - printed >= std::chrono::seconds(1))) {
-                        std::fprintf(stderr, "vdbmarch: %s (%.1f s)\n", note, spent);
-                        printed = now;
-                    }
-                };
-                int taken = 0;
-                stats = renderInPasses(scene.job, image, o.timeLimit, once, passDone, taken);
-                scene.job.march.spp = taken;  // the stats say what was taken
-            } else {
-                stats = cuda ? renderCuda(scene.density, scene.job, image, strategy, report)
-                             : renderCpu(scene.density, scene.job, image, report, o.threads);
+        const auto begun = std::chrono::steady_clock::now();
+        auto printed = begun;
+        const bool tty = ::isatty(2);
+        const PassFn passDone = [&](int done, int total, double noise) {
+            const auto now = std::chrono::steady_clock::now();
+            const double spent = std::chrono::duration<double>(now - begun).count();
+            double fraction = double(done) / total;
+            if (o.timeLimit > 0.0) fraction = std::max(fraction, spent / o.timeLimit);
+            char note[96];
+            std::snprintf(note, sizeof note, "%d/%d spp, noise %.2f%%", done, total, noise * 100.0);
+            if (bar && tty) {
+                bar->update(std::min(1.0, fraction), note);
+            } else if (o.passes && !o.quiet &&
+                       (done == total || now - printed >= std::chrono::seconds(1))) {
+                std::fprintf(stderr, "vdbmarch: %s (%.1f s)\n", note, spent);
+                printed = now;
             }
-        } catch (const std::bad_alloc&) {
-            // A frame the host cannot hold: say how large it is rather than "std::bad_alloc".
-            const double bytes = double(4 * sizeof(float)) * scene.job.width * scene.job.height;
-            const double gib = bytes / double(1u << 30);
-            char what[160];
-            std::snprintf(what, sizeof what,
-                          ": out of host memory rendering %dx%d (its RGBA floats alone take "
-                          "%.1f GiB)",
-                          scene.job.width, scene.job.height, gib);
-            throw std::runtime_error(o.input + what);
-        }
+        };
+        stats = renderScene(o, scene, image, report, passDone);
     }
     start = std::chrono::steady_clock::now();
     outputs.write(o.output, [&](const std::string& file) { writeExr(file, image); });

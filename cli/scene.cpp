@@ -673,6 +673,20 @@ Scene parseScene(const std::string& text, const std::string& name, const SceneOp
     return scene;
 }
 
+void useGrid(Scene& scene, std::shared_ptr<LoadedGrid> grid)
+{
+    const bool had = scene.density.hasGrid;
+    const bool skipEmpty = !had || scene.density.grid.skipEmpty;
+    const float scale = had ? scene.density.grid.scale : 1.0f;
+    scene.grid = std::move(grid);
+    scene.warnings = scene.grid->warnings;
+    scene.density.leaves.clear();
+    scene.density.hasGrid = true;
+    scene.density.grid = makeGridField(*scene.grid, scale, skipEmpty);
+    scene.density.gridOwner = scene.grid;
+    applyVoxelSteps(scene);
+}
+
 void applyVoxelSteps(Scene& scene)
 {
     if (!scene.grid) return;

@@ -61,6 +61,10 @@ Scene parseScene(const std::string& text, const std::string& name,
 Scene sceneForGrid(const std::string& path, const std::string& gridName,
                    const SceneOptions& options = {});
 
+/// Makes `grid` the scene's density: a grid density with the scene's grid scale and skipping,
+/// if it had one, and its bounding mesh and steps given in voxels.
+void useGrid(Scene& scene, std::shared_ptr<LoadedGrid> grid);
+
 /// Turns steps given in voxels into world units (needs a grid density).
 void applyVoxelSteps(Scene& scene);
 

@@ -574,6 +574,20 @@ std::shared_ptr<LoadedGrid> loadNanoVdb(const std::string& path, const LoadOptio
     return loadCheckedNanoVdb(path, options);
 }
 
+/// A loaded grid's majorant cells and brick table, and what they took.
+void buildTables(LoadedGrid& loaded)
+{
+    LoadPhases& p = loaded.phases;
+    const auto start = std::chrono::steady_clock::now();
+    buildGridTables(*loaded.grid(), loaded.tables);
+    p.tables = secondsSince(start);
+    const GridTables& t = loaded.tables;
+    p.gridBytes = loaded.handle.size();
+    p.majorantBytes = t.majorantValues.size() * sizeof(float);
+    p.brickBytes = t.brickCells.size() * sizeof(int32_t) + t.brickValues.size() * sizeof(float) +
+                   t.tileValues.size() * sizeof(float);
+}
+
 }  // namespace
 
 /// A .vdb file's grids, parsed once (GridFile).
@@ -604,17 +618,9 @@ std::shared_ptr<LoadedGrid> GridFile::load(const LoadOptions& options) const
         auto loaded =
             mParsed ? loadOpenVdb(path, *mParsed->grids, mParsed->phases, options, mParsed->fixed)
                     : loadNanoVdb(path, options);
-        LoadPhases& p = loaded->phases;
         std::error_code ec;
-        p.fileBytes = std::filesystem::file_size(path, ec);
-        const auto start = std::chrono::steady_clock::now();
-        buildGridTables(*loaded->grid(), loaded->tables);
-        p.tables = secondsSince(start);
-        const GridTables& t = loaded->tables;
-        p.gridBytes = loaded->handle.size();
-        p.majorantBytes = t.majorantValues.size() * sizeof(float);
-        p.brickBytes = t.brickCells.size() * sizeof(int32_t) +
-                       t.brickValues.size() * sizeof(float) + t.tileValues.size() * sizeof(float);
+        loaded->phases.fileBytes = std::filesystem::file_size(path, ec);
+        buildTables(*loaded);
         return loaded;
     } catch (const VolumeError&) {
         throw;
@@ -626,6 +632,39 @@ std::shared_ptr<LoadedGrid> GridFile::load(const LoadOptions& options) const
 std::shared_ptr<LoadedGrid> loadGrid(const std::string& path, const LoadOptions& options)
 {
     return GridFile(path).load(options);
+}
+
+std::shared_ptr<LoadedGrid> gridFromDense(const float* values, const int n[3], double voxelSize,
+                                          const double origin[3], const std::string& name)
+{
+    const std::string what = "<array>";
+    if (!(n[0] > 0 && n[1] > 0 && n[2] > 0)) fail(what, "the array holds no voxels");
+    if (!(voxelSize > 0.0 && voxelSize < kMaxWorldExtent) || !std::isfinite(origin[0]) ||
+        !std::isfinite(origin[1]) || !std::isfinite(origin[2]))
+        fail(what, "the voxel size must be > 0 and the origin finite");
+    try {
+        initOpenVdb();
+        auto grid = openvdb::FloatGrid::create(0.0f);
+        grid->setName(name);
+        grid->setGridClass(openvdb::GRID_FOG_VOLUME);
+        grid->setTransform(openvdb::math::Transform::createLinearTransform(voxelSize));
+        grid->transform().postTranslate(openvdb::Vec3d(origin[0], origin[1], origin[2]));
+        // C order [x][y][z]: z varies fastest, as OpenVDB's LayoutZYX.
+        const openvdb::CoordBBox box(openvdb::Coord(0),
+                                     openvdb::Coord(n[0] - 1, n[1] - 1, n[2] - 1));
+        const openvdb::tools::Dense<const float, openvdb::tools::LayoutZYX> dense(box, values);
+        openvdb::tools::copyFromDense(dense, *grid, 0.0f);
+        std::map<std::string, std::vector<std::string>> fixed;
+        LoadOptions options;
+        options.gridName = name;
+        auto loaded = loadOpenVdb(what, openvdb::GridPtrVec{grid}, LoadPhases{}, options, fixed);
+        buildTables(*loaded);
+        return loaded;
+    } catch (const VolumeError&) {
+        throw;
+    } catch (const std::exception& e) {
+        fail(what, e.what());
+    }
 }
 
 std::vector<GridInfo> describeFile(const std::string& path)

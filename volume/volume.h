@@ -85,6 +85,14 @@ private:
 /// Throws VolumeError.
 std::shared_ptr<LoadedGrid> loadGrid(const std::string& path, const LoadOptions& options = {});
 
+/// A float grid named `name` from a dense array values[x][y][z] (z varying fastest; n[0] x
+/// n[1] x n[2] values), voxel (0, 0, 0) centred on `origin`, voxels `voxelSize` world units
+/// apart, its non-zero values active: sanitized, converted and tabled as a loaded grid (errors
+/// name it "<array>"). Throws VolumeError.
+std::shared_ptr<LoadedGrid> gridFromDense(const float* values, const int n[3], double voxelSize,
+                                          const double origin[3],
+                                          const std::string& name = "density");
+
 /// Every grid in a file, float or not (`vdbmarch info`).
 std::vector<GridInfo> describeFile(const std::string& path);
 
