@@ -2,10 +2,10 @@
 # What the environment costs: data/scenes/cloud_grid.json (its two lights, single scattering,
 # march estimator) rendered without an environment, with a gradient sky and with the lat-long
 # map data/maps/sky.exr at 1, 4 and 16 directions per lit sample, and the map alone
-# (data/scenes/cloud_grid_skymap.json). Each configuration renders SPP (default 4) samples per
-# pixel in passes, so that the stats give the image's relative noise; the table holds the
-# render's seconds (the fastest of ROUNDS, default 2, taken in turns), the density samples and
-# that noise.
+# (data/scenes/cloud_grid_skymap.json), by single scattering and by paths of up to 8 bounces.
+# Each configuration renders SPP (default 4) samples per pixel in passes, so that the stats
+# give the image's relative noise; the table holds the render's seconds (the fastest of
+# ROUNDS, default 2, taken in turns), the density samples and that noise.
 #
 #   bench/environment_bench.sh [WxH] [BACKEND]     (default 320x180 cpu; build/cli/vdbmarch)
 set -euo pipefail
@@ -20,10 +20,11 @@ trap 'rm -rf "$tmp"' EXIT
 grid=$root/data/scenes/cloud_grid.json
 map=$root/data/maps/sky.exr
 names=("lights only" "lights + gradient sky, 1" "lights + map, 1" "lights + map, 4"
-       "lights + map, 16" "map alone, 4")
-scenes=("$grid" "$tmp/gradient.json" "$grid" "$grid" "$grid" "$root/data/scenes/cloud_grid_skymap.json")
+       "lights + map, 16" "map alone, 4" "map alone, path, 8 bounces, 1")
+skymap=$root/data/scenes/cloud_grid_skymap.json
+scenes=("$grid" "$tmp/gradient.json" "$grid" "$grid" "$grid" "$skymap" "$skymap")
 flags=("" "--env-samples 1" "--env $map --env-samples 1" "--env $map --env-samples 4"
-       "--env $map --env-samples 16" "")
+       "--env $map --env-samples 16" "" "--transport path --bounces 8 --env-samples 1")
 python3 - "$grid" "$tmp/gradient.json" <<'PY'
 import json, os, sys
 scene = json.load(open(sys.argv[1]))

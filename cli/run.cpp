@@ -286,7 +286,7 @@ std::string statsJson(const RenderStats& stats, const Scene& scene, const RunTim
     if (job.environment.any()) {
         j["terms"].push_back("environment");
         j["environment"] = nameIn(kEnvironmentTypeNames, job.environment.type);
-        j["environment_samples"] = job.sources() - int(job.lights.size());
+        j["environment_samples"] = job.environmentSamples();
     }
     if (job.march.transport == Transport::Octaves) {
         j["terms"].push_back("multiple-scattering-octaves");

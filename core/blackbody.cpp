@@ -128,9 +128,7 @@ Vec3 blackbodyColor(double kelvin)
     if (!(xyz.y > 1e-30f)) return Vec3(0.0f);
     Vec3 rgb = linearSrgbFromXyz(xyz * (1.0f / xyz.y));
     rgb = {std::fmax(rgb.x, 0.0f), std::fmax(rgb.y, 0.0f), std::fmax(rgb.z, 0.0f)};
-    // Rec. 709 luminance weights: the second row of sRGB's RGB-to-XYZ matrix.
-    const float luminance = 0.2126729f * rgb.x + 0.7151522f * rgb.y + 0.0721750f * rgb.z;
-    return rgb * (1.0f / luminance);
+    return rgb * (1.0f / luminance(rgb));
 }
 
 std::vector<BlackbodyEntry> blackbodyTable(double topKelvin, int entries)

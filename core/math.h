@@ -72,6 +72,11 @@ VDBM_HOSTDEV VDBM_FORCEINLINE Vec3 vmax(Vec3 a, Vec3 b)
 }
 VDBM_HOSTDEV VDBM_FORCEINLINE float maxComponent(Vec3 a) { return maxf(a.x, maxf(a.y, a.z)); }
 VDBM_HOSTDEV VDBM_FORCEINLINE float minComponent(Vec3 a) { return minf(a.x, minf(a.y, a.z)); }
+/// Rec. 709 luminance of linear sRGB: the second row of sRGB's RGB-to-XYZ matrix.
+VDBM_HOSTDEV VDBM_FORCEINLINE float luminance(Vec3 c)
+{
+    return 0.2126729f * c.x + 0.7151522f * c.y + 0.0721750f * c.z;
+}
 
 /// A product rounded on its own, never fused into an fma by the compiler: compensated arithmetic
 /// needs the exact error of this very rounding. (Host code is built with -ffp-contract=off.)

@@ -18,53 +18,65 @@ inline constexpr EnumName<EnvironmentType> kEnvironmentTypeNames[] = {
     {"gradient", EnvironmentType::Gradient},
     {"map", EnvironmentType::Map}};
 
-/// Rec. 709 luminance of linear sRGB.
-VDBM_HOSTDEV inline float luminance(Vec3 c)
-{
-    return 0.2126729f * c.x + 0.7151522f * c.y + 0.0721750f * c.z;
-}
-
 /// A lat-long (equirectangular) map in OpenEXR's convention (ImfEnvmap.h): column x spans
 /// longitude +pi (left edge) to -pi (right edge), row y latitude +pi/2 (top) to -pi/2; longitude
-/// 0 at latitude 0 looks along +z, longitude pi/2 along +x, latitude pi/2 is +y. Texels are
-/// constant over their cell. Sampling draws a cell with probability proportional to its
-/// luminance times the sine of its polar angle (its solid angle), a row by `rowCdf` (height + 1
-/// values from 0 to 1), then a column by that row's `columnCdf` (width + 1 values), and a
-/// uniform point in the cell; the density over the sphere is then
-///     pdf(w) = luminance(cell) sin(theta_cell) * pdfScale / sin(theta(w)),
-/// pdfScale = width height / (2 pi^2 sum over cells of luminance sin(theta_cell)).
+/// 0 at latitude 0 looks along +z, longitude pi/2 along +x, latitude pi/2 is +y. The radiance is
+/// bilinear between texel centres (wrapping in longitude, clamped at the poles). Sampling draws
+/// a cell with probability proportional to its weight (mapEnvironment: the luminance under the
+/// [1 6 1] / 8 filter, what the bilinear radiance averages to over the cell) times the sine of
+/// its polar angle (its solid angle): a row by `rowCdf` (height + 1 values from 0 to 1), a
+/// column by that row's `columnCdf` (width + 1 values), then a uniform point in the cell. The
+/// density over the sphere is then, from the tables themselves (exactly what is sampled),
+///     pdf(w) = P(row) P(column | row) width height / (2 pi^2 sin(theta(w))).
+/// Within a cell the radiance still varies where the density does not; the phase function's
+/// half of the mixture (Environment::sample) bounds what that costs.
 struct EnvironmentMap {
     const Vec3* texels = nullptr;  ///< rows top to bottom, radiance (times the intensity)
     const float* rowCdf = nullptr;
     const float* columnCdf = nullptr;
     int width = 0, height = 0;
-    float pdfScale = 0.0f;
 
-    /// The cell a direction (in the map's frame) falls in.
-    VDBM_HOSTDEV void cell(Vec3 d, int& column, int& row, float& sinTheta) const
+    /// Where a direction (in the map's frame) falls, in texels: x in [0, width) from the left
+    /// edge, y in [0, height] from the top; and its polar angle (0 at +y).
+    VDBM_HOSTDEV void texelCoordinates(Vec3 d, float& x, float& y, float& polar) const
     {
-        const float longitude = atan2f(d.x, d.z);
-        const float polar = acosf(clampf(d.y, -1.0f, 1.0f));  // 0 at +y
-        column = clampi(int((kPi - longitude) * (float(width) / (2.0f * kPi))), 0, width - 1);
-        row = clampi(int(polar * (float(height) / kPi)), 0, height - 1);
-        sinTheta = sinf(polar);
+        polar = acosf(clampf(d.y, -1.0f, 1.0f));
+        x = (kPi - atan2f(d.x, d.z)) * (float(width) / (2.0f * kPi));
+        y = polar * (float(height) / kPi);
+    }
+    /// The cell a direction (in the map's frame) falls in, and its polar angle.
+    VDBM_HOSTDEV void cell(Vec3 d, int& column, int& row, float& polar) const
+    {
+        float x, y;
+        texelCoordinates(d, x, y, polar);
+        column = clampi(int(x), 0, width - 1);
+        row = clampi(int(y), 0, height - 1);
     }
     VDBM_HOSTDEV VDBM_NOINLINE Vec3 radiance(Vec3 d) const
     {
-        int column, row;
-        float sinTheta;
-        cell(d, column, row, sinTheta);
-        return texels[size_t(row) * size_t(width) + size_t(column)];
+        float x, y, polar;
+        texelCoordinates(d, x, y, polar);
+        x -= 0.5f, y -= 0.5f;  // from texel centres
+        const float fx = floorf(x), fy = floorf(y);
+        const float tx = x - fx, ty = y - fy;
+        int c0 = int(fx) % width;
+        if (c0 < 0) c0 += width;
+        const int c1 = c0 + 1 == width ? 0 : c0 + 1;
+        const int r0 = clampi(int(fy), 0, height - 1), r1 = clampi(int(fy) + 1, 0, height - 1);
+        const Vec3* top = texels + size_t(r0) * size_t(width);
+        const Vec3* bottom = texels + size_t(r1) * size_t(width);
+        return (top[c0] * (1.0f - tx) + top[c1] * tx) * (1.0f - ty) +
+               (bottom[c0] * (1.0f - tx) + bottom[c1] * tx) * ty;
     }
     /// pdf(w) of sample(), per steradian.
     VDBM_HOSTDEV float pdf(Vec3 d) const
     {
         int column, row;
-        float sinTheta;
-        cell(d, column, row, sinTheta);
-        const float sinCell = sinf(kPi * (float(row) + 0.5f) / float(height));
-        const float l = luminance(texels[size_t(row) * size_t(width) + size_t(column)]);
-        return l * sinCell * pdfScale / maxf(sinTheta, 1e-7f);
+        float polar;
+        cell(d, column, row, polar);
+        const float* columns = columnCdf + size_t(row) * size_t(width + 1);
+        const float p = (rowCdf[row + 1] - rowCdf[row]) * (columns[column + 1] - columns[column]);
+        return p * (float(width) * float(height) / (2.0f * kPi * kPi)) / maxf(sinf(polar), 1e-7f);
     }
     /// A direction (in the map's frame) drawn with density pdf() from u0, u1 in [0, 1).
     VDBM_HOSTDEV Vec3 sample(float u0, float u1) const
@@ -116,6 +128,9 @@ struct EnvironmentSample {
 ///   map        a lat-long map (EnvironmentMap), turned by `rotation` radians about +y
 /// `samples` directions per lit sample estimate the in-scattered environment light (0: it
 /// lights nothing directly; the path transport reaches it by escaping paths).
+/// `withEscapes`: the path transport's map, which is reached both ways: by `samples` map
+/// directions at each scattering event and by the path's own phase-sampled direction where it
+/// escapes. Each strategy is weighted by the balance heuristic (sample(), escapeWeight()).
 struct Environment {
     EnvironmentType type = EnvironmentType::None;
     Vec3 color{0.0f};
@@ -123,6 +138,7 @@ struct Environment {
     float cosRotation = 1.0f, sinRotation = 0.0f;
     EnvironmentMap map;
     int samples = 0;
+    bool withEscapes = false;
 
     VDBM_HOSTDEV bool any() const { return type != EnvironmentType::None; }
 
@@ -146,7 +162,10 @@ struct Environment {
     /// (for a constant sky value * phase is exactly L). A map draws from the map or from the
     /// phase function with probability 1/2 each, and divides by the mixture's density
     /// (0.5 pdf_map + 0.5 phase: the balance heuristic of one sample), so that neither a small
-    /// bright source nor a sharp phase lobe is missed.
+    /// bright source nor a sharp phase lobe is missed. With escapes (withEscapes) the phase
+    /// function's share is the path's own next direction: the map is always drawn, and its
+    /// N = `samples` directions weighted against that one, each value is L N / (N pdf_map +
+    /// phase).
     VDBM_HOSTDEV EnvironmentSample sample(Vec3 rayDir, float g, float u0, float u1, float u2) const
     {
         EnvironmentSample out;
@@ -155,11 +174,23 @@ struct Environment {
             out.value = radiance(out.toLight) * (1.0f / phaseHG(dot(out.toLight, rayDir), g));
             return out;
         }
-        out.toLight = u2 < 0.5f ? fromMap(map.sample(u0, u1)) : sampleHG(rayDir, g, u0, u1);
+        const bool fromMapAlone = withEscapes || u2 < 0.5f;
+        out.toLight = fromMapAlone ? fromMap(map.sample(u0, u1)) : sampleHG(rayDir, g, u0, u1);
         const Vec3 inMap = toMap(out.toLight);
-        const float pdf = 0.5f * map.pdf(inMap) + 0.5f * phaseHG(dot(out.toLight, rayDir), g);
-        out.value = map.radiance(inMap) * (1.0f / pdf);
+        const float phase = phaseHG(dot(out.toLight, rayDir), g);
+        const float n = float(samples);
+        const float scale = withEscapes ? n / (n * map.pdf(inMap) + phase)
+                                        : 1.0f / (0.5f * map.pdf(inMap) + 0.5f * phase);
+        out.value = map.radiance(inMap) * scale;
         return out;
+    }
+
+    /// The balance heuristic's weight of an escaping path's radiance along w, drawn at its last
+    /// scattering event with density `phase` (1 unless withEscapes).
+    VDBM_HOSTDEV float escapeWeight(Vec3 w, float phase) const
+    {
+        if (!withEscapes) return 1.0f;
+        return phase / (float(samples) * map.pdf(toMap(w)) + phase);
     }
 
     /// A world direction in the map's frame (turned back by the rotation), and the reverse.

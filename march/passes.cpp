@@ -6,15 +6,6 @@
 
 namespace vdbm {
 
-namespace {
-
-double luminance(const float* rgba)
-{
-    return 0.2126 * rgba[0] + 0.7152 * rgba[1] + 0.0722 * rgba[2];
-}
-
-}  // namespace
-
 PassAccumulator::PassAccumulator(int width, int height)
     : mWidth(width),
       mHeight(height),
@@ -30,7 +21,7 @@ void PassAccumulator::add(const Image& pass)
     for (size_t p = 0; p < pixels; ++p) {
         const float* v = &pass.rgba[p * 4];
         for (int c = 0; c < 4; ++c) mSum[p * 4 + c] += v[c];
-        const double y = luminance(v);
+        const double y = luminance(Vec3(v[0], v[1], v[2]));
         mLuminance[p] += y;
         mLuminance2[p] += y * y;
     }

@@ -14,8 +14,9 @@
 //     phase function exactly, so it leaves the weight unchanged; Russian roulette plays on
 //     the weight once its largest channel falls below 1;
 //   - a flight that leaves the field sees the environment's radiance in its direction times
-//     the weight (the environment is reached only so: its sampled directions light
-//     single-scattering samples, not paths' scattering events).
+//     the weight. A map is also sampled at each scattering event, as a light is; the two
+//     strategies are weighted by the balance heuristic (Environment::withEscapes), so that a
+//     small bright sun is found by its sampled directions and a sharp phase lobe by the path.
 // A path takes at most `bounces` scattering events; the flight after the last one still
 // counts the environment it reaches, so that lights and the environment are both lit through
 // `bounces` events. Alpha is 1 - the camera flight's escape weight (an unbiased estimate of
@@ -111,12 +112,17 @@ VDBM_HOSTDEV inline RaySample tracePath(const Density& density, const SceneView&
     const bool lit = Inscatter::kAny && s.sources() > 0;
     const bool sky = s.environment.any();
     HashStream rng{hashCombine(key, 0x706174u)};
+    float phase = 1.0f;  // the density the flight's direction was drawn with (not the camera's)
     for (int events = 0;; ++events) {
         float t = 0.0f;
         const Flight f = flyFree(density, s, p, events == 0, rng, t, out.primarySamples, emission);
         if (f == Flight::Escaped) {
             if (events == 0) out.transmittance = p.weight;
-            if (sky) p.radiance += p.weight * s.environment.radiance(p.ray.dir);
+            if (sky) {
+                const float w =
+                    events > 0 && lit ? s.environment.escapeWeight(p.ray.dir, phase) : 1.0f;
+                p.radiance += p.weight * s.environment.radiance(p.ray.dir) * w;
+            }
             break;
         }
         // A scattering past the last one allowed ends the path, as does absorption.
@@ -134,7 +140,9 @@ VDBM_HOSTDEV inline RaySample tracePath(const Density& density, const SceneView&
             p.weight = p.weight * (1.0f / q);
         }
         const float u0 = rng.next(), u1 = rng.next();
-        p.ray = Ray{x, sampleHG(p.ray.dir, s.medium.g, u0, u1)};
+        const Vec3 next = sampleHG(p.ray.dir, s.medium.g, u0, u1);
+        phase = phaseHG(dot(next, p.ray.dir), s.medium.g);
+        p.ray = Ray{x, next};
     }
     out.radiance = p.radiance;
     return out;

@@ -87,13 +87,12 @@ EnvironmentSpec mapEnvironment(std::vector<Vec3> texels, int width, int height, 
     e.width = width;
     e.height = height;
     e.rotationDegrees = rotationDegrees;
-    e.rowCdf.assign(size_t(height) + 1, 0.0f);
-    e.columnCdf.assign(size_t(height) * size_t(width + 1), 0.0f);
-    double total = 0.0;
-    std::vector<double> row(size_t(width) + 1);
-    for (int y = 0; y < height; ++y) {
-        const double sinTheta = std::sin(double(kPi) * (y + 0.5) / height);
-        row[0] = 0.0;
+    // The cells' weights: their luminance, times the intensity, under the [1 6 1] / 8 filter
+    // in each direction (what the bilinear radiance averages to over a cell; wrapping in
+    // longitude, clamped at the poles), so that a bright texel's light spread into its
+    // neighbours is sampled there too.
+    std::vector<double> lum(texels.size());
+    for (int y = 0; y < height; ++y)
         for (int x = 0; x < width; ++x) {
             Vec3& t = texels[size_t(y) * size_t(width) + size_t(x)];
             if (!(minComponent(t) >= 0.0f && maxComponent(t) < 1e30f)) {
@@ -102,8 +101,29 @@ EnvironmentSpec mapEnvironment(std::vector<Vec3> texels, int width, int height, 
                 throw std::invalid_argument(why);
             }
             t = t * intensity;
-            row[size_t(x) + 1] = row[size_t(x)] + double(luminance(t)) * sinTheta;
+            lum[size_t(y) * size_t(width) + size_t(x)] = double(luminance(t));
         }
+    const double tap[3] = {1.0 / 8.0, 6.0 / 8.0, 1.0 / 8.0};
+    const auto weight = [&](int x, int y) {
+        double sum = 0.0;
+        for (int dy = -1; dy <= 1; ++dy) {
+            const int yy = std::min(std::max(y + dy, 0), height - 1);
+            for (int dx = -1; dx <= 1; ++dx) {
+                const int xx = (x + dx + width) % width;
+                sum += tap[dy + 1] * tap[dx + 1] * lum[size_t(yy) * size_t(width) + size_t(xx)];
+            }
+        }
+        return sum;
+    };
+    e.rowCdf.assign(size_t(height) + 1, 0.0f);
+    e.columnCdf.assign(size_t(height) * size_t(width + 1), 0.0f);
+    double total = 0.0;
+    std::vector<double> row(size_t(width) + 1);
+    for (int y = 0; y < height; ++y) {
+        const double sinTheta = std::sin(double(kPi) * (y + 0.5) / height);
+        row[0] = 0.0;
+        for (int x = 0; x < width; ++x)
+            row[size_t(x) + 1] = row[size_t(x)] + weight(x, y) * sinTheta;
         float* cdf = e.columnCdf.data() + size_t(y) * size_t(width + 1);
         for (int x = 0; x <= width; ++x)
             cdf[x] = row[width] > 0.0 ? float(row[size_t(x)] / row[size_t(width)])
@@ -115,7 +135,6 @@ EnvironmentSpec mapEnvironment(std::vector<Vec3> texels, int width, int height, 
     if (!(total > 0.0)) return EnvironmentSpec{};  // black: no environment
     for (int y = 1; y <= height; ++y) e.rowCdf[size_t(y)] = float(e.rowCdf[size_t(y)] / total);
     e.rowCdf[size_t(height)] = 1.0f;
-    e.pdfScale = float(double(width) * height / (2.0 * double(kPi) * double(kPi) * total));
     e.texels = std::move(texels);
     return e;
 }
@@ -281,9 +300,10 @@ SceneView makeSceneView(const RenderJob& job, const Light* lights)
     const float rotation = env.rotationDegrees * kPi / 180.0f;
     sky.cosRotation = std::cos(rotation);
     sky.sinRotation = std::sin(rotation);
-    sky.map = EnvironmentMap{env.texels.data(), env.rowCdf.data(), env.columnCdf.data(),
-                             env.width,         env.height,        env.pdfScale};
-    sky.samples = job.sources() - int(job.lights.size());
+    sky.map = EnvironmentMap{env.texels.data(), env.rowCdf.data(), env.columnCdf.data(), env.width,
+                             env.height};
+    sky.samples = job.environmentSamples();
+    sky.withEscapes = job.march.transport == Transport::Path && sky.samples > 0;
     s.width = job.width;
     s.height = job.height;
     return s;

@@ -60,7 +60,6 @@ struct EnvironmentSpec {
     int width = 0, height = 0;     ///< map
     std::vector<Vec3> texels;      ///< map: rows top to bottom, times the intensity
     std::vector<float> rowCdf, columnCdf;
-    float pdfScale = 0.0f;
     int samples = 1;  ///< directions per lit sample (single scattering and octaves)
 
     bool any() const { return type != EnvironmentType::None; }
@@ -94,10 +93,15 @@ struct RenderJob {
 
     /// What a lit sample gathers light from (SceneView::sources): the lights, and the
     /// environment's directions where single scattering or the octaves see it.
-    int sources() const
+    int sources() const { return int(lights.size()) + environmentSamples(); }
+    /// The environment's directions per lit sample. The path transport reaches constant and
+    /// gradient skies by escaping paths alone (sampling the phase function is what it would
+    /// do), a map both ways (Environment::withEscapes).
+    int environmentSamples() const
     {
-        const bool direct = environment.any() && march.transport != Transport::Path;
-        return int(lights.size()) + (direct ? environment.samples : 0);
+        if (!environment.any()) return 0;
+        if (march.transport != Transport::Path) return environment.samples;
+        return environment.type == EnvironmentType::Map ? environment.samples : 0;
     }
 };
 

@@ -66,13 +66,13 @@ TEST(Environment, MapDensityIntegratesToOneInOpenExrsConvention)
     const Environment env = viewOf(spec);
     EXPECT_NEAR(sphereQuadrature(256, [&](Vec3 w) { return env.map.pdf(w); }), 1.0, 1e-5);
     int column = 0, row = 0;
-    float sinTheta = 0.0f;
-    env.map.cell(Vec3(0, 0, 1), column, row, sinTheta);
+    float polar = 0.0f;
+    env.map.cell(Vec3(0, 0, 1), column, row, polar);
     EXPECT_EQ(column, 16);
-    env.map.cell(normalize(Vec3(1, 0.01f, 1e-3f)), column, row, sinTheta);
+    env.map.cell(normalize(Vec3(1, 0.01f, 1e-3f)), column, row, polar);
     EXPECT_EQ(column, 8);
     EXPECT_EQ(row, 7);
-    env.map.cell(normalize(Vec3(0.01f, 1, 0.01f)), column, row, sinTheta);
+    env.map.cell(normalize(Vec3(0.01f, 1, 0.01f)), column, row, polar);
     EXPECT_EQ(row, 0);
     // A sampled direction lies in a texel of non-zero weight and is a unit vector.
     for (uint32_t k = 0; k < 1000; ++k) {
@@ -81,6 +81,41 @@ TEST(Environment, MapDensityIntegratesToOneInOpenExrsConvention)
         EXPECT_NEAR(length(w), 1.0f, 1e-5f);
         EXPECT_GT(env.map.pdf(w), 0.0f);
     }
+}
+
+/// The direction at texel coordinates (x from the left edge, y from the top) of a w x h map.
+Vec3 atTexel(float x, float y, int w, int h)
+{
+    const float polar = float(M_PI) * y / float(h);
+    const float longitude = float(M_PI) - 2.0f * float(M_PI) * x / float(w);
+    return {std::sin(polar) * std::sin(longitude), std::cos(polar),
+            std::sin(polar) * std::cos(longitude)};
+}
+
+/// The map's radiance is its texel at a texel's centre and bilinear between centres: across the
+/// longitude seam (column w - 1 beside column 0) and between rows; above the top row's centres
+/// it is the top row's.
+TEST(Environment, MapRadianceIsBilinearBetweenTexelCentres)
+{
+    const int w = 4, h = 2;
+    std::vector<Vec3> texels(w * h);
+    for (int k = 0; k < w * h; ++k) texels[k] = Vec3(float(k + 1), float(10 * (k + 1)), 0.5f);
+    const EnvironmentSpec spec = mapEnvironment(texels, w, h, 1.0f, 0.0f);
+    const Environment env = viewOf(spec);
+    const auto at = [&](float x, float y) { return env.map.radiance(atTexel(x, y, w, h)); };
+    const auto texel = [&](int column, int row) { return texels[row * w + column]; };
+    const auto near = [](Vec3 a, Vec3 b) { return length(a - b) <= 1e-4f * length(b); };
+    for (int row = 0; row < h; ++row)
+        for (int column = 0; column < w; ++column)
+            EXPECT_TRUE(near(at(column + 0.5f, row + 0.5f), texel(column, row)))
+                << column << ", " << row;
+    EXPECT_TRUE(near(at(2.0f, 0.5f), (texel(1, 0) + texel(2, 0)) * 0.5f));
+    EXPECT_TRUE(near(at(2.25f, 0.5f), texel(1, 0) * 0.25f + texel(2, 0) * 0.75f));
+    EXPECT_TRUE(near(at(0.0f + 1e-4f, 1.5f), (texel(3, 1) + texel(0, 1)) * 0.5f));
+    EXPECT_TRUE(near(at(float(w) - 1e-4f, 1.5f), (texel(3, 1) + texel(0, 1)) * 0.5f));
+    EXPECT_TRUE(near(at(1.5f, 1.0f), (texel(1, 0) + texel(1, 1)) * 0.5f));
+    EXPECT_TRUE(near(at(1.5f, 0.2f), texel(1, 0)));
+    EXPECT_TRUE(near(at(1.5f, 1.9f), texel(1, 1)));
 }
 
 struct Estimate {
@@ -281,6 +316,72 @@ TEST(Environment, SphereUnderAConstantSkyMatchesQuadrature)
             << estimatorName(c.estimator) << ": " << m.mean << " vs " << reference << " (stderr "
             << m.stderr_ << ")";
         EXPECT_LT(m.stderr_, 0.01) << estimatorName(c.estimator);
+    }
+}
+
+/// The path transport reaches a map two ways, by its sampled directions at each scattering
+/// event and by escaping paths, weighted by the balance heuristic: with one bounce it renders
+/// the single scattering that the march estimator does (whose directions mix the map and the
+/// phase function, ImportanceSamplingAgreesWithUniformSampling), under a sun that holds most of
+/// the light, at 1 and 4 directions per event; and the weights sum to 1.
+TEST(Environment, PathsWeighMapDirectionsAgainstEscapes)
+{
+    DensitySpec density;
+    FieldLeaf sphere;
+    sphere.kind = FieldKind::ConstantSphere;
+    sphere.sphere.radius = 1.0f;
+    density.leaves.push_back(sphere);
+    RenderJob job;
+    job.camera.projection = Projection::Orthographic;
+    job.camera.position = Vec3(0, 0, 5);
+    job.camera.lookAt = Vec3(0, 0, 0);
+    job.camera.frameWidth = 1.2f;
+    job.medium.sigmaA = Vec3(0.2f);
+    job.medium.sigmaS = Vec3(1.5f);
+    job.medium.g = 0.5f;
+    job.environment = oneBrightTexel(16, 0.05f, 300.0f, 9, 5);
+    job.march.jitter = true;
+    job.width = job.height = 24;
+
+    job.march.estimator = Estimator::March;
+    job.march.steps = 256;
+    job.march.shadowSteps = 64;
+    job.march.spp = 16;
+    job.environment.samples = 4;
+    Image reference;
+    renderCpu(density, job, reference);
+    const test::ChannelMean expected = test::channelMean(reference, 0);
+
+    job.march.transport = Transport::Path;
+    job.march.bounces = 1;
+    job.march.spp = 64;
+    for (const int samples : {1, 4}) {
+        job.environment.samples = samples;
+        const SceneView view = makeSceneView(job, nullptr);
+        ASSERT_TRUE(view.environment.withEscapes);
+        ASSERT_EQ(view.sources(), samples);
+        Image image;
+        renderCpu(density, job, image);
+        const test::ChannelMean m = test::channelMean(image, 0);
+        const double z = (m.mean - expected.mean) / std::hypot(m.stderr_, expected.stderr_);
+        EXPECT_LT(std::fabs(z), 4.0)
+            << samples << " directions: " << m.mean << " vs " << expected.mean << " (stderr "
+            << m.stderr_ << ", " << expected.stderr_ << ")";
+    }
+
+    // The weights of the two strategies for one direction sum to 1: the map's N directions at
+    // N pdf_map / (N pdf_map + phase), the escape at phase / (N pdf_map + phase).
+    Environment env = viewOf(job.environment);
+    env.samples = 3;
+    env.withEscapes = true;
+    const Vec3 d = normalize(Vec3(0.3f, -0.5f, 0.8f));
+    for (uint32_t k = 0; k < 64; ++k) {
+        const EnvironmentSample e = env.sample(d, 0.5f, hashToUnit(hashCombine(k, 1u)),
+                                               hashToUnit(hashCombine(k, 2u)), 0.9f);
+        const float phase = phaseHG(dot(e.toLight, d), 0.5f);
+        const float pdfMap = env.map.pdf(env.toMap(e.toLight));
+        const float lightWeight = luminance(e.value) * pdfMap / luminance(env.radiance(e.toLight));
+        EXPECT_NEAR(lightWeight + env.escapeWeight(e.toLight, phase), 1.0f, 1e-5f);
     }
 }
 

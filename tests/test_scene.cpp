@@ -3,12 +3,15 @@
 #include "cli/scene.h"
 #include "core/blackbody.h"
 
+#include <ImfRgbaFile.h>
+#include <ImfStandardAttributes.h>
 #include <gtest/gtest.h>
 
 #include <filesystem>
 #include <fstream>
 
 #include <string>
+#include <vector>
 
 namespace vdbm {
 namespace {
@@ -310,6 +313,19 @@ TEST(Scene, EnvironmentForms)
               dir + "/scene.json: environment.map: " + dir +
                   "/square.exr: a lat-long environment map is twice as wide as it is high "
                   "(this one is 4x4)");
+    {
+        // A cube map of the right shape for a lat-long one: its header says which it is.
+        Imf::Header header(8, 4);
+        Imf::addEnvmap(header, Imf::ENVMAP_CUBE);
+        std::vector<Imf::Rgba> pixels(8 * 4, Imf::Rgba(1.0f, 1.0f, 1.0f, 1.0f));
+        Imf::RgbaOutputFile file((dir + "/cube.exr").c_str(), header, Imf::WRITE_RGB);
+        file.setFrameBuffer(pixels.data(), 1, 8);
+        file.writePixels(4);
+    }
+    EXPECT_EQ(errorOf(scene(R"({"map": "cube.exr"})"), dir + "/scene.json"),
+              dir + "/scene.json: environment.map: " + dir +
+                  "/cube.exr: cannot read the environment map: a cube map; the environment "
+                  "takes a lat-long map");
     writeTextFile(dir + "/broken.exr", "not an EXR at all");
     const std::string broken = errorOf(scene(R"({"map": "broken.exr"})"), dir + "/scene.json");
     EXPECT_EQ(broken.rfind(dir + "/scene.json: environment.map: " + dir +
