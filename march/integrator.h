@@ -62,7 +62,10 @@ struct SceneView {
     const Light* lights = nullptr;
     int lightCount = 0;
     Environment environment;
-    int width = 0, height = 0;
+    int width = 0, height = 0;  ///< the frame's, which the camera's rays span
+    /// The pixels rendered, [windowX, windowX + windowWidth) x [windowY, windowY +
+    /// windowHeight) of the frame; the image holds them alone, rows top to bottom.
+    int windowX = 0, windowY = 0, windowWidth = 0, windowHeight = 0;
 
     /// What lit samples gather light from: the lights, then the environment's directions.
     VDBM_HOSTDEV int sources() const { return lightCount + environment.samples; }

@@ -57,7 +57,7 @@ RenderStats renderInPasses(const RenderJob& job, Image& image, double timeLimit,
 {
     const auto start = std::chrono::steady_clock::now();
     const int total = std::max(1, job.march.spp);
-    PassAccumulator sums(job.width, job.height);
+    PassAccumulator sums(job.region().width, job.region().height);
     RenderStats stats;
     RenderJob pass = job;
     pass.march.spp = 1;

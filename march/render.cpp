@@ -144,6 +144,10 @@ void validateJob(const RenderJob& job)
     auto fail = [](const std::string& what) { throw std::invalid_argument(what); };
     if (job.width <= 0 || job.height <= 0 || job.width > 65536 || job.height > 65536)
         fail("resolution must be between 1x1 and 65536x65536");
+    const PixelWindow& w = job.window;
+    if (w.width != 0 && !(w.x >= 0 && w.y >= 0 && w.width > 0 && w.height > 0 &&
+                          w.width <= job.width - w.x && w.height <= job.height - w.y))
+        fail("the window must lie inside the frame");
     const MarchSettings& m = job.march;
     if (m.stepSize <= 0.0f && (m.steps < 1 || m.steps > 100000000))
         fail("steps must be between 1 and 1e8");
@@ -248,7 +252,8 @@ ShadowPlan planShadows(const DensitySpec& density, const RenderJob& job, ShadowS
     const bool march =
         m.estimator == Estimator::March && m.transport == Transport::Single && !job.medium.emits();
     // Auto's arms, measured on an H100 (docs/design.md, "Decisions"): only where the pixels
-    // leave the device idle.
+    // leave the device idle. The frame's, not a window's: every window of a frame takes the
+    // plan (and so the pixels) the whole frame would.
     const bool small = size_t(job.width) * size_t(job.height) <=
                        size_t(2048) * size_t(std::max(1, multiprocessors));
     const bool autoPerStep = asked == ShadowStrategy::Auto && small && march && lights > 0 &&
@@ -306,6 +311,11 @@ SceneView makeSceneView(const RenderJob& job, const Light* lights)
     sky.withEscapes = job.march.transport == Transport::Path && sky.samples > 0;
     s.width = job.width;
     s.height = job.height;
+    const PixelWindow w = job.region();
+    s.windowX = w.x;
+    s.windowY = w.y;
+    s.windowWidth = w.width;
+    s.windowHeight = w.height;
     return s;
 }
 

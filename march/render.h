@@ -79,6 +79,11 @@ EnvironmentSpec gradientEnvironment(Vec3 zenith, Vec3 horizon);
 EnvironmentSpec mapEnvironment(std::vector<Vec3> texels, int width, int height, float intensity,
                                float rotationDegrees);
 
+/// A rectangle of a frame's pixels: its top-left pixel and its size.
+struct PixelWindow {
+    int x = 0, y = 0, width = 0, height = 0;
+};
+
 /// A render request, on the host.
 struct RenderJob {
     Camera camera;
@@ -88,6 +93,13 @@ struct RenderJob {
     EnvironmentSpec environment;
     MarchSettings march;
     int width = 640, height = 360;
+    /// The pixels to render (a tile of the frame, as MPI ranks render them; width 0: all of
+    /// it). Each pixel is the one a render of the whole frame gives, bit for bit.
+    PixelWindow window;
+    PixelWindow region() const
+    {
+        return window.width > 0 ? window : PixelWindow{0, 0, width, height};
+    }
     /// CUDA, `per-step` shadow strategy: lanes per pixel, 4 or 8.
     int stepLanes = 8;
 
@@ -196,6 +208,11 @@ struct CudaDevice {
     int multiprocessors = 0;
 };
 CudaDevice probeCuda();
+
+/// Makes the CUDA backend render on device `ordinal` modulo the devices there are (MPI ranks
+/// pick theirs by their rank on the node); probeCuda then reports that device. Returns the
+/// device chosen, -1 where there is none. Without a call, device 0.
+int selectCudaDevice(int ordinal);
 
 /// Device-to-device copy bandwidth of the first CUDA device in GB/s (bytes read + written over
 /// time), measured with a 1 GiB buffer; 0 when no device is available.

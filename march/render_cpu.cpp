@@ -21,9 +21,10 @@ RenderStats renderCpu(const DensitySpec& density, const RenderJob& job, Image& i
     if (threads > 0)
         limit = std::make_unique<tbb::global_control>(tbb::global_control::max_allowed_parallelism,
                                                       size_t(threads));
-    image.width = job.width;
-    image.height = job.height;
-    image.rgba.assign(size_t(job.width) * job.height * 4, 0.0f);
+    const PixelWindow window = job.region();
+    image.width = window.width;
+    image.height = window.height;
+    image.rgba.assign(size_t(window.width) * window.height * 4, 0.0f);
 
     const auto start = std::chrono::steady_clock::now();
     RenderStats stats;

@@ -35,7 +35,8 @@ SampleCounts renderTiles(const Field& field, const SceneView& view, const Inscat
                          const Emission& emission, Image& image, const ProgressFn& progress)
 {
     tbb::enumerable_thread_specific<SampleCounts> samples;
-    const int tilesX = (view.width + kTile - 1) / kTile, tilesY = (view.height + kTile - 1) / kTile;
+    const int width = view.windowWidth, height = view.windowHeight;
+    const int tilesX = (width + kTile - 1) / kTile, tilesY = (height + kTile - 1) / kTile;
     const int totalTiles = tilesX * tilesY;
     std::atomic<int> done{0};
     std::mutex progressMutex;
@@ -46,13 +47,14 @@ SampleCounts renderTiles(const Field& field, const SceneView& view, const Inscat
             SampleCounts& local = samples.local();
             for (int ty = r.rows().begin(); ty < r.rows().end(); ++ty) {
                 for (int tx = r.cols().begin(); tx < r.cols().end(); ++tx) {
-                    const int y1 = std::min(view.height, (ty + 1) * kTile),
-                              x1 = std::min(view.width, (tx + 1) * kTile);
+                    const int y1 = std::min(height, (ty + 1) * kTile),
+                              x1 = std::min(width, (tx + 1) * kTile);
                     for (int y = ty * kTile; y < y1; ++y)
                         for (int x = tx * kTile; x < x1; ++x) {
                             const PixelSample p =
-                                shadePixel<A, E>(density, view, x, y, inscatter, emission);
-                            float* out = &image.rgba[(size_t(y) * view.width + x) * 4];
+                                shadePixel<A, E>(density, view, view.windowX + x, view.windowY + y,
+                                                 inscatter, emission);
+                            float* out = &image.rgba[(size_t(y) * width + x) * 4];
                             for (int c = 0; c < 4; ++c) out[c] = p.rgba[c];
                             local.primary += p.primarySamples;
                             local.shadow += p.shadowSamples;

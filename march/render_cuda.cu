@@ -57,9 +57,14 @@ struct KernelTimer {
 
 }  // namespace
 
+namespace {
+int gDevice = 0;  // selectCudaDevice's choice
+}  // namespace
+
 double measureCudaBandwidth()
 {
     if (!probeCuda().available) return 0.0;
+    VDBM_CUDA_CHECK(cudaSetDevice(gDevice));
     const size_t bytes = size_t(1) << 30;
     DeviceArray<char> a(bytes, "the bandwidth test"), b(bytes, "the bandwidth test");
     VDBM_CUDA_CHECK(cudaMemset(a.get(), 1, bytes));
@@ -80,6 +85,17 @@ double measureCudaBandwidth()
     return 2.0 * double(bytes) * reps / (double(ms) * 1e-3) / 1e9;
 }
 
+int selectCudaDevice(int ordinal)
+{
+    int count = 0;
+    if (cudaGetDeviceCount(&count) != cudaSuccess || count == 0) {
+        cudaGetLastError();
+        return -1;
+    }
+    gDevice = ((ordinal % count) + count) % count;
+    return gDevice;
+}
+
 CudaDevice probeCuda()
 {
     CudaDevice d;
@@ -97,9 +113,9 @@ CudaDevice probeCuda()
         return d;
     }
     cudaDeviceProp prop{};
-    if (cudaGetDeviceProperties(&prop, 0) != cudaSuccess) {
+    if (gDevice >= count || cudaGetDeviceProperties(&prop, gDevice) != cudaSuccess) {
         cudaGetLastError();
-        d.reason = "cannot query CUDA device 0";
+        d.reason = "cannot query CUDA device " + std::to_string(gDevice);
         return d;
     }
     d.available = true;
@@ -118,11 +134,12 @@ RenderStats renderCuda(const DensitySpec& density, const RenderJob& job, Image& 
         throw std::invalid_argument(kCudaEmissionAttenuation);
     const CudaDevice dev = probeCuda();
     if (!dev.available) throw std::runtime_error("CUDA backend: " + dev.reason);
-    VDBM_CUDA_CHECK(cudaSetDevice(0));
+    VDBM_CUDA_CHECK(cudaSetDevice(gDevice));
     const auto setupStart = std::chrono::steady_clock::now();
 
     const DeviceScene scene(density, job);
-    const size_t pixels = size_t(job.width) * job.height;
+    const PixelWindow window = job.region();
+    const size_t pixels = size_t(window.width) * window.height;
     DeviceArray<float4> frame(pixels, "the framebuffer");
     DeviceArray<unsigned long long> counters(2, "the sample counters");
     VDBM_CUDA_CHECK(cudaMemset(counters.get(), 0, 2 * sizeof(unsigned long long)));
@@ -145,8 +162,8 @@ RenderStats renderCuda(const DensitySpec& density, const RenderJob& job, Image& 
     const auto launched = std::chrono::steady_clock::now();
     VDBM_CUDA_CHECK(cudaEventRecord(timer.stop));
     // While the kernels run: a new Image's memory is zeroed here, not after them.
-    image.width = job.width;
-    image.height = job.height;
+    image.width = window.width;
+    image.height = window.height;
     image.rgba.resize(pixels * 4);
     VDBM_CUDA_CHECK(cudaEventSynchronize(timer.stop));
     const auto finished = std::chrono::steady_clock::now();

@@ -13,6 +13,8 @@ CudaDevice probeCuda()
     return d;
 }
 
+int selectCudaDevice(int) { return -1; }
+
 double measureCudaBandwidth() { return 0.0; }
 
 std::vector<AttenuationResult> benchAttenuationCuda(const std::vector<int>&,

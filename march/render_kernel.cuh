@@ -62,12 +62,13 @@ __global__ void __launch_bounds__(kBlock, minBlocks(G))
     const int lane = tid % G;
     uint64_t primary = 0, shadow = 0;
     int x = 0, y = 0;
-    if (tid / G < count && tiledPixel(first + tid / G, view.width, view.height, x, y)) {
+    if (tid / G < count && tiledPixel(first + tid / G, view.windowWidth, view.windowHeight, x, y)) {
         const auto& density = makeSampler(field);
         LanePolicy<G, W, Scene> inscatter = lanePolicy<G, W, Scene>(lane);
-        const PixelSample p = shadePixel<A, E>(density, view, x, y, inscatter, Emission{});
+        const PixelSample p = shadePixel<A, E>(density, view, view.windowX + x, view.windowY + y,
+                                               inscatter, Emission{});
         if (lane == 0)
-            out[size_t(y) * view.width + x] =
+            out[size_t(y) * view.windowWidth + x] =
                 make_float4(p.rgba[0], p.rgba[1], p.rgba[2], p.rgba[3]);
         // Lanes that walk the same primary ray count it once (lane 0).
         if (lane == 0) primary = p.primarySamples;
@@ -97,7 +98,7 @@ template <Attenuation A, Estimator E, class Field, class Scene, int G, LaneWork 
 KernelInfo launchBands(const Field& field, const RenderLaunch& r)
 {
     const auto kernel = renderKernel<A, E, Field, Scene, G, W, Emission>;
-    const size_t tiled = tiledPixelCount(r.view.width, r.view.height);
+    const size_t tiled = tiledPixelCount(r.view.windowWidth, r.view.windowHeight);
     const size_t band = bandPixels(G);
     for (size_t first = 0; first < tiled; first += band) {
         const int count = int(std::min(band, tiled - first));

@@ -449,6 +449,33 @@ TEST(Gpu, ImageSidesOffTheTileMatchCpu)
         }
 }
 
+/// A window of the frame renders on the device what the CPU renders there, and what the
+/// device renders there as part of the whole frame.
+TEST(Gpu, WindowsMatchCpuAndTheWholeFrame)
+{
+    REQUIRE_CUDA();
+    const DensitySpec spec = cloudGridSpec();
+    RenderJob job = parityJob();
+    job.width = 96, job.height = 54;
+    Image whole;
+    renderCuda(spec, job, whole);
+    for (const PixelWindow w : {PixelWindow{13, 7, 40, 21}, PixelWindow{95, 0, 1, 54}}) {
+        job.window = w;
+        Image cpu, gpu;
+        renderCpu(spec, job, cpu);
+        renderCuda(spec, job, gpu);  // auto: the whole frame's plan (planShadows)
+        ASSERT_EQ(gpu.width, w.width);
+        ASSERT_EQ(gpu.height, w.height);
+        expectParity(cpu, gpu, 1e-4, "window");
+        for (int y = 0; y < w.height; ++y)
+            for (int x = 0; x < w.width; ++x)
+                for (int c = 0; c < 4; ++c)
+                    ASSERT_EQ(gpu.rgba[(size_t(y) * w.width + x) * 4 + c],
+                              whole.rgba[(size_t(y + w.y) * job.width + x + w.x) * 4 + c])
+                        << "pixel " << x << "," << y;
+    }
+}
+
 /// Frames of more pixels than one launch takes (bands of 2^20 threads: 1500x800 is two bands
 /// inline, five with per-step's 4 lanes) render what the CPU does, every band in its place.
 TEST(Gpu, FramesOverSeveralBandsMatchCpu)

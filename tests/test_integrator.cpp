@@ -227,6 +227,54 @@ TEST(Render, RejectsAbsurdJobs)
         job.stepLanes = lanes;
         EXPECT_THROW(renderCpu(spec, job, image), std::invalid_argument) << lanes << " lanes";
     }
+    for (const PixelWindow w : {PixelWindow{-1, 0, 4, 4}, PixelWindow{0, 0, 641, 1},
+                                PixelWindow{630, 350, 11, 10}, PixelWindow{0, 0, 4, 0}}) {
+        job = RenderJob{};
+        job.window = w;
+        EXPECT_THROW(renderCpu(spec, job, image), std::invalid_argument)
+            << w.x << "," << w.y << " " << w.width << "x" << w.height;
+    }
+}
+
+/// A window of the frame (what an MPI rank renders) holds the pixels a render of the whole
+/// frame gives there, bit for bit: single scattering with jittered samples, and paths.
+TEST(Render, WindowsAreTheFramesPixels)
+{
+    DensitySpec spec;
+    FieldLeaf sphere;
+    sphere.kind = FieldKind::ConstantSphere;
+    sphere.sphere.radius = 1.0f;
+    spec.leaves.push_back(sphere);
+    RenderJob job;
+    job.width = 37;
+    job.height = 23;
+    job.camera.position = Vec3(0, 0, 4);
+    job.medium.sigmaS = Vec3(2.0f);
+    job.lights.push_back(Light{});
+    job.march.spp = 3;
+    job.march.jitter = true;
+    for (const Transport transport : {Transport::Single, Transport::Path}) {
+        job.march.transport = transport;
+        job.march.bounces = transport == Transport::Path ? 4 : 1;
+        job.window = PixelWindow{};
+        Image whole;
+        renderCpu(spec, job, whole);
+        for (const PixelWindow w : {PixelWindow{0, 0, 37, 23}, PixelWindow{5, 3, 17, 11},
+                                    PixelWindow{36, 22, 1, 1}, PixelWindow{0, 20, 37, 3}}) {
+            job.window = w;
+            Image part;
+            renderCpu(spec, job, part);
+            ASSERT_EQ(part.width, w.width);
+            ASSERT_EQ(part.height, w.height);
+            for (int y = 0; y < w.height; ++y)
+                for (int x = 0; x < w.width; ++x)
+                    for (int c = 0; c < 4; ++c)
+                        ASSERT_EQ(part.rgba[(size_t(y) * w.width + x) * 4 + c],
+                                  whole.rgba[(size_t(y + w.y) * job.width + x + w.x) * 4 + c])
+                            << transportName(transport) << " window at " << w.x << "," << w.y
+                            << ", pixel " << x << "," << y;
+        }
+    }
 }
 
 /// What the CUDA backend runs for each strategy asked for (planShadows, the one place that
