@@ -58,6 +58,10 @@ if(VDBMARCH_PYTHON)
   set(CMAKE_POSITION_INDEPENDENT_CODE ON)
 endif()
 
+# Rendering over MPI ranks (cli/distributed.cpp): on where Open MPI (or another MPI) is found.
+find_package(MPI COMPONENTS CXX QUIET)
+option(VDBMARCH_MPI "Build the render command over MPI ranks" ${MPI_CXX_FOUND})
+
 # Floors, lowest first: core < mesh < density < march, volume < cli, bench, tests, python.
 add_subdirectory(core)
 add_subdirectory(mesh)

@@ -6,6 +6,13 @@ add_library(vdbmarch_cli STATIC scene.cpp run.cpp image_io.cpp outputs.cpp progr
 target_include_directories(vdbmarch_cli PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(vdbmarch_cli PUBLIC vdbmarch_march vdbmarch_volume vdbmarch_mesh nlohmann_json::nlohmann_json OpenEXR::OpenEXR
   ZLIB::ZLIB)
-add_executable(vdbmarch main.cpp)
-target_link_libraries(vdbmarch PRIVATE vdbmarch_cli CLI11::CLI11)
+# Over MPI ranks (cli/distributed.cpp) where the build has MPI, else refused where a launcher
+# started several ranks (cli/distributed_none.cpp).
+if(VDBMARCH_MPI)
+  add_executable(vdbmarch main.cpp frame.cpp distributed.cpp)
+  target_link_libraries(vdbmarch PRIVATE vdbmarch_cli CLI11::CLI11 MPI::MPI_CXX)
+else()
+  add_executable(vdbmarch main.cpp frame.cpp distributed_none.cpp)
+  target_link_libraries(vdbmarch PRIVATE vdbmarch_cli CLI11::CLI11)
+endif()
 target_compile_definitions(vdbmarch PRIVATE VDBMARCH_VERSION="${PROJECT_VERSION}")

@@ -1,5 +1,7 @@
 // vdbmarch: the command line. The only place that knows about files, terminals and exit codes.
 #include "cli/chart.h"
+#include "cli/distributed.h"
+#include "cli/frame.h"
 #include "cli/image_io.h"
 #include "cli/outputs.h"
 #include "cli/progress.h"
@@ -31,13 +33,6 @@
 namespace {
 
 using namespace vdbm;
-
-void printWarnings(const std::string& file, const std::vector<std::string>& warnings, bool quiet)
-{
-    if (quiet) return;
-    for (const std::string& w : warnings)
-        std::fprintf(stderr, "vdbmarch: warning: %s: %s\n", file.c_str(), w.c_str());
-}
 
 /// Results of an earlier run (attenuation.csv, e.g. from the GPU machine) to chart with ours.
 std::vector<AttenuationResult> readAttenuationCsv(const std::string& path)
@@ -130,146 +125,17 @@ int runAttenuationBench(const std::string& outDir, bool quick,
     return 0;
 }
 
-/// Renders one frame: the scene or grid o.input into o.output (and o.png, o.statsJson), grid
-/// files' frame patterns filled with `frame` (>= 0). `progress`, where given, takes the frame's
-/// finished fraction instead of a progress bar of its own.
-void renderFrame(const RenderOptions& o, int frame = -1, const ProgressFn& progress = {})
-{
-    // Every output is checked before any work, and all are published together at the end.
-    OutputFiles outputs;
-    outputs.add(o.output, "--output");
-    if (!o.png.empty()) outputs.add(o.png, "--png");
-    if (!o.statsJson.empty()) outputs.add(o.statsJson, "--stats-json");
-    RunTimes times;
-    auto start = std::chrono::steady_clock::now();
-    Scene scene = loadInput(o, frame);
-    times.load = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-    printWarnings(o.input, scene.warnings, o.quiet);
-    if (scene.mesh && !o.quiet)
-        std::fprintf(stderr,
-                     "vdbmarch: bounded by a mesh of %zu triangles (BVH of %zu nodes, depth %d)\n",
-                     scene.meshReport.triangles, scene.mesh->nodes.size(), scene.mesh->depth);
-    printWarnings(o.input, prepareScene(o, scene), o.quiet);
-    Image image;
-    RenderStats stats;
-    {
-        std::optional<ProgressBar> bar;
-        if (!progress) bar.emplace("rendering", !o.quiet);
-        const ProgressFn report = progress ? progress : [&](double f) { bar->update(f); };
-        const auto begun = std::chrono::steady_clock::now();
-        auto printed = begun;
-        const bool tty = ::isatty(2);
-        const PassFn passDone = [&](int done, int total, double noise) {
-            const auto now = std::chrono::steady_clock::now();
-            const double spent = std::chrono::duration<double>(now - begun).count();
-            double fraction = double(done) / total;
-            if (o.timeLimit > 0.0) fraction = std::max(fraction, spent / o.timeLimit);
-            char note[96];
-            std::snprintf(note, sizeof note, "%d/%d spp, noise %.2f%%", done, total, noise * 100.0);
-            if (bar && tty) {
-                bar->update(std::min(1.0, fraction), note);
-            } else if (o.passes && !o.quiet &&
-                       (done == total || now - printed >= std::chrono::seconds(1))) {
-                std::fprintf(stderr, "vdbmarch: %s (%.1f s)\n", note, spent);
-                printed = now;
-            }
-        };
-        stats = renderScene(o, scene, image, report, passDone);
-    }
-    start = std::chrono::steady_clock::now();
-    outputs.write(o.output, [&](const std::string& file) { writeExr(file, image); });
-    if (!o.png.empty())
-        outputs.write(o.png,
-                      [&](const std::string& file) { writePng(file, image, scene.exposure); });
-    times.write = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-    if (!o.statsJson.empty())
-        outputs.write(o.statsJson, [&](const std::string& file) {
-            writeTextFile(file, statsJson(stats, scene, times));
-        });
-    outputs.publish();
-    if (!o.quiet) {
-        if (scene.grid) {
-            const LoadPhases& p = scene.grid->phases;
-            std::fprintf(stderr,
-                         "vdbmarch: loaded in %.3f s (validate %.3f, read %.3f, sanitize %.3f, "
-                         "convert %.3f, tables %.3f); grid %.1f MiB, tables %.1f MiB\n",
-                         times.load, p.validate, p.read, p.sanitize, p.convert, p.tables,
-                         double(p.gridBytes) / (1 << 20),
-                         double(p.majorantBytes + p.brickBytes) / (1 << 20));
-        }
-        std::fprintf(stderr, "vdbmarch: %s (%dx%d, %s, %s) in %.3f s, %.1f M samples/s\n",
-                     o.output.c_str(), image.width, image.height, stats.backend.c_str(),
-                     stats.device.c_str(), stats.seconds,
-                     stats.seconds > 0 ? 1e-6 * double(stats.densitySamples) / stats.seconds : 0.0);
-        if (!o.png.empty()) std::fprintf(stderr, "vdbmarch: preview %s\n", o.png.c_str());
-    }
-}
-
-/// A sequence's frames: first to last (inclusive) every step.
-struct FrameRange {
-    int first = 0, last = 0, step = 1;
-    int count() const { return (last - first) / step + 1; }
-};
-
-/// "A", "A-B" or "A-B:STEP" (frames >= 0, A <= B, STEP >= 1); throws std::invalid_argument.
-FrameRange parseFrames(const std::string& text)
-{
-    FrameRange r;
-    char tail = 0;
-    const auto bad = [&] {
-        return std::invalid_argument("--frames: '" + text +
-                                     "' is not a frame range (A, A-B or A-B:STEP, frames >= 0)");
-    };
-    if (std::sscanf(text.c_str(), "%d-%d:%d%c", &r.first, &r.last, &r.step, &tail) == 3) {
-    } else if (std::sscanf(text.c_str(), "%d-%d%c", &r.first, &r.last, &tail) == 2) {
-        r.step = 1;
-    } else if (std::sscanf(text.c_str(), "%d%c", &r.first, &tail) == 1) {
-        r.last = r.first, r.step = 1;
-    } else {
-        throw bad();
-    }
-    if (r.first < 0 || r.last < r.first || r.step < 1 || r.count() > 1000000) throw bad();
-    return r;
-}
-
-/// Whether a frame's outputs are all there and whole (EXRs are written whole or not at all;
-/// one that cannot be read is rendered again).
-bool frameComplete(const RenderOptions& o)
-{
-    namespace fs = std::filesystem;
-    try {
-        readExr(o.output);
-    } catch (const std::exception&) {
-        return false;
-    }
-    return (o.png.empty() || fs::exists(o.png)) && (o.statsJson.empty() || fs::exists(o.statsJson));
-}
-
 /// Renders the frames of o.frames: every frame pattern in the input, its grid files and the
 /// outputs filled with the frame's number. A frame that fails says why and the rest go on;
 /// exits 1 where any failed, naming them.
 int runSequence(const RenderOptions& o)
 {
-    const FrameRange range = parseFrames(o.frames);
-    for (const std::string* out : {&o.output, &o.png, &o.statsJson})
-        if (!out->empty() && !hasFramePattern(*out))
-            throw std::invalid_argument(*out +
-                                        ": a sequence's outputs need a frame number "
-                                        "pattern (e.g. %04d)");
-    if (isGridFile(o.input) && !hasFramePattern(o.input))
-        throw std::invalid_argument(o.input +
-                                    ": a sequence of grid files needs a frame number "
-                                    "pattern (e.g. smoke.%04d.vdb)");
+    const FrameRange range = sequenceFrames(o);
     ProgressBar bar("frames", !o.quiet);
     int rendered = 0, kept = 0, done = 0;
     std::vector<int> failed;
     for (int frame = range.first; frame <= range.last; frame += range.step, ++done) {
-        RenderOptions f = o;
-        f.input = withFrame(o.input, frame);
-        f.output = withFrame(o.output, frame);
-        f.png = withFrame(o.png, frame);
-        f.statsJson = withFrame(o.statsJson, frame);
-        f.quiet = true;
+        const RenderOptions f = frameOptions(o, frame);
         if (o.resume && frameComplete(f)) {
             ++kept;
             continue;
@@ -379,11 +245,14 @@ int main(int argc, char** argv)
 {
     restartOnHugePages(argv);
     startIsolatedReaders();  // before TBB or CUDA start threads
+    const MpiSession mpi(argc, argv);
+    const MpiRanks& ranks = mpi.ranks();
     CLI::App app{"vdbmarch: volumetric ray marching of VDB grids and procedural media"};
     app.require_subcommand(0, 1);
     // Bad flags get one line, as every other error does.
-    app.failure_message([](const CLI::App*, const CLI::Error& e) {
-        return "vdbmarch: " + std::string(e.what()) + " (see --help)\n";
+    app.failure_message([&](const CLI::App*, const CLI::Error& e) {
+        return ranks.rank == 0 ? "vdbmarch: " + std::string(e.what()) + " (see --help)\n"
+                               : std::string();
     });
     bool version = false;
     app.add_flag("--version", version, "print the version and exit");
@@ -618,6 +487,12 @@ int main(int argc, char** argv)
         return 0;
     }
     try {
+        if (ranks.size > 1 && !*render) {
+            if (ranks.rank == 0)
+                std::fprintf(stderr, "vdbmarch: only render runs over MPI ranks\n");
+            return 2;
+        }
+        if (ranks.size > 1) return renderOverRanks(ranks, ro);
         if (*render) return runRender(ro);
         if (*benchAtt) return runAttenuationBench(benchOut, benchQuick, benchCsv);
         if (*compare) {

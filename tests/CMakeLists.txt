@@ -34,3 +34,16 @@ if(VDBMARCH_CUDA)
   target_compile_definitions(vdbmarch_gpu_tests PRIVATE VDBMARCH_DATA="${PROJECT_SOURCE_DIR}/data")
   gtest_discover_tests(vdbmarch_gpu_tests DISCOVERY_TIMEOUT 60)
 endif()
+
+# The render command over MPI ranks (tests/mpi.sh), or one test that skips saying why.
+if(VDBMARCH_MPI)
+  foreach(case frame sequence bad killed)
+    add_test(NAME mpi.${case}
+      COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/mpi.sh ${case} $<TARGET_FILE:vdbmarch> ${PROJECT_SOURCE_DIR}/data)
+    set_tests_properties(mpi.${case} PROPERTIES TIMEOUT 300 RUN_SERIAL TRUE)
+  endforeach()
+else()
+  add_test(NAME mpi.skipped COMMAND ${CMAKE_COMMAND} -E echo
+    "MPI tests skipped: this build has no MPI (install libopenmpi-dev openmpi-bin)")
+  set_tests_properties(mpi.skipped PROPERTIES SKIP_REGULAR_EXPRESSION "MPI tests skipped")
+endif()
