@@ -208,6 +208,14 @@ int64_t bandsWanted(const RenderOptions& o, int width)
     return std::max<int64_t>(1, threads / (int64_t(width) * kBandRows));
 }
 
+/// Passes (--progress, --time-limit) estimate their noise on one process; refused over ranks.
+void refusePasses(const RenderOptions& o)
+{
+    if (o.passes || o.timeLimit > 0.0)
+        throw std::invalid_argument(
+            "--progress and --time-limit render in passes on one process, not over MPI ranks");
+}
+
 int renderFrameOverRanks(const MpiRanks& ranks, const RenderOptions& options)
 {
     RenderOptions o = options;
@@ -215,10 +223,7 @@ int renderFrameOverRanks(const MpiRanks& ranks, const RenderOptions& options)
     if (!speaks) o.quiet = true;
     OutputFiles outputs;
     std::string error = attempt([&] {
-        if (o.passes || o.timeLimit > 0.0)
-            throw std::invalid_argument(
-                "--progress and --time-limit render in passes on one process, not over MPI "
-                "ranks");
+        refusePasses(o);
         if (speaks) addFrameOutputs(outputs, o);
     });
     if (!agree(ranks, error)) return 1;
@@ -337,10 +342,7 @@ int renderSequenceOverRanks(const MpiRanks& ranks, const RenderOptions& options)
     const bool speaks = ranks.rank == 0;
     FrameRange range;
     std::string error = attempt([&] {
-        if (o.passes || o.timeLimit > 0.0)
-            throw std::invalid_argument(
-                "--progress and --time-limit render in passes on one process, not over MPI "
-                "ranks");
+        refusePasses(o);
         range = sequenceFrames(o);
         chooseBackend(ranks, o);
     });

@@ -207,11 +207,7 @@ TEST(Environment, SkiesRadianceAndPhaseSampling)
 /// Rays that miss the medium see the environment in their direction, with alpha 0.
 TEST(Environment, RaysThatMissTheMediumSeeIt)
 {
-    DensitySpec density;
-    FieldLeaf sphere;
-    sphere.kind = FieldKind::ConstantSphere;
-    sphere.sphere.center = Vec3(0, 0, -100);  // behind the camera
-    density.leaves.push_back(sphere);
+    const DensitySpec density = test::constantSphere(Vec3(0, 0, -100), 1.0f);  // behind the camera
     RenderJob job;
     job.width = 8;
     job.height = 4;
@@ -280,11 +276,7 @@ TEST(Environment, SphereUnderAConstantSkyMatchesQuadrature)
     const double R = 1.0, sigma = 1.0, g = 0.3;
     const double reference = sphereUnderSky(R, sigma, g, 128);
     ASSERT_NEAR(sphereUnderSky(R, sigma, g, 64), reference, 1e-7);
-    DensitySpec density;
-    FieldLeaf sphere;
-    sphere.kind = FieldKind::ConstantSphere;
-    sphere.sphere.radius = float(R);
-    density.leaves.push_back(sphere);
+    const DensitySpec density = test::constantSphere(Vec3(0.0f), float(R));
     RenderJob job;
     job.camera.projection = Projection::Orthographic;
     job.camera.position = Vec3(0, 0, 5);
@@ -326,11 +318,7 @@ TEST(Environment, SphereUnderAConstantSkyMatchesQuadrature)
 /// the light, at 1 and 4 directions per event; and the weights sum to 1.
 TEST(Environment, PathsWeighMapDirectionsAgainstEscapes)
 {
-    DensitySpec density;
-    FieldLeaf sphere;
-    sphere.kind = FieldKind::ConstantSphere;
-    sphere.sphere.radius = 1.0f;
-    density.leaves.push_back(sphere);
+    const DensitySpec density = test::constantSphere(Vec3(0.0f), 1.0f);
     RenderJob job;
     job.camera.projection = Projection::Orthographic;
     job.camera.position = Vec3(0, 0, 5);

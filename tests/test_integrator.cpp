@@ -240,11 +240,7 @@ TEST(Render, RejectsAbsurdJobs)
 /// frame gives there, bit for bit: single scattering with jittered samples, and paths.
 TEST(Render, WindowsAreTheFramesPixels)
 {
-    DensitySpec spec;
-    FieldLeaf sphere;
-    sphere.kind = FieldKind::ConstantSphere;
-    sphere.sphere.radius = 1.0f;
-    spec.leaves.push_back(sphere);
+    const DensitySpec spec = test::constantSphere(Vec3(0.0f), 1.0f);
     RenderJob job;
     job.width = 37;
     job.height = 23;

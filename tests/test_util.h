@@ -25,6 +25,17 @@ inline SceneView transmittanceView(int steps, Vec3 sigmaT = Vec3(1.0f))
     return s;
 }
 
+/// A density of one constant sphere (density 1 unless given).
+inline DensitySpec constantSphere(Vec3 center, float radius, float density = 1.0f)
+{
+    DensitySpec spec;
+    FieldLeaf leaf;
+    leaf.kind = FieldKind::ConstantSphere;
+    leaf.sphere = ConstantSphere{center, radius, density};
+    spec.leaves.push_back(leaf);
+    return spec;
+}
+
 template <class Field>
 Vec3 transmittance(const Field& field, const SceneView& s, const Ray& ray, Attenuation a)
 {
