@@ -14,11 +14,8 @@
 
 #include <CLI/CLI.hpp>
 
-#include <sys/resource.h>
 #include <unistd.h>
-#include <nlohmann/json.hpp>
 
-#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -26,7 +23,6 @@
 #include <fstream>
 #include <iostream>
 #include <new>
-#include <optional>
 #include <sstream>
 #include <stdexcept>
 
