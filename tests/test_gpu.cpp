@@ -626,7 +626,11 @@ TEST(Gpu, EmissionMatchesCpu)
                     if (lit) {
                         EXPECT_NE(gs.device.find("inline"), std::string::npos) << gs.device;
                     }
-                    expectParity(cpu, gpu, 1e-4, what);
+                    // A ratio-tracked shadow ray plays roulette, which a logf ulp can flip.
+                    if (lit && e == Estimator::Ratio)
+                        expectMostlyParity(cpu, gpu, what);
+                    else
+                        expectParity(cpu, gpu, 1e-4, what);
                 }
             }
         }
