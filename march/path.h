@@ -18,9 +18,10 @@
 //     strategies are weighted by the balance heuristic (Environment::withEscapes), so that a
 //     small bright sun is found by its sampled directions and a sharp phase lobe by the path.
 // A path takes at most `bounces` scattering events; the flight after the last one still
-// counts the environment it reaches, so that lights and the environment are both lit through
-// `bounces` events. Alpha is 1 - the camera flight's escape weight (an unbiased estimate of
-// the primary ray's transmittance).
+// counts the environment it reaches (not the emission along it), so that lights and the
+// environment are both lit through `bounces` events, emission through `bounces` - 1, whether
+// or not there is an environment. Alpha is 1 - the camera flight's escape weight (an unbiased
+// estimate of the primary ray's transmittance).
 #pragma once
 
 #include "march/integrator.h"
@@ -39,11 +40,11 @@ struct PathState {
 
 /// One free flight along p.ray from its origin (`fromCamera`: the camera, clipped in double
 /// precision; else a point inside the field). Returns how it ended; at a scattering event `t`
-/// is where along the ray. Emission is added to p.radiance on the way.
+/// is where along the ray. Emission is added to p.radiance on the way where `emits`.
 template <class Density, class Emission>
 VDBM_HOSTDEV inline Flight flyFree(const Density& density, const SceneView& s, PathState& p,
-                                   bool fromCamera, HashStream& rng, float& t, uint64_t& samples,
-                                   const Emission& emission)
+                                   bool fromCamera, bool emits, HashStream& rng, float& t,
+                                   uint64_t& samples, const Emission& emission)
 {
     const Medium& m = s.medium;
     const Vec3 sigmaT = m.sigmaT();
@@ -56,7 +57,7 @@ VDBM_HOSTDEV inline Flight flyFree(const Density& density, const SceneView& s, P
         if (!(rho > 0.0f)) return true;  // a null collision of weight 1
         const Vec3 sa = m.sigmaA * rho, ss = m.sigmaS * rho;
         if constexpr (Emission::kAny)
-            p.radiance += p.weight * sa * (1.0f / sigmaBar) * emission(s, p.ray.at(tc));
+            if (emits) p.radiance += p.weight * sa * (1.0f / sigmaBar) * emission(s, p.ray.at(tc));
         const float u = rng.next();
         if (grey) {
             if (u * sigmaBar < sa.x) {
@@ -115,7 +116,10 @@ VDBM_HOSTDEV inline RaySample tracePath(const Density& density, const SceneView&
     float phase = 1.0f;  // the density the flight's direction was drawn with (not the camera's)
     for (int events = 0;; ++events) {
         float t = 0.0f;
-        const Flight f = flyFree(density, s, p, events == 0, rng, t, out.primarySamples, emission);
+        // The flight after the last event allowed only reaches the sky: emission seen along it
+        // would have scattered `bounces` times before, past what lights are seen through.
+        const Flight f = flyFree(density, s, p, events == 0, events < s.march.bounces, rng, t,
+                                 out.primarySamples, emission);
         if (f == Flight::Escaped) {
             if (events == 0) out.transmittance = p.weight;
             if (sky) {
@@ -141,7 +145,7 @@ VDBM_HOSTDEV inline RaySample tracePath(const Density& density, const SceneView&
         }
         const float u0 = rng.next(), u1 = rng.next();
         const Vec3 next = sampleHG(p.ray.dir, s.medium.g, u0, u1);
-        phase = phaseHG(dot(next, p.ray.dir), s.medium.g);
+        if (s.environment.withEscapes) phase = phaseHG(dot(next, p.ray.dir), s.medium.g);
         p.ray = Ray{x, next};
     }
     out.radiance = p.radiance;

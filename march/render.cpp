@@ -214,8 +214,9 @@ void validateJob(const RenderJob& job)
     const Vec3 envLow = vmin(env.color, env.horizon), envHigh = vmax(env.color, env.horizon);
     if (!(minComponent(envLow) >= 0.0f && maxComponent(envHigh) < 1e30f))
         fail("the environment's radiance must be >= 0 and finite");
-    if (env.any() && (env.samples < 1 || env.samples > 1024))
-        fail("environment samples must be between 1 and 1024");
+    // 0: the environment is seen behind the medium and by escaping paths, sampled nowhere.
+    if (env.any() && (env.samples < 0 || env.samples > 1024))
+        fail("environment samples must be between 0 and 1024");
     if (env.type == EnvironmentType::Map &&
         (env.texels.size() != size_t(env.width) * size_t(env.height) ||
          env.rowCdf.size() != size_t(env.height) + 1 ||

@@ -10,6 +10,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <vector>
 
@@ -118,6 +119,39 @@ TEST(Path, WhiteFurnaceIsOneEverywhere)
             EXPECT_NEAR(m.mean, 1.0, 4.0 * m.stderr_ + 1e-6) << c.name << " channel " << ch;
         }
     }
+}
+
+/// What a path carries never grows past what Russian roulette allows. Spectral tracking keeps
+/// the sum of the weight's channels (3 at the camera) through null and real collisions, and
+/// roulette, playing where the largest channel is below 1, divides by that channel: so no
+/// path's weight sums to more than 3. In a furnace of radiance 1 without absorption, one path a
+/// pixel, each pixel is the weight its path escaped with: R + G + B <= 3, for chromatic media
+/// whose channels' weights part far, and for a majorant that bounds the density loosely.
+TEST(Path, WeightsStayWithinWhatRouletteAllows)
+{
+    DensitySpec box;
+    box.leaves.push_back(FieldLeaf{});
+    box.leaves[0].kind = FieldKind::ConstantBox;
+    box.leaves[0].box = ConstantBox{Bounds{Vec3(-1.0f), Vec3(1.0f)}, 1.0f};
+    for (const DensitySpec& spec : {noiseCloud(), box, cloudGrid()})
+        for (const Vec3 sigmaS : {Vec3(1.0f, 4.0f, 16.0f), Vec3(30.0f, 2.0f, 0.5f)}) {
+            RenderJob job = cloudJob(40, 24);
+            job.medium.sigmaS = sigmaS;
+            job.medium.g = 0.6f;
+            job.environment = constantEnvironment(Vec3(1.0f));
+            Image image;
+            renderCpu(spec, job, image);
+            double most = 0.0, parted = 0.0;
+            for (size_t p = 0; p < image.rgba.size(); p += 4) {
+                const float* v = &image.rgba[p];
+                ASSERT_TRUE(v[0] >= 0.0f && v[1] >= 0.0f && v[2] >= 0.0f) << p;
+                most = std::max(most, double(v[0]) + v[1] + v[2]);
+                parted = std::max(
+                    parted, double(std::max({v[0], v[1], v[2]}) - std::min({v[0], v[1], v[2]})));
+            }
+            EXPECT_LE(most, 3.0 + 1e-4);
+            EXPECT_GT(parted, 0.5) << "the channels' weights part";
+        }
 }
 
 /// The furnace with emission: a medium emitting L_e inside an environment of radiance L_e
@@ -426,6 +460,8 @@ TEST(Path, SettingsAreChecked)
     job.environment = constantEnvironment(Vec3(1.0f));
     EXPECT_NO_THROW(validateJob(job));  // single scattering gathers the environment too
     job.environment.samples = 0;
+    EXPECT_NO_THROW(validateJob(job));  // seen behind the medium only
+    job.environment.samples = -1;
     EXPECT_THROW(validateJob(job), std::invalid_argument);  // directions per lit sample
     job.environment = constantEnvironment(Vec3(1.0f, -1.0f, 1.0f));
     EXPECT_THROW(validateJob(job), std::invalid_argument);
