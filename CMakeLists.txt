@@ -15,7 +15,7 @@ option(VDBMARCH_FUZZ "Build the libFuzzer harnesses (clang, with -fsanitize=fuzz
 
 find_package(TBB REQUIRED)
 find_package(OpenEXR CONFIG REQUIRED)
-find_package(ZLIB REQUIRED)
+find_package(PNG REQUIRED)
 find_package(nlohmann_json REQUIRED)
 find_package(CLI11 REQUIRED)
 

@@ -1,7 +1,6 @@
-# Benchmark drivers. None links the command line's libraries, so each runs wherever the built
-# libraries do.
+# Benchmark drivers. vdbmarch_bench takes its charts from the command line's library.
 add_executable(vdbmarch_bench render_bench.cpp)
-target_link_libraries(vdbmarch_bench PRIVATE vdbmarch_march vdbmarch_volume)
+target_link_libraries(vdbmarch_bench PRIVATE vdbmarch_cli vdbmarch_march vdbmarch_volume)
 
 if(VDBMARCH_CUDA)
   add_executable(vdbmarch_bvh_bench bvh_bench.cpp bvh_gpu.cu)

@@ -20,6 +20,7 @@
 // and the path tracer's paths per second at 1920x1080, 16 bounces, on both backends.
 
 #include "bench/bench_scene.h"
+#include "cli/charts.h"
 #include "core/isolate.h"
 #include "march/render.h"
 #include "volume/volume.h"
@@ -124,6 +125,15 @@ int writeTable(const std::string& outDir, const std::string& name, const std::st
     }
     std::printf("%s", md.c_str());
     return 0;
+}
+
+bool writeText(const std::string& path, const std::string& text)
+{
+    std::ofstream out(path);
+    out << text;
+    out.close();
+    if (!out) std::fprintf(stderr, "vdbmarch_bench: cannot write %s\n", path.c_str());
+    return bool(out);
 }
 
 /// Largest difference between two images' values (sizes equal).
@@ -307,6 +317,7 @@ int transportTable(const std::string& outDir, const DensitySpec& grid, const Den
     const double rowSeconds = quick ? 1.0 : (dev.available ? 10.0 : 40.0);
     std::ostringstream md, csv, rows;
     csv << "field,transport,setting,ms,density_samples,rmse,relative_rmse\n";
+    std::vector<TransportPoint> points;
     std::string refNotes;
     for (int f = 0; f < 2; ++f) {
         const std::string field = f == 0 ? "grid" : "procedural";
@@ -378,6 +389,7 @@ int transportTable(const std::string& outDir, const DensitySpec& grid, const Den
             csv << field << ',' << transportName(c.transport) << ',' << setting << ','
                 << st.seconds * 1e3 << ',' << st.densitySamples << ',' << err << ',' << err / mean
                 << '\n';
+            points.push_back({field, transportName(c.transport), setting, st.seconds * 1e3, err});
             std::fprintf(stderr, "%-10s %-8s %-28s %10.1f ms RMSE %.3g\n", field.c_str(),
                          transportName(c.transport), setting.c_str(), st.seconds * 1e3, err);
         }
@@ -425,6 +437,8 @@ int transportTable(const std::string& outDir, const DensitySpec& grid, const Den
        << speed.str();
     if (gpuRate > 0.0 && cpuRate > 0.0)
         md << "\nGPU/CPU, paths per second: " << fmt("%.0fx", gpuRate / cpuRate) << "\n";
+    const std::string where = backendName(dev) + ", " + std::to_string(w) + "x" + std::to_string(h);
+    if (!writeText(outDir + "/transport.svg", chartSvg(transportChart(points, where)))) return 1;
     return writeTable(outDir, "transport", md.str(), csv.str());
 }
 
@@ -461,6 +475,7 @@ int main(int argc, char** argv)
             transports = true;
         else if (!std::strcmp(argv[i], "--no-cpu"))
             cpu = false;
+
         else if (!std::strcmp(argv[i], "--grid") && i + 1 < argc)
             gridPath = argv[++i];
         else if ((!std::strcmp(argv[i], "--max-seconds") ||

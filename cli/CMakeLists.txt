@@ -1,11 +1,11 @@
 # The scene reader and image writers are a library so the tests can use them; `vdbmarch` is the
-# executable. PNGs are written with zlib alone: an image library's start-up cost (OpenImageIO
-# loads ~150 shared libraries, 0.4 s per run) would be paid by every render.
-add_library(vdbmarch_cli STATIC scene.cpp run.cpp image_io.cpp outputs.cpp progress.cpp chart.cpp sweep.cpp
+# executable. PNG previews go through libpng (one small library; OpenImageIO would load ~150
+# shared libraries, 0.4 s a run, for every render).
+add_library(vdbmarch_cli STATIC scene.cpp run.cpp layers.cpp image_io.cpp outputs.cpp progress.cpp chart.cpp charts.cpp sweep.cpp
   work_estimate.cpp)
 target_include_directories(vdbmarch_cli PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(vdbmarch_cli PUBLIC vdbmarch_march vdbmarch_volume vdbmarch_mesh nlohmann_json::nlohmann_json OpenEXR::OpenEXR
-  ZLIB::ZLIB)
+  PNG::PNG)
 # Over MPI ranks (cli/distributed.cpp) where the build has MPI, else refused where a launcher
 # started several ranks (cli/distributed_none.cpp).
 if(VDBMARCH_MPI)

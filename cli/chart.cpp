@@ -1,168 +1,231 @@
 #include "cli/chart.h"
 
 #include <algorithm>
-#include <cctype>
 #include <cmath>
 #include <cstdio>
+#include <sstream>
 
 namespace vdbm {
 
 namespace {
 
-// 3x5 glyphs, rows top to bottom, 3 bits each (4 = left column).
-struct Glyph {
-    char c;
-    unsigned char rows[5];
-};
-constexpr Glyph kFont[] = {
-    {'0', {7, 5, 5, 5, 7}}, {'1', {2, 6, 2, 2, 7}}, {'2', {7, 1, 7, 4, 7}}, {'3', {7, 1, 3, 1, 7}},
-    {'4', {5, 5, 7, 1, 1}}, {'5', {7, 4, 7, 1, 7}}, {'6', {7, 4, 7, 5, 7}}, {'7', {7, 1, 1, 2, 2}},
-    {'8', {7, 5, 7, 5, 7}}, {'9', {7, 5, 7, 1, 7}}, {'A', {2, 5, 7, 5, 5}}, {'B', {6, 5, 6, 5, 6}},
-    {'C', {3, 4, 4, 4, 3}}, {'D', {6, 5, 5, 5, 6}}, {'E', {7, 4, 6, 4, 7}}, {'F', {7, 4, 6, 4, 4}},
-    {'G', {3, 4, 5, 5, 3}}, {'H', {5, 5, 7, 5, 5}}, {'I', {7, 2, 2, 2, 7}}, {'J', {1, 1, 1, 5, 2}},
-    {'K', {5, 5, 6, 5, 5}}, {'L', {4, 4, 4, 4, 7}}, {'M', {5, 7, 7, 5, 5}}, {'N', {6, 5, 5, 5, 5}},
-    {'O', {2, 5, 5, 5, 2}}, {'P', {6, 5, 6, 4, 4}}, {'Q', {2, 5, 5, 6, 3}}, {'R', {6, 5, 6, 5, 5}},
-    {'S', {3, 4, 2, 1, 6}}, {'T', {7, 2, 2, 2, 2}}, {'U', {5, 5, 5, 5, 7}}, {'V', {5, 5, 5, 5, 2}},
-    {'W', {5, 5, 7, 7, 5}}, {'X', {5, 5, 2, 5, 5}}, {'Y', {5, 5, 2, 2, 2}}, {'Z', {7, 1, 2, 4, 7}},
-    {'-', {0, 0, 7, 0, 0}}, {'+', {0, 2, 7, 2, 0}}, {'.', {0, 0, 0, 0, 2}}, {'/', {1, 1, 2, 4, 4}},
-    {'(', {1, 2, 2, 2, 1}}, {')', {4, 2, 2, 2, 4}}, {':', {0, 2, 0, 2, 0}}, {',', {0, 0, 0, 2, 4}},
-    {'=', {0, 7, 0, 7, 0}}, {'x', {0, 5, 2, 5, 0}}, {'%', {5, 1, 2, 4, 5}}, {'_', {0, 0, 0, 0, 7}},
-};
-
-class Canvas {
-public:
-    Canvas(int w, int h) : mImage{w, h, std::vector<float>(size_t(w) * h * 4, 1.0f)} {}
-    void set(int x, int y, Vec3 c)
-    {
-        if (x < 0 || y < 0 || x >= mImage.width || y >= mImage.height) return;
-        float* p = &mImage.rgba[(size_t(y) * mImage.width + x) * 4];
-        p[0] = c.x, p[1] = c.y, p[2] = c.z, p[3] = 1.0f;
-    }
-    void rect(int x0, int y0, int x1, int y1, Vec3 c)
-    {
-        for (int y = y0; y <= y1; ++y)
-            for (int x = x0; x <= x1; ++x) set(x, y, c);
-    }
-    void line(double x0, double y0, double x1, double y1, Vec3 c)
-    {
-        const int n = int(std::max(std::fabs(x1 - x0), std::fabs(y1 - y0))) + 1;
-        for (int i = 0; i <= n; ++i) {
-            const double t = double(i) / n;
-            set(int(std::lround(x0 + (x1 - x0) * t)), int(std::lround(y0 + (y1 - y0) * t)), c);
-        }
-    }
-    /// Text at (x, y) top-left, `scale` pixels per font pixel; returns the width drawn.
-    int text(int x, int y, const std::string& s, Vec3 c, int scale = 2, bool vertical = false)
-    {
-        int pos = 0;
-        for (char ch : s) {
-            const char u = char(std::toupper(static_cast<unsigned char>(ch)));
-            for (const Glyph& g : kFont) {
-                if (g.c != u && !(ch == 'x' && g.c == 'x')) continue;
-                for (int r = 0; r < 5; ++r)
-                    for (int col = 0; col < 3; ++col)
-                        if (g.rows[r] & (4 >> col))
-                            for (int sy = 0; sy < scale; ++sy)
-                                for (int sx = 0; sx < scale; ++sx) {
-                                    const int gx = pos + col * scale + sx, gy = r * scale + sy;
-                                    if (vertical)
-                                        set(x + gy, y - gx, c);
-                                    else
-                                        set(x + gx, y + gy, c);
-                                }
-                break;
-            }
-            pos += 4 * scale;
-        }
-        return pos;
-    }
-    Image take() { return std::move(mImage); }
-
-private:
-    Image mImage;
-};
-
-std::string tickLabel(double v, bool log)
+std::string escapeXml(const std::string& s)
 {
-    char b[32];
-    if (log)
-        std::snprintf(b, sizeof b, "1E%d", int(std::lround(v)));
-    else
-        std::snprintf(b, sizeof b, "%g", v);
+    std::string out;
+    for (char c : s) {
+        switch (c) {
+            case '&':
+                out += "&amp;";
+                break;
+            case '<':
+                out += "&lt;";
+                break;
+            case '>':
+                out += "&gt;";
+                break;
+            case '"':
+                out += "&quot;";
+                break;
+            default:
+                out += c;
+        }
+    }
+    return out;
+}
+
+std::string hexColor(Vec3 linear)
+{
+    const auto srgb = [](float v) {
+        v = std::min(std::max(v, 0.0f), 1.0f);
+        const float s = v <= 0.0031308f ? 12.92f * v : 1.055f * std::pow(v, 1.0f / 2.4f) - 0.055f;
+        return int(std::lround(s * 255.0f));
+    };
+    char b[8];
+    std::snprintf(b, sizeof b, "#%02x%02x%02x", srgb(linear.x), srgb(linear.y), srgb(linear.z));
     return b;
 }
+
+/// 10 to the power e, as 10 with a superscript exponent (plain numbers from 0.01 to 1000).
+std::string decadeLabel(int e)
+{
+    if (e >= -2 && e <= 3) {
+        char b[16];
+        std::snprintf(b, sizeof b, "%g", std::pow(10.0, e));
+        return b;
+    }
+    static const char* const kDigits[] = {"⁰", "¹", "²", "³", "⁴", "⁵", "⁶", "⁷", "⁸", "⁹"};
+    std::string s = "10";
+    if (e < 0) s += "⁻";
+    for (char c : std::to_string(std::abs(e))) s += kDigits[c - '0'];
+    return s;
+}
+
+/// One axis: data range to pixels, and where its ticks go.
+struct Axis {
+    bool log;
+    double lo, hi;  // in axis units: log10 of the value on a log axis
+    double step;    // linear: the tick spacing
+
+    static Axis fit(bool log, double lo, double hi)
+    {
+        if (lo > hi) lo = 0.0, hi = 1.0;
+        if (log) {
+            lo = std::floor(lo), hi = std::ceil(hi);
+            if (hi - lo < 1.0) hi = lo + 1.0;
+            return {true, lo, hi, 1.0};
+        }
+        if (hi - lo < 1e-12) lo -= 0.5, hi += 0.5;
+        // A step of 1, 2 or 5 times a power of ten, for about five intervals.
+        const double raw = (hi - lo) / 5.0, p = std::pow(10.0, std::floor(std::log10(raw)));
+        const double step = raw / p < 1.5   ? p
+                            : raw / p < 3.5 ? 2 * p
+                            : raw / p < 7.5 ? 5 * p
+                                            : 10 * p;
+        return {false, std::floor(lo / step) * step, std::ceil(hi / step) * step, step};
+    }
+    double map(double v) const { return log ? std::log10(v) : v; }
+    double frac(double a) const { return (a - lo) / (hi - lo); }
+    /// Major ticks (labelled) and minor ticks (2..9 of each decade), in axis units.
+    void ticks(std::vector<std::pair<double, std::string>>& major, std::vector<double>& minor) const
+    {
+        if (log) {
+            for (int e = int(lo); e <= int(hi); ++e) {
+                major.push_back({double(e), decadeLabel(e)});
+                if (e < int(hi))
+                    for (int m = 2; m <= 9; ++m) minor.push_back(e + std::log10(double(m)));
+            }
+            return;
+        }
+        for (double v = lo; v <= hi + step * 1e-6; v += step) {
+            char b[32];
+            std::snprintf(b, sizeof b, "%g", std::fabs(v) < step * 1e-6 ? 0.0 : v);
+            major.push_back({v, b});
+        }
+    }
+};
 
 }  // namespace
 
 Vec3 chartColor(int i)
 {
-    const Vec3 colors[4] = {{0.8f, 0.1f, 0.1f}, {0.1f, 0.5f, 0.1f}, {0.1f, 0.2f, 0.8f}, {0.8f, 0.5f, 0.0f}};
-    return colors[((i % 4) + 4) % 4];
+    // Tableau 10's first eight, linear RGB.
+    static const Vec3 kColors[8] = {{0.051f, 0.216f, 0.456f}, {1.0f, 0.231f, 0.0f},
+                                    {0.073f, 0.418f, 0.047f}, {0.708f, 0.012f, 0.025f},
+                                    {0.305f, 0.195f, 0.474f}, {0.238f, 0.102f, 0.07f},
+                                    {0.784f, 0.246f, 0.548f}, {0.216f, 0.216f, 0.216f}};
+    return kColors[((i % 8) + 8) % 8];
 }
 
-Image drawChart(const Chart& chart, int width, int height)
+std::string chartSvg(const Chart& chart, int width, int height)
 {
-    Canvas c(width, height);
-    const int left = 90, right = width - 200, top = 40, bottom = height - 60;
-    const auto tx = [&](double v) { return chart.logX ? std::log10(v) : v; };
-    const auto ty = [&](double v) { return chart.logY ? std::log10(v) : v; };
     const auto usable = [&](double x, double y) {
         return std::isfinite(x) && std::isfinite(y) && (!chart.logX || x > 0) &&
                (!chart.logY || y > 0);
     };
     double x0 = 1e300, x1 = -1e300, y0 = 1e300, y1 = -1e300;
+    Axis ax{chart.logX, 0, 1, 1}, ay{chart.logY, 0, 1, 1};
     for (const ChartSeries& s : chart.series)
         for (const auto& [x, y] : s.points)
             if (usable(x, y)) {
-                x0 = std::min(x0, tx(x)), x1 = std::max(x1, tx(x));
-                y0 = std::min(y0, ty(y)), y1 = std::max(y1, ty(y));
+                x0 = std::min(x0, ax.map(x)), x1 = std::max(x1, ax.map(x));
+                y0 = std::min(y0, ay.map(y)), y1 = std::max(y1, ay.map(y));
             }
-    if (x0 > x1) x0 = 0, x1 = 1, y0 = 0, y1 = 1;
-    if (chart.logX) x0 = std::floor(x0), x1 = std::ceil(x1);
-    if (chart.logY) y0 = std::floor(y0), y1 = std::ceil(y1);
-    if (x1 - x0 < 1e-9) x1 = x0 + 1;
-    if (y1 - y0 < 1e-9) y1 = y0 + 1;
-    const auto px = [&](double v) { return left + (v - x0) / (x1 - x0) * (right - left); };
-    const auto py = [&](double v) { return bottom - (v - y0) / (y1 - y0) * (bottom - top); };
-    const Vec3 ink(0.0f), grid(0.8f);
-    // Grid and ticks: each power of ten on log axes, 5 divisions otherwise.
-    const int nx = chart.logX ? int(x1 - x0) : 5, ny = chart.logY ? int(y1 - y0) : 5;
-    for (int i = 0; i <= nx; ++i) {
-        const double v = x0 + (x1 - x0) * i / nx;
-        c.line(px(v), top, px(v), bottom, grid);
-        const std::string l = tickLabel(v, chart.logX);
-        c.text(int(px(v)) - int(l.size()) * 4, bottom + 8, l, ink);
-    }
-    for (int i = 0; i <= ny; ++i) {
-        const double v = y0 + (y1 - y0) * i / ny;
-        c.line(left, py(v), right, py(v), grid);
-        const std::string l = tickLabel(v, chart.logY);
-        c.text(left - 10 - int(l.size()) * 8, int(py(v)) - 5, l, ink);
-    }
-    c.line(left, bottom, right, bottom, ink);
-    c.line(left, top, left, bottom, ink);
-    c.text(left, 12, chart.title, ink, 3);
-    c.text((left + right) / 2 - int(chart.xLabel.size()) * 4, bottom + 30, chart.xLabel, ink);
-    c.text(16, (top + bottom) / 2 + int(chart.yLabel.size()) * 4, chart.yLabel, ink, 2, true);
-    int legendY = top;
-    for (const ChartSeries& s : chart.series) {
-        bool havePrev = false;
-        double lx = 0, ly = 0;
-        for (const auto& [x, y] : s.points) {
-            if (!usable(x, y)) {
-                havePrev = false;
-                continue;
-            }
-            const double X = px(tx(x)), Y = py(ty(y));
-            if (s.connect && havePrev) c.line(lx, ly, X, Y, s.color);
-            c.rect(int(X) - 3, int(Y) - 3, int(X) + 3, int(Y) + 3, s.color);
-            lx = X, ly = Y, havePrev = true;
+    ax = Axis::fit(chart.logX, x0, x1);
+    ay = Axis::fit(chart.logY, y0, y1);
+    // The legend takes what its longest name needs (about 7.5 px a character at 13 px).
+    size_t longest = 0;
+    for (const ChartSeries& s : chart.series) longest = std::max(longest, s.name.size());
+    const double left = 80, right = width - (longest ? 60.0 + 7.5 * double(longest) : 30.0);
+    const double top = 50, bottom = height - 60;
+    const auto px = [&](double a) { return left + ax.frac(a) * (right - left); };
+    const auto py = [&](double a) { return bottom - ay.frac(a) * (bottom - top); };
+
+    std::ostringstream o;
+    o.precision(6);
+    o << "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"" << width << "\" height=\"" << height
+      << "\" viewBox=\"0 0 " << width << ' ' << height
+      << "\" font-family=\"Helvetica, Arial, sans-serif\" font-size=\"13\">\n"
+      << "<rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n"
+      << "<text x=\"" << left << "\" y=\"30\" font-size=\"18\" font-weight=\"bold\">"
+      << escapeXml(chart.title) << "</text>\n";
+    std::vector<std::pair<double, std::string>> xMajor, yMajor;
+    std::vector<double> xMinor, yMinor;
+    ax.ticks(xMajor, xMinor);
+    ay.ticks(yMajor, yMinor);
+    o << "<g stroke=\"#eeeeee\">\n";
+    for (double a : xMinor)
+        o << "<line x1=\"" << px(a) << "\" y1=\"" << top << "\" x2=\"" << px(a) << "\" y2=\""
+          << bottom << "\"/>\n";
+    for (double a : yMinor)
+        o << "<line x1=\"" << left << "\" y1=\"" << py(a) << "\" x2=\"" << right << "\" y2=\""
+          << py(a) << "\"/>\n";
+    o << "</g>\n<g stroke=\"#c8c8c8\">\n";
+    for (const auto& t : xMajor)
+        o << "<line x1=\"" << px(t.first) << "\" y1=\"" << top << "\" x2=\"" << px(t.first)
+          << "\" y2=\"" << bottom << "\"/>\n";
+    for (const auto& t : yMajor)
+        o << "<line x1=\"" << left << "\" y1=\"" << py(t.first) << "\" x2=\"" << right << "\" y2=\""
+          << py(t.first) << "\"/>\n";
+    o << "</g>\n<g text-anchor=\"middle\">\n";
+    for (const auto& t : xMajor)
+        o << "<text x=\"" << px(t.first) << "\" y=\"" << bottom + 18 << "\">" << t.second
+          << "</text>\n";
+    o << "</g>\n<g text-anchor=\"end\">\n";
+    for (const auto& t : yMajor)
+        o << "<text x=\"" << left - 8 << "\" y=\"" << py(t.first) + 4 << "\">" << t.second
+          << "</text>\n";
+    o << "</g>\n"
+      << "<rect x=\"" << left << "\" y=\"" << top << "\" width=\"" << right - left << "\" height=\""
+      << bottom - top << "\" fill=\"none\" stroke=\"black\"/>\n"
+      << "<text x=\"" << (left + right) / 2 << "\" y=\"" << height - 20
+      << "\" text-anchor=\"middle\">" << escapeXml(chart.xLabel) << "</text>\n"
+      << "<text transform=\"translate(20," << (top + bottom) / 2
+      << ") rotate(-90)\" text-anchor=\"middle\">" << escapeXml(chart.yLabel) << "</text>\n";
+
+    // Highlighted series first, so that the others are drawn over their band.
+    std::vector<const ChartSeries*> order;
+    for (const ChartSeries& s : chart.series)
+        if (s.highlight) order.push_back(&s);
+    for (const ChartSeries& s : chart.series)
+        if (!s.highlight) order.push_back(&s);
+    for (const ChartSeries* s : order) {
+        const std::string c = hexColor(s->color);
+        o << "<g class=\"series\" data-name=\"" << escapeXml(s->name) << "\">\n";
+        std::vector<std::pair<double, double>> at;
+        for (const auto& [x, y] : s->points)
+            if (usable(x, y)) at.push_back({px(ax.map(x)), py(ay.map(y))});
+        if ((s->connect || s->highlight) && at.size() > 1) {
+            o << "<polyline fill=\"none\" stroke=\"" << c << "\""
+              << (s->highlight ? " stroke-width=\"9\" stroke-opacity=\"0.25\" "
+                                 "stroke-linecap=\"round\" stroke-linejoin=\"round\""
+                               : " stroke-width=\"1.5\"")
+              << " points=\"";
+            for (const auto& p : at) o << p.first << ',' << p.second << ' ';
+            o << "\"/>\n";
         }
-        c.rect(right + 20, legendY, right + 32, legendY + 10, s.color);
-        c.text(right + 40, legendY, s.name, ink);
-        legendY += 20;
+        if (!s->highlight)
+            for (const auto& p : at)
+                o << "<circle cx=\"" << p.first << "\" cy=\"" << p.second << "\" r=\"3.5\" fill=\""
+                  << c << "\"/>\n";
+        o << "</g>\n";
     }
-    return c.take();
+    // The legend, in the chart's order.
+    double ly = top + 8;
+    for (const ChartSeries& s : chart.series) {
+        const std::string c = hexColor(s.color);
+        if (s.highlight)
+            o << "<line x1=\"" << right + 16 << "\" y1=\"" << ly << "\" x2=\"" << right + 40
+              << "\" y2=\"" << ly << "\" stroke=\"" << c
+              << "\" stroke-width=\"9\" stroke-opacity=\"0.25\"/>\n";
+        else
+            o << "<circle cx=\"" << right + 28 << "\" cy=\"" << ly << "\" r=\"4\" fill=\"" << c
+              << "\"/>\n";
+        o << "<text x=\"" << right + 48 << "\" y=\"" << ly + 4 << "\">" << escapeXml(s.name)
+          << "</text>\n";
+        ly += 20;
+    }
+    o << "</svg>\n";
+    return o.str();
 }
 
 }  // namespace vdbm

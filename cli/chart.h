@@ -1,10 +1,12 @@
-// Minimal scatter charts (log axes, coloured series, a legend, a 3x5 pixel font) drawn into an
-// Image, for the PNGs the benchmarks write. No plotting library is needed.
+// Scatter charts as SVG: log or linear axes with tick labels, a grid, coloured series and a
+// legend; a highlighted series (a Pareto front) is drawn under the others. Real text, so a
+// browser or a code host shows the chart as the CSV beside it says.
 #pragma once
 
-#include "march/render.h"
+#include "core/math.h"
 
 #include <string>
+#include <utility>
 #include <vector>
 
 namespace vdbm {
@@ -13,7 +15,8 @@ struct ChartSeries {
     std::string name;
     Vec3 color;  ///< linear RGB
     std::vector<std::pair<double, double>> points;
-    bool connect = false;  ///< draw lines between consecutive points
+    bool connect = false;    ///< draw lines between consecutive points
+    bool highlight = false;  ///< a broad band under the points (the Pareto front)
 };
 
 struct Chart {
@@ -22,11 +25,11 @@ struct Chart {
     std::vector<ChartSeries> series;
 };
 
-/// The colour of series i of a family of up to four (one per attenuation variant), linear RGB.
+/// The colour of series i of a family of up to eight, linear RGB.
 Vec3 chartColor(int i);
 
-/// Renders the chart at width x height; points that are not finite (or <= 0 on a log axis) are
-/// left out.
-Image drawChart(const Chart& chart, int width = 960, int height = 600);
+/// The chart as an SVG document of width x height; points that are not finite (or <= 0 on a
+/// log axis) are left out.
+std::string chartSvg(const Chart& chart, int width = 960, int height = 600);
 
 }  // namespace vdbm

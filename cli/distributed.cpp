@@ -224,6 +224,10 @@ int renderFrameOverRanks(const MpiRanks& ranks, const RenderOptions& options)
     OutputFiles outputs;
     std::string error = attempt([&] {
         refusePasses(o);
+        if (!o.aov.empty())
+            throw std::invalid_argument(
+                "--aov renders its layers on one process, not over MPI ranks (a sequence's "
+                "frames take them, each on its rank)");
         if (speaks) addFrameOutputs(outputs, o);
     });
     if (!agree(ranks, error)) return 1;

@@ -1,6 +1,7 @@
 #include "cli/frame.h"
 
 #include "cli/image_io.h"
+#include "cli/layers.h"
 #include "cli/progress.h"
 
 #include <unistd.h>
@@ -47,7 +48,9 @@ void publishFrame(OutputFiles& outputs, const RenderOptions& o, const Scene& sce
                   const std::string& extraStats)
 {
     const auto start = std::chrono::steady_clock::now();
-    outputs.write(o.output, [&](const std::string& file) { writeExr(file, image); });
+    const ExrMetadata metadata = renderMetadata(scene, stats);
+    outputs.write(o.output,
+                  [&](const std::string& file) { writeExr(file, image, scene.layers, &metadata); });
     if (!o.png.empty())
         outputs.write(o.png,
                       [&](const std::string& file) { writePng(file, image, scene.exposure); });

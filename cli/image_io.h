@@ -6,6 +6,7 @@
 
 #include <stdexcept>
 #include <string>
+#include <utility>
 #include <vector>
 
 namespace vdbm {
@@ -15,8 +16,24 @@ public:
     using std::runtime_error::runtime_error;
 };
 
-/// RGBA float EXR (OpenEXR), ZIP compressed.
-void writeExr(const std::string& path, const Image& image);
+/// One EXR channel beside RGBA, the image's pixels, rows top to bottom ("T.R", "depth.Z").
+struct ExrChannel {
+    std::string name;
+    std::vector<float> values;
+};
+
+/// What an EXR header says of the render: OpenEXR's standard worldToCamera and worldToNDC
+/// (Imath's row-vector convention: p' = p * M) and string attributes.
+struct ExrMetadata {
+    float worldToCamera[4][4];
+    float worldToNDC[4][4];
+    std::vector<std::pair<std::string, std::string>> strings;
+};
+
+/// RGBA float EXR (OpenEXR), ZIP compressed, with `channels` beside RGBA and `metadata` in
+/// its header where given.
+void writeExr(const std::string& path, const Image& image,
+              const std::vector<ExrChannel>& channels = {}, const ExrMetadata* metadata = nullptr);
 
 /// Reads an RGBA EXR into a float image (channels R, G, B, A must exist).
 Image readExr(const std::string& path);

@@ -1,5 +1,5 @@
 // vdbmarch: the command line. The only place that knows about files, terminals and exit codes.
-#include "cli/chart.h"
+#include "cli/charts.h"
 #include "cli/distributed.h"
 #include "cli/frame.h"
 #include "cli/image_io.h"
@@ -30,44 +30,9 @@ namespace {
 
 using namespace vdbm;
 
-/// Results of an earlier run (attenuation.csv, e.g. from the GPU machine) to chart with ours.
-std::vector<AttenuationResult> readAttenuationCsv(const std::string& path)
-{
-    std::ifstream in(path);
-    if (!in) throw std::runtime_error(path + ": cannot open the file");
-    std::vector<AttenuationResult> out;
-    std::string line;
-    std::getline(in, line);
-    if (line.rfind("backend,variant,steps,tau,", 0) != 0)
-        throw std::runtime_error(path + ": not an attenuation.csv (unexpected header)");
-    int lineNo = 1;
-    while (std::getline(in, line)) {
-        ++lineNo;
-        if (line.empty()) continue;
-        std::stringstream ss(line);
-        std::string f[9];
-        for (std::string& x : f) std::getline(ss, x, ',');
-        AttenuationResult r;
-        r.backend = f[0];
-        try {
-            r.variant = attenuationFromName(f[1]);
-            r.steps = std::stoi(f[2]);
-            r.tau = std::stod(f[3]);
-            r.nsAccumulate = std::stod(f[4]);
-            r.nsReadEveryStep = std::stod(f[5]);
-            r.t = std::stod(f[6]);
-            r.exact = std::stod(f[7]);
-            r.relError = std::stod(f[8]);
-        } catch (const std::exception&) {
-            throw std::runtime_error(path + ": line " + std::to_string(lineNo) + " is malformed");
-        }
-        out.push_back(r);
-    }
-    return out;
-}
-
 /// `vdbmarch bench attenuation`: the measurement of march/attenuation_bench.h on the CPU and
-/// (where a device exists) the GPU, as a table, CSV, Markdown and a PNG chart of error vs cost.
+/// (where a device exists) the GPU, as a table, CSV, Markdown and an SVG chart of error against
+/// cost.
 int runAttenuationBench(const std::string& outDir, bool quick,
                         const std::vector<std::string>& extra)
 {
@@ -92,31 +57,17 @@ int runAttenuationBench(const std::string& outDir, bool quick,
     std::filesystem::create_directories(outDir);
     OutputFiles outputs;
     const std::string csv = outDir + "/attenuation.csv", md = outDir + "/attenuation.md",
-                      png = outDir + "/attenuation.png";
-    for (const std::string* f : {&csv, &md, &png}) outputs.add(*f);
+                      svg = outDir + "/attenuation.svg";
+    for (const std::string* f : {&csv, &md, &svg}) outputs.add(*f);
     outputs.write(csv, [&](const std::string& file) { writeTextFile(file, attenuationCsv(all)); });
     outputs.write(md,
                   [&](const std::string& file) { writeTextFile(file, attenuationMarkdown(all)); });
     std::printf("%s", attenuationMarkdown(all).c_str());
     {
-        Chart chart;
-        chart.title = "ATTENUATION: ERROR VS COST";
-        chart.xLabel = "NS PER STEP (T READ EVERY STEP)";
-        chart.yLabel = "RELATIVE ERROR OF T";
-        for (const std::string backend : {"cpu", "cuda"})
-            for (int v = 0; v < 4; ++v) {
-                ChartSeries s;
-                s.name = std::string(backend) + " " + attenuationName(Attenuation(v));
-                s.color = backend == std::string("cpu") ? chartColor(v) : chartColor(v) * 0.5f;
-                for (const AttenuationResult& r : all)
-                    if (r.backend == backend && int(r.variant) == v && r.exact >= 1.17549435e-38)
-                        s.points.push_back({r.nsReadEveryStep, std::max(r.relError, 1e-10)});
-                if (!s.points.empty()) chart.series.push_back(s);
-            }
-        const Image image = drawChart(chart);
-        outputs.write(png, [&](const std::string& file) { writePng(file, image, 0.0f); });
+        const std::string chart = chartSvg(attenuationChart(all));
+        outputs.write(svg, [&](const std::string& file) { writeTextFile(file, chart); });
         outputs.publish();
-        std::fprintf(stderr, "vdbmarch: %s/attenuation.{csv,md,png}\n", outDir.c_str());
+        std::fprintf(stderr, "vdbmarch: %s/attenuation.{csv,md,svg}\n", outDir.c_str());
     }
     return 0;
 }
@@ -296,6 +247,10 @@ int main(int argc, char** argv)
     render->add_option("--ms-approx", ro.msApprox,
                        "the multiple-scattering approximation: octaves=K[,a=A][,b=B][,c=C] "
                        "(Wrenninge et al.; march and adaptive; sets --transport octaves)");
+    render->add_option("--aov", ro.aov,
+                       "EXR layers beside RGBA, comma separated: T (transmittance per channel), "
+                       "depth (depth.Z, depth.mean), lights (light.<name>, environment, "
+                       "emission), direct and indirect (paths of 2+ bounces), albedo, or all");
     render->add_flag("--progress", ro.passes,
                      "render the samples in passes of one per pixel, showing samples done and "
                      "the running estimate's noise (relative RMS standard error)");
@@ -414,7 +369,7 @@ int main(int argc, char** argv)
         "attenuation",
         "cost per step and error against the closed form of every attenuation variant");
     benchAtt->add_option("--out", benchOut,
-                         "folder for attenuation.csv/.md/.png (default out/bench)");
+                         "folder for attenuation.csv/.md/.svg (default out/bench)");
     benchAtt->add_flag("--quick", benchQuick, "two step counts and two optical depths");
     benchAtt
         ->add_option("--csv", benchCsv,
@@ -451,7 +406,7 @@ int main(int argc, char** argv)
         ->add_option("--threads", so.threads, "CPU threads (0: all cores)")
 
         ->check(CLI::Range(0, 4096));
-    sweep->add_option("--out", so.outDir, "folder for sweep.csv/.md/.png (default out/sweep)");
+    sweep->add_option("--out", so.outDir, "folder for sweep.csv/.md/.svg (default out/sweep)");
     sweep->add_flag("-q,--quiet", so.quiet, "print nothing but errors");
 
     std::string compareRef, compareImg;
@@ -459,6 +414,17 @@ int main(int argc, char** argv)
         "compare", "how an EXR differs from a reference EXR: RMSE, largest difference, means");
     compare->add_option("reference", compareRef, "reference .exr")->required();
     compare->add_option("image", compareImg, ".exr to compare")->required();
+
+    std::string chartCsv, chartOut, chartTitle;
+    CLI::App* chart = app.add_subcommand(
+        "chart", "chart a results CSV (a sweep's, attenuation.csv, transport.csv) as SVG");
+    chart
+        ->add_option("csv", chartCsv,
+                     "the CSV a sweep, bench attenuation or vdbmarch_bench "
+                     "--transport wrote")
+        ->required();
+    chart->add_option("-o,--output", chartOut, "the .svg (default: the CSV's name, .svg)");
+    chart->add_option("--title", chartTitle, "the chart's title (default: the table's)");
 
     std::string bakeScene, bakeOut;
     double voxelSize = 0.0;
@@ -503,6 +469,16 @@ int main(int argc, char** argv)
             std::printf("mean reference %.6g %.6g %.6g %.6g\nmean image     %.6g %.6g %.6g %.6g\n",
                         d.meanRef[0], d.meanRef[1], d.meanRef[2], d.meanRef[3], d.meanImg[0],
                         d.meanImg[1], d.meanImg[2], d.meanImg[3]);
+            return 0;
+        }
+        if (*chart) {
+            if (chartOut.empty())
+                chartOut = std::filesystem::path(chartCsv).replace_extension(".svg").string();
+            OutputFiles outputs;
+            outputs.add(chartOut, "--output");
+            const std::string svg = chartOfCsv(chartCsv, chartTitle);
+            outputs.write(chartOut, [&](const std::string& file) { writeTextFile(file, svg); });
+            outputs.publish();
             return 0;
         }
         if (*sweep) {
@@ -566,7 +542,7 @@ int main(int argc, char** argv)
             const Scene scene = loadScene(sweepScene);
             runSweep(scene, so);
             if (!so.quiet)
-                std::fprintf(stderr, "vdbmarch: %s/sweep.{csv,md,png}\n", so.outDir.c_str());
+                std::fprintf(stderr, "vdbmarch: %s/sweep.{csv,md,svg}\n", so.outDir.c_str());
             return 0;
         }
         if (*info) {

@@ -1,6 +1,8 @@
 // The render run shared by the command line and the Python module (run.h).
 #include "cli/run.h"
 
+#include "cli/layers.h"
+
 #include "cli/image_io.h"
 #include "cli/work_estimate.h"
 #include "march/transport_plan.h"
@@ -213,6 +215,10 @@ std::vector<std::string> prepareScene(const RenderOptions& o, Scene& scene)
         }
         scene.job.stepLanes = o.stepLanes;
         validateJob(scene.job);
+        if (!o.aov.empty()) {
+            LayerRequest layers = parseLayers(o.aov);
+            checkLayers(layers, scene.job);
+        }
         return checkWork(estimateWork(scene.density, scene.job), scene.job, o.force);
     } catch (const std::invalid_argument& e) {
         throw std::invalid_argument(o.input + ": " + e.what());
@@ -235,20 +241,29 @@ RenderStats renderScene(const RenderOptions& o, Scene& scene, Image& image,
     ShadowStrategy strategy = ShadowStrategy::Auto;
     valueIn(kShadowStrategyNames, o.shadowStrategy, strategy);
     try {
-        if (!o.passes && !(o.timeLimit > 0.0))
-            return cuda ? renderCuda(scene.density, scene.job, image, strategy, progress)
-                        : renderCpu(scene.density, scene.job, image, progress, o.threads);
         const RenderPassFn once = [&](const RenderJob& job, Image& pass) {
             return cuda ? renderCuda(scene.density, job, pass, strategy)
                         : renderCpu(scene.density, job, pass, {}, o.threads);
         };
-        const PassFn done = [&](int passes, int total, double noise) {
-            scene.passNoise = noise;
-            if (passDone) passDone(passes, total, noise);
-        };
-        int taken = 0;
-        const RenderStats stats = renderInPasses(scene.job, image, o.timeLimit, once, done, taken);
-        scene.job.march.spp = taken;  // the stats say what was taken
+        RenderStats stats;
+        if (!o.passes && !(o.timeLimit > 0.0)) {
+            stats = cuda ? renderCuda(scene.density, scene.job, image, strategy, progress)
+                         : renderCpu(scene.density, scene.job, image, progress, o.threads);
+        } else {
+            const PassFn done = [&](int passes, int total, double noise) {
+                scene.passNoise = noise;
+                if (passDone) passDone(passes, total, noise);
+            };
+            int taken = 0;
+            stats = renderInPasses(scene.job, image, o.timeLimit, once, done, taken);
+            scene.job.march.spp = taken;  // the stats say what was taken, the layers take it
+        }
+        if (!o.aov.empty()) {
+            LayerRequest layers = parseLayers(o.aov);
+            checkLayers(layers, scene.job);
+            scene.layers =
+                renderLayers(layers, scene, image, once, o.threads, o.quiet, scene.layerSeconds);
+        }
         return stats;
     } catch (const std::bad_alloc&) {
         // A frame the host cannot hold: say how large it is rather than "std::bad_alloc".
@@ -319,6 +334,11 @@ std::string statsJson(const RenderStats& stats, const Scene& scene, const RunTim
         stats.seconds > 0 ? double(stats.densitySamples) / stats.seconds : 0.0;
     j["load_seconds"] = times.load;
     j["write_seconds"] = times.write;
+    if (!scene.layers.empty()) {
+        j["layers"] = nlohmann::json::array();
+        for (const ExrChannel& c : scene.layers) j["layers"].push_back(c.name);
+        j["layer_seconds"] = scene.layerSeconds;
+    }
     if (scene.grid) {
         const LoadPhases& p = scene.grid->phases;
         j["load"] = {{"validate_seconds", p.validate}, {"read_seconds", p.read},

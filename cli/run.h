@@ -17,6 +17,7 @@ struct RenderOptions {
     std::string input, output, png, statsJson;
     std::string resolution, attenuation, estimator, camera, translate, lookat, up;
     std::string transport, environment, msApprox;
+    std::string aov;  ///< EXR layers beside RGBA (cli/layers.h), comma separated
     std::optional<int> steps, shadowSteps, spp, seed, bounces, envSamples;
     std::optional<float> fov, frame, exposure, cutoff, roulette, minDensity, stepDepth;
     bool passes = false;     ///< --progress: the samples in passes, with the running noise

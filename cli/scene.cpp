@@ -5,6 +5,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include <algorithm>
 #include <cctype>
 #include <cmath>
 #include <cstdlib>
@@ -156,9 +157,16 @@ Camera readCamera(const Reader& r)
     return c;
 }
 
-Light readLight(const Reader& r)
+/// A light, and its name (`fallback` where it gives none): letters, digits and underscores,
+/// as an EXR layer's name takes them (light.<name>.R).
+Light readLight(const Reader& r, const std::string& fallback, std::string& name)
 {
-    r.allow({"type", "direction", "position", "color", "intensity"});
+    r.allow({"type", "direction", "position", "color", "intensity", "name"});
+    name = r.string("name", fallback);
+    if (name.empty() || name.size() > 64 ||
+        name.find_first_not_of("ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789_") !=
+            std::string::npos)
+        r.failAt(r.child("name"), "a name is 1 to 64 letters, digits or underscores");
     Light l;
     l.type = r.choice<LightType>("type", "directional", kLightTypeNames);
     l.color = r.vec3("color", l.color, 0.0, 1e12, true);
@@ -641,9 +649,15 @@ Scene parseScene(const std::string& text, const std::string& name, const SceneOp
         const json& lights = r.raw("lights");
         if (!lights.is_array()) r.failAt("lights", "expected an array");
         if (lights.size() > 1024) r.failAt("lights", "at most 1024 lights");
-        for (size_t i = 0; i < lights.size(); ++i)
-            scene.job.lights.push_back(
-                readLight(Reader(lights[i], "lights[" + std::to_string(i) + "]", name)));
+        for (size_t i = 0; i < lights.size(); ++i) {
+            const Reader light(lights[i], "lights[" + std::to_string(i) + "]", name);
+            std::string lightName;
+            scene.job.lights.push_back(readLight(light, "light" + std::to_string(i), lightName));
+            if (std::find(scene.lightNames.begin(), scene.lightNames.end(), lightName) !=
+                scene.lightNames.end())
+                light.failAt(light.child("name"), "another light has the name '" + lightName + "'");
+            scene.lightNames.push_back(lightName);
+        }
     }
     if (!r.has("density")) r.fail("missing key 'density'");
     const json& density = r.raw("density");
@@ -720,6 +734,7 @@ Scene sceneForGrid(const std::string& path, const std::string& gridName,
     cam.position = center + normalize(Vec3(0.35f, 0.25f, 1.0f)) * distance;
     scene.job.lights.push_back(
         Light{LightType::Directional, normalize(Vec3(0.5f, 1.0f, 0.3f)), Vec3(), Vec3(1.0f), 4.0f});
+    scene.lightNames.push_back("key");
     // Optical depth about 6 across the smallest extent at the grid's largest density.
     const float maxDensity = std::max(scene.density.grid.maxValue, 1e-12f);
     const float extent = std::max(minComponent(size), 1e-12f);

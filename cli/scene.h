@@ -2,6 +2,8 @@
 //   scene.json: lights[1].intensity: expected a number
 #pragma once
 
+#include "cli/image_io.h"
+
 #include "density/field.h"
 #include "march/render.h"
 #include "mesh/mesh.h"
@@ -22,6 +24,7 @@ public:
 
 struct Scene {
     RenderJob job;
+    std::vector<std::string> lightNames;  ///< one per job.lights: "name", else light0, light1, ...
     DensitySpec density;
     std::shared_ptr<LoadedGrid> grid;  ///< the grid a "grid" density loaded, if any
     float exposure = 0.0f;             ///< stops applied to the PNG preview
@@ -32,6 +35,8 @@ struct Scene {
     std::vector<std::string> warnings;  ///< from loading the grid or the mesh
     std::string transportWhy;           ///< --transport auto: what was chosen, and why
     double passNoise = -1.0;            ///< a progressive render's last noise estimate
+    std::vector<ExrChannel> layers;     ///< --aov: the EXR's channels beside RGBA
+    double layerSeconds = 0.0;          ///< --aov: the layers' render time
 };
 
 /// How grids named by a scene are read.

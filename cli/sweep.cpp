@@ -1,6 +1,6 @@
 #include "cli/sweep.h"
 
-#include "cli/chart.h"
+#include "cli/charts.h"
 #include "cli/image_io.h"
 #include "cli/outputs.h"
 
@@ -21,8 +21,8 @@ std::string label(const SweepRun& r)
     if (isTracking(r.estimator))
         std::snprintf(buf, sizeof buf, "%s %d spp", estimatorName(r.estimator), r.spp);
     else if (r.estimator == Estimator::Adaptive)
-        std::snprintf(buf, sizeof buf, "adaptive %g %s%s", r.stepDepth, attenuationName(r.attenuation),
-                      r.jitter ? " + jitter" : "");
+        std::snprintf(buf, sizeof buf, "adaptive %g %s%s", r.stepDepth,
+                      attenuationName(r.attenuation), r.jitter ? " + jitter" : "");
     else
         std::snprintf(buf, sizeof buf, "march %d %s%s", r.steps, attenuationName(r.attenuation),
                       r.jitter ? " + jitter" : "");
@@ -37,8 +37,8 @@ std::vector<SweepRun> runSweep(const Scene& scene, const SweepOptions& o)
     std::filesystem::create_directories(o.outDir);
     OutputFiles outputs;
     const std::string csvFile = o.outDir + "/sweep.csv", mdFile = o.outDir + "/sweep.md",
-                      pngFile = o.outDir + "/sweep.png";
-    for (const std::string* f : {&csvFile, &mdFile, &pngFile}) outputs.add(*f);
+                      svgFile = o.outDir + "/sweep.svg";
+    for (const std::string* f : {&csvFile, &mdFile, &svgFile}) outputs.add(*f);
     RenderJob base = scene.job;
     if (o.width > 0) base.width = o.width, base.height = o.height;
     // Steps are what the sweep varies: step sizes given by the scene would override them.
@@ -67,7 +67,8 @@ std::vector<SweepRun> runSweep(const Scene& scene, const SweepOptions& o)
         try {
             validateJob(job);
         } catch (const std::invalid_argument& err) {
-            throw std::invalid_argument(std::string("sweep: ") + estimatorName(e) + ": " + err.what());
+            throw std::invalid_argument(std::string("sweep: ") + estimatorName(e) + ": " +
+                                        err.what());
         }
     }
     if (!o.quiet)
@@ -155,47 +156,8 @@ std::vector<SweepRun> runSweep(const Scene& scene, const SweepOptions& o)
     }
     outputs.write(csvFile, [&](const std::string& file) { writeTextFile(file, csv.str()); });
     outputs.write(mdFile, [&](const std::string& file) { writeTextFile(file, md.str()); });
-    {
-        Chart chart;
-        chart.title = "SWEEP: ERROR VS TIME";
-        chart.xLabel = "SECONDS PER FRAME (CPU)";
-        chart.yLabel = "RMSE AGAINST THE REFERENCE";
-        ChartSeries front;
-        front.name = "pareto front";
-        front.color = Vec3(0.0f);
-        front.connect = true;
-        std::vector<SweepRun> p;
-        for (const SweepRun& r : runs)
-            if (r.pareto) p.push_back(r);
-        std::sort(p.begin(), p.end(), [](const SweepRun& a, const SweepRun& b) { return a.seconds < b.seconds; });
-        for (const SweepRun& r : p) front.points.push_back({r.seconds, std::max(r.rmse, 1e-12)});
-        chart.series.push_back(front);  // first: the series are drawn over it
-        // One series per estimator x attenuation x jitter (tracking: per estimator).
-        int colour = 0;
-        for (Estimator e : o.estimators) {
-            const bool tracking = isTracking(e);
-            for (Attenuation a : o.attenuations)
-                for (bool jitter : o.jitter) {
-                    ChartSeries s;
-                    const bool named = o.estimators.size() > 1 || e != Estimator::March;
-                    s.name = tracking ? std::string(estimatorName(e))
-                                      : (named ? std::string(estimatorName(e)) + " " : "") +
-                                            attenuationName(a) + (jitter ? " jit" : "");
-                    s.color = chartColor(colour) * (jitter && !tracking ? 0.55f : 1.0f);
-                    s.connect = true;
-                    for (const SweepRun& r : runs)
-                        if (r.estimator == e &&
-                            (tracking || (r.attenuation == a && r.jitter == jitter)))
-                            s.points.push_back({r.seconds, std::max(r.rmse, 1e-12)});
-                    chart.series.push_back(s);
-                    if (tracking) break;
-                    if (jitter || o.jitter.size() == 1) ++colour;
-                }
-            if (tracking) ++colour;
-        }
-        const Image image = drawChart(chart);
-        outputs.write(pngFile, [&](const std::string& file) { writePng(file, image, 0.0f); });
-    }
+    outputs.write(
+        svgFile, [&](const std::string& file) { writeTextFile(file, chartSvg(sweepChart(runs))); });
     outputs.publish();
     return runs;
 }

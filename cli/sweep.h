@@ -18,7 +18,7 @@ struct SweepOptions {
     std::vector<Estimator> estimators{Estimator::March};
     std::vector<float> stepDepths{0.8f, 0.4f, 0.2f, 0.1f, 0.05f};
     std::vector<int> spp{1, 4, 16, 64};
-    int referenceSteps = 0;  ///< 0: 8 x the largest of `steps`
+    int referenceSteps = 0;     ///< 0: 8 x the largest of `steps`
     int width = 0, height = 0;  ///< 0: the scene's
     int threads = 0;
     std::string outDir = "out/sweep";
@@ -27,8 +27,8 @@ struct SweepOptions {
 
 struct SweepRun {
     Estimator estimator = Estimator::March;
-    int steps = 0;         ///< march
-    float stepDepth = 0;   ///< adaptive
+    int steps = 0;        ///< march
+    float stepDepth = 0;  ///< adaptive
     int spp = 1;
     Attenuation attenuation = Attenuation::Incremental;
     bool jitter = false;
@@ -41,8 +41,8 @@ struct SweepRun {
 /// Renders the reference (the `pow` variant, double precision, referenceSteps primary steps and
 /// shadow steps scaled alike, the scene's spp) and every run on the CPU: march (steps x
 /// attenuation x jitter), adaptive (step depths x attenuation x jitter), ratio and delta
-/// tracking (spp); errors are over the RGBA values of all pixels. Writes sweep.csv, sweep.md and (with PNG support)
-/// sweep.png into outDir; returns the runs.
+/// tracking (spp); errors are over the RGBA values of all pixels. Writes sweep.csv, sweep.md and
+/// sweep.svg (a chart of error against time) into outDir; returns the runs.
 std::vector<SweepRun> runSweep(const Scene& scene, const SweepOptions& options);
 
 }  // namespace vdbm

@@ -1,6 +1,6 @@
 # The integrator and its two backends. Each backend's specializations are spread over one
 # translation unit per field type, so that they compile in parallel.
-set(_cpu_sources render.cpp transport_plan.cpp passes.cpp render_cpu.cpp render_cpu_grid.cpp
+set(_cpu_sources render.cpp transport_plan.cpp passes.cpp depth.cpp render_cpu.cpp render_cpu_grid.cpp
   render_cpu_procedural.cpp attenuation_bench.cpp)
 if(VDBMARCH_CUDA)
   add_library(vdbmarch_march STATIC ${_cpu_sources}

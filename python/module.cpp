@@ -96,7 +96,15 @@ RenderOptions optionsFrom(const py::kwargs& kw, py::object& progress,
             o.transport = v.cast<std::string>();
         else if (key == "ms_approx")
             o.msApprox = v.cast<std::string>();
-        else if (key == "env")
+        else if (key == "aov") {
+            // A list of layer names, or the command line's comma-separated string.
+            if (py::isinstance<py::str>(v)) {
+                o.aov = v.cast<std::string>();
+            } else {
+                for (const std::string& name : v.cast<std::vector<std::string>>())
+                    o.aov += (o.aov.empty() ? "" : ",") + name;
+            }
+        } else if (key == "env")
             o.environment = py::str(v).cast<std::string>();
         else if (key == "backend")
             o.backend = v.cast<std::string>();
@@ -178,8 +186,20 @@ py::tuple render(const py::object& scene, const py::kwargs& kw)
         }
     }
     if (interrupted) throw py::error_already_set();
-    const py::object statsDict =
+    py::object statsDict =
         py::module_::import("json").attr("loads")(statsJson(stats, s, RunTimes{}));
+    if (!s.layers.empty()) {
+        // The EXR's channels beside RGBA, by name, as H x W arrays.
+        py::dict channels;
+        for (ExrChannel& c : s.layers) {
+            auto* held = new std::vector<float>(std::move(c.values));
+            py::capsule owner(held, [](void* p) { delete static_cast<std::vector<float>*>(p); });
+            channels[py::str(c.name)] = py::array_t<float>(
+                {image.height, image.width}, {sizeof(float) * size_t(image.width), sizeof(float)},
+                held->data(), owner);
+        }
+        statsDict["channels"] = channels;
+    }
     return py::make_tuple(imageArray(std::move(image)), statsDict);
 }
 
@@ -234,8 +254,10 @@ PYBIND11_MODULE(vdbmarch, m)
           "the command line's options by their Python names (resolution=(W, H) or 'WxH', spp, "
           "steps, shadow_steps, estimator, transport, bounces, env, env_samples, seed, fov, "
           "backend='auto'|'cpu'|'cuda', threads, ...), plus density=Grid (render that grid as "
-          "the scene's density) and progress=callable(fraction). Returns a float32 array of "
-          "height x width x RGBA and the stats dict of --stats-json.");
+          "the scene's density), aov=['T', 'depth', 'lights', ...] (the EXR layers of --aov) "
+          "and progress=callable(fraction). Returns a float32 array of height x width x RGBA "
+          "and the stats dict of --stats-json; with aov, stats['channels'] holds each layer's "
+          "channels by name ('T.R', 'depth.Z', 'light.key.R', ...) as height x width arrays.");
     m.def(
         "load_grid",
         [](const std::string& path, const std::string& name) {
@@ -264,17 +286,29 @@ PYBIND11_MODULE(vdbmarch, m)
     m.def(
         "read_exr", [](const std::string& path) { return imageArray(readExr(path)); },
         py::arg("path"), "read_exr(path) -> float32 array of height x width x RGBA.");
-    m.def(
-        "write_exr",
-        [](const std::string& path,
-           const py::array_t<float, py::array::c_style | py::array::forcecast>& a) {
+    const auto imageFrom =
+        [](const py::array_t<float, py::array::c_style | py::array::forcecast>& a) {
             if (a.ndim() != 3 || a.shape(2) != 4)
                 throw py::value_error("expected a height x width x 4 float array");
             Image image;
             image.height = int(a.shape(0));
             image.width = int(a.shape(1));
             image.rgba.assign(a.data(), a.data() + a.size());
-            writeExr(path, image);
+            return image;
+        };
+    m.def(
+        "write_exr",
+        [imageFrom](const std::string& path,
+                    const py::array_t<float, py::array::c_style | py::array::forcecast>& a) {
+            writeExr(path, imageFrom(a));
         },
         py::arg("path"), py::arg("image"), "write_exr(path, image): an RGBA float EXR.");
+    m.def(
+        "write_png",
+        [imageFrom](const std::string& path,
+                    const py::array_t<float, py::array::c_style | py::array::forcecast>& a,
+                    float exposure) { writePng(path, imageFrom(a), exposure); },
+        py::arg("path"), py::arg("image"), py::arg("exposure") = 0.0f,
+        "write_png(path, image, exposure=0): the sRGB PNG preview of a linear RGBA image, "
+        "as render --png writes it (exposure in stops).");
 }

@@ -4,7 +4,7 @@ set -euo pipefail
 root=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 build=${VDBMARCH_BUILD:-$root/build}
 
-packages=(cmake g++ ninja-build ccache libtbb-dev libopenexr-dev zlib1g-dev python3-imath
+packages=(cmake g++ ninja-build ccache libtbb-dev libopenexr-dev libpng-dev zlib1g-dev python3-imath
   nlohmann-json3-dev libcli11-dev libfmt-dev libgtest-dev libbenchmark-dev
   libopenvdb-dev libnanovdb-dev libboost-iostreams-dev libopenvdb-tools libassimp-dev assimp-testmodels)
 

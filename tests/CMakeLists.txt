@@ -16,6 +16,8 @@ add_executable(vdbmarch_tests
   test_emission.cpp
   test_path.cpp
   test_environment.cpp
+  test_chart.cpp
+  test_layers.cpp
   main.cpp)
 find_package(OpenVDB REQUIRED)
 target_link_libraries(vdbmarch_tests PRIVATE vdbmarch_cli vdbmarch_volume vdbmarch_mesh OpenVDB::openvdb GTest::gtest)

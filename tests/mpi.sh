@@ -14,7 +14,11 @@ trap 'rm -rf "$tmp"' EXIT
 export OMPI_ALLOW_RUN_AS_ROOT=1 OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1
 mpi=(mpirun --oversubscribe -np 3 "$vdbmarch" render)
 fail() { echo "FAILED: $*"; exit 1; }
-same() { cmp -s "$1" "$2" || fail "$2 differs from $1 ($("$vdbmarch" compare "$1" "$2" | head -1))"; }
+# The same pixels, bit for bit (the headers differ: they say each run's device and time).
+same() {
+  local d; d=$("$vdbmarch" compare "$1" "$2" | head -1)
+  [[ $d == "rmse 0 max 0 "* ]] || fail "$2 differs from $1 ($d)"
+}
 
 case $case in
 frame)

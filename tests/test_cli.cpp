@@ -2,13 +2,14 @@
 #include "cli/image_io.h"
 #include "cli/scene.h"
 #include "cli/work_estimate.h"
+#include "tests/cli_fixture.h"
 
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
+#include <png.h>
 #include <sys/wait.h>
 #include <unistd.h>
-#include <zlib.h>
 
 #include <algorithm>
 #include <cmath>
@@ -34,50 +35,6 @@
 
 namespace vdbm {
 namespace {
-
-namespace fs = std::filesystem;
-
-class Cli : public ::testing::Test {
-protected:
-    void SetUp() override
-    {
-        dir = fs::temp_directory_path() /
-              ("vdbmarch-cli-" + std::to_string(::getpid()) + "-" +
-               ::testing::UnitTest::GetInstance()->current_test_info()->name());
-        fs::remove_all(dir);
-        fs::create_directories(dir);
-    }
-    void TearDown() override { fs::remove_all(dir); }
-
-    /// Runs vdbmarch with `args`; returns its exit status, with stderr in `err`. `shell` goes
-    /// before the command in the same shell (a limit on the process, say).
-    int run(const std::string& args, const std::string& shell = "")
-    {
-        const fs::path errFile = dir / "stderr.txt";
-        const std::string cmd = shell + std::string(VDBMARCH_EXE) + " " + args + " 2>" +
-                                errFile.string() + " >/dev/null";
-        const int status = std::system(cmd.c_str());
-        std::ifstream in(errFile);
-        err.assign(std::istreambuf_iterator<char>(in), {});
-        return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-    }
-    std::string data(const char* rel) const { return std::string(VDBMARCH_DATA) + "/" + rel; }
-    /// The files left in the test's folder (but stderr.txt and scenes), sorted.
-    std::string leftovers() const
-    {
-        std::vector<std::string> found;
-        for (const auto& e : fs::directory_iterator(dir))
-            if (e.path().filename() != "stderr.txt" && e.path().extension() != ".json")
-                found.push_back(e.path().filename().string());
-        std::sort(found.begin(), found.end());
-        std::string names;
-        for (const std::string& n : found) names += n + " ";
-        return names;
-    }
-
-    fs::path dir;
-    std::string err;
-};
 
 TEST_F(Cli, RendersTheDefaultSceneToASaneExr)
 {
@@ -601,47 +558,18 @@ TEST_F(Cli, VersionAndHelp)
     EXPECT_EQ(run("render --help"), 0);
 }
 
-/// Decodes the 8-bit RGB PNGs writePng makes: checks the signature, every chunk's CRC and the
-/// header, inflates the pixel rows and returns them without their filter bytes (which must be 0).
+/// Decodes the 8-bit RGB PNGs writePng makes with libpng (which checks the chunks' CRCs): the
+/// file must be 8-bit RGB without alpha; returns its pixels.
 std::vector<unsigned char> decodeRgbPng(const fs::path& path, uint32_t& width, uint32_t& height)
 {
-    std::ifstream f(path, std::ios::binary);
-    const std::vector<unsigned char> b((std::istreambuf_iterator<char>(f)), {});
-    const unsigned char signature[8] = {0x89, 'P', 'N', 'G', '\r', '\n', 0x1a, '\n'};
-    EXPECT_TRUE(b.size() > 8 && std::equal(signature, signature + 8, b.begin()));
-    auto be32 = [&](size_t at) {
-        return uint32_t(b[at]) << 24 | uint32_t(b[at + 1]) << 16 | uint32_t(b[at + 2]) << 8 |
-               uint32_t(b[at + 3]);
-    };
-    std::vector<unsigned char> idat;
-    bool ended = false;
-    for (size_t at = 8; at + 12 <= b.size() && !ended;) {
-        const uint32_t len = be32(at);
-        const std::string type(b.begin() + at + 4, b.begin() + at + 8);
-        EXPECT_LE(at + 12 + len, b.size());
-        EXPECT_EQ(be32(at + 8 + len), uint32_t(crc32(0L, b.data() + at + 4, len + 4))) << type;
-        if (type == "IHDR") {
-            width = be32(at + 8);
-            height = be32(at + 12);
-            EXPECT_EQ(b[at + 16], 8);  // bit depth
-            EXPECT_EQ(b[at + 17], 2);  // RGB
-        } else if (type == "IDAT") {
-            idat.insert(idat.end(), b.begin() + at + 8, b.begin() + at + 8 + len);
-        }
-        ended = type == "IEND";
-        at += 12 + len;
-    }
-    EXPECT_TRUE(ended);
-    const size_t row = 1 + 3 * size_t(width);
-    std::vector<unsigned char> raw(row * height + 1);
-    uLongf size = uLongf(raw.size());
-    EXPECT_EQ(uncompress(raw.data(), &size, idat.data(), uLong(idat.size())), Z_OK);
-    EXPECT_EQ(size, row * height);
-    std::vector<unsigned char> rgb;
-    for (size_t y = 0; y < height; ++y) {
-        EXPECT_EQ(raw[y * row], 0) << "filter byte of row " << y;
-        rgb.insert(rgb.end(), raw.begin() + y * row + 1, raw.begin() + (y + 1) * row);
-    }
+    png_image png{};
+    png.version = PNG_IMAGE_VERSION;
+    EXPECT_TRUE(png_image_begin_read_from_file(&png, path.c_str())) << png.message;
+    EXPECT_EQ(png.format, png_uint_32(PNG_FORMAT_RGB)) << "8-bit RGB, no alpha";
+    width = png.width;
+    height = png.height;
+    std::vector<unsigned char> rgb(PNG_IMAGE_SIZE(png));
+    EXPECT_TRUE(png_image_finish_read(&png, nullptr, rgb.data(), 0, nullptr)) << png.message;
     return rgb;
 }
 

@@ -128,3 +128,31 @@ def test_ctrl_c_stops_a_render():
     with pytest.raises(RuntimeError, match="stop here"):
         vdbmarch.render(os.path.join(DATA, "scenes", "cloud.json"), resolution=(64, 36),
                         backend="cpu", progress=fail)
+
+
+def test_layers_come_back_as_arrays_and_sum_to_rgb():
+    path = os.path.join(DATA, "scenes", "cloud_grid.json")
+    image, stats = vdbmarch.render(path, resolution=(40, 24), backend="cpu",
+                                   aov=["T", "lights", "depth"])
+    channels = stats["channels"]
+    assert set(channels) >= {"T.R", "T.G", "T.B", "depth.Z", "depth.mean",
+                             "light.light0.R", "light.light1.B"}
+    assert channels["T.G"].shape == (24, 40) and channels["T.G"].dtype == np.float32
+    lights = channels["light.light0.R"] + channels["light.light1.R"]
+    assert np.allclose(lights, image[..., 0], rtol=1e-4, atol=1e-6)
+    alpha = 1.0 - (channels["T.R"] + channels["T.G"] + channels["T.B"]) / 3.0
+    assert np.allclose(alpha, image[..., 3], atol=2e-6)
+    with pytest.raises(ValueError, match="--aov: unknown layer 'x'"):
+        vdbmarch.render(SPHERE, aov="T,x")
+
+
+def test_write_png_writes_the_preview(tmp_path):
+    image = np.zeros((4, 6, 4), dtype=np.float32)
+    image[..., 0] = 1.0
+    path = tmp_path / "p.png"
+    vdbmarch.write_png(str(path), image)
+    data = path.read_bytes()
+    assert data[:8] == b"\x89PNG\r\n\x1a\n" and data[12:16] == b"IHDR"
+    assert int.from_bytes(data[16:20], "big") == 6 and int.from_bytes(data[20:24], "big") == 4
+    with pytest.raises(Exception, match="does not exist"):
+        vdbmarch.write_png(str(tmp_path / "no" / "p.png"), image)
