@@ -40,16 +40,12 @@ for i, (name, emission, lights) in enumerate([
         ("fire_grid.json", None, True), ("fire_grid.json", "keep", False)]):
     variant(name, f"{i}.scene.json", emission, lights)
 PY
-declare -A best
+source "$root/bench/fastest.sh"
 for ((r = 0; r < rounds; ++r)); do
   for i in "${!names[@]}"; do
     "$vdbmarch" render "$tmp/$i.scene.json" -o "$tmp/x.exr" --res "$res" --backend "$backend" -q \
       --stats-json "$tmp/s.json"
-    s=$(python3 -c "import json; print(json.load(open('$tmp/s.json'))['seconds'])")
-    if [ -z "${best[$i]:-}" ] || awk -v a="$s" -v b="${best[$i]}" 'BEGIN{exit !(a < b)}'; then
-      best[$i]=$s
-      cp "$tmp/s.json" "$tmp/$i.json"
-    fi
+    keep_fastest "$i" "$tmp/s.json" "$tmp"
   done
 done
 device=$(python3 -c "import json; print(json.load(open('$tmp/0.json'))['device'])")

@@ -32,17 +32,13 @@ scene["density"]["file"] = os.path.join(os.path.dirname(sys.argv[1]), scene["den
 scene["environment"] = {"gradient": {"zenith": [0.2, 0.35, 0.8], "horizon": [0.8, 0.85, 0.9]}}
 json.dump(scene, open(sys.argv[2], "w"))
 PY
-declare -A best
+source "$root/bench/fastest.sh"
 for ((r = 0; r < rounds; ++r)); do
   for i in "${!names[@]}"; do
     # shellcheck disable=SC2086
     "$vdbmarch" render "${scenes[$i]}" -o "$tmp/x.exr" --res "$res" --backend "$backend" -q \
       --spp "$spp" --jitter --progress --stats-json "$tmp/s.json" ${flags[$i]} 2>/dev/null
-    s=$(python3 -c "import json; print(json.load(open('$tmp/s.json'))['seconds'])")
-    if [ -z "${best[$i]:-}" ] || awk -v a="$s" -v b="${best[$i]}" 'BEGIN{exit !(a < b)}'; then
-      best[$i]=$s
-      cp "$tmp/s.json" "$tmp/$i.json"
-    fi
+    keep_fastest "$i" "$tmp/s.json" "$tmp"
   done
 done
 device=$(python3 -c "import json; print(json.load(open('$tmp/0.json'))['device'])")

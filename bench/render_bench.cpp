@@ -21,6 +21,7 @@
 
 #include "bench/bench_scene.h"
 #include "cli/charts.h"
+#include "cli/image_io.h"
 #include "core/isolate.h"
 #include "march/render.h"
 #include "volume/volume.h"
@@ -125,15 +126,6 @@ int writeTable(const std::string& outDir, const std::string& name, const std::st
     }
     std::printf("%s", md.c_str());
     return 0;
-}
-
-bool writeText(const std::string& path, const std::string& text)
-{
-    std::ofstream out(path);
-    out << text;
-    out.close();
-    if (!out) std::fprintf(stderr, "vdbmarch_bench: cannot write %s\n", path.c_str());
-    return bool(out);
 }
 
 /// Largest difference between two images' values (sizes equal).
@@ -438,7 +430,12 @@ int transportTable(const std::string& outDir, const DensitySpec& grid, const Den
     if (gpuRate > 0.0 && cpuRate > 0.0)
         md << "\nGPU/CPU, paths per second: " << fmt("%.0fx", gpuRate / cpuRate) << "\n";
     const std::string where = backendName(dev) + ", " + std::to_string(w) + "x" + std::to_string(h);
-    if (!writeText(outDir + "/transport.svg", chartSvg(transportChart(points, where)))) return 1;
+    try {
+        writeTextFile(outDir + "/transport.svg", chartSvg(transportChart(points, where)));
+    } catch (const std::exception& e) {
+        std::fprintf(stderr, "vdbmarch_bench: %s\n", e.what());
+        return 1;
+    }
     return writeTable(outDir, "transport", md.str(), csv.str());
 }
 
