@@ -436,10 +436,29 @@ std::string gridPath(const Reader& r, const std::string& file, const std::string
     return path;
 }
 
+/// The grids other than the density's that a scene takes from the density's file: an
+/// emitter's grid named without a file of its own (readEmissionSource), read in one pass with
+/// the density's.
+std::vector<std::string> emissionGridsOfTheDensityFile(const json& scene)
+{
+    std::vector<std::string> names;
+    if (!scene.is_object() || !scene.contains("medium") || !scene["medium"].is_object()) return {};
+    const json& medium = scene["medium"];
+    if (!medium.contains("emission") || !medium["emission"].is_object()) return {};
+    const json& e = medium["emission"];
+    const json& source =
+        e.contains("temperature") && e["temperature"].is_object() ? e["temperature"] : e;
+    if (source.contains("grid") && source["grid"].is_string() && !source.contains("file"))
+        names.push_back(source["grid"].get<std::string>());
+    return names;
+}
+
 /// A "grid" density: {"type": "grid", "file": "x.vdb", "grid": "density", "scale": 1, "skip_empty":
-/// true}. Returns its file, opened, for the other grids the scene may take from it.
+/// true}. Returns its file, opened, for the other grids the scene may take from it (`others`,
+/// read with it).
 std::unique_ptr<GridFile> readGridField(const Reader& r, const std::string& sceneFile,
-                                        const SceneOptions& options, Scene& scene)
+                                        const SceneOptions& options,
+                                        const std::vector<std::string>& others, Scene& scene)
 {
     r.allow({"type", "file", "grid", "scale", "skip_empty"});
     const std::string file = r.string("file", "");
@@ -450,8 +469,11 @@ std::unique_ptr<GridFile> readGridField(const Reader& r, const std::string& scen
     const float scale = float(r.number("scale", 1.0, 0.0, 1e12));
     const bool skip = r.boolean("skip_empty", options.skipEmpty) && options.skipEmpty;
     std::unique_ptr<GridFile> opened;
+    std::vector<std::string> wanted{lo.gridName};
+    for (const std::string& name : others)
+        if (std::find(wanted.begin(), wanted.end(), name) == wanted.end()) wanted.push_back(name);
     try {
-        opened = std::make_unique<GridFile>(path);
+        opened = std::make_unique<GridFile>(path, wanted, lo.nan);
         scene.grid = opened->load(lo);
     } catch (const VolumeError& e) {
         r.failAt(r.child("file"), e.what());
@@ -663,7 +685,8 @@ Scene parseScene(const std::string& text, const std::string& name, const SceneOp
     const json& density = r.raw("density");
     std::unique_ptr<GridFile> densityFile;  // held while the scene is read, then let go
     if (density.is_object() && density.contains("type") && density["type"] == "grid") {
-        densityFile = readGridField(Reader(density, "density", name), name, options, scene);
+        densityFile = readGridField(Reader(density, "density", name), name, options,
+                                    emissionGridsOfTheDensityFile(root), scene);
     } else if (density.is_array()) {
         if (density.empty() || density.size() > size_t(FieldSum::kMaxLeaves))
             r.failAt("density", "expected 1 to 8 fields");

@@ -8,6 +8,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cerrno>
 #include <csignal>
 #include <cstdio>
@@ -23,7 +24,8 @@ namespace vdbm {
 namespace {
 
 /// A request's fixed part; the reader's name and its argument follow it in the same message,
-/// and the write end of the pipe for the answer rides along as SCM_RIGHTS.
+/// and the write end of the pipe for the answer (and the caller's answer file, if any) ride
+/// along as SCM_RIGHTS.
 struct Request {
     uint32_t nameBytes, argumentBytes, seconds;
     uint64_t extraBytes;
@@ -36,10 +38,11 @@ std::map<std::string, IsolatedReader>& readers()
     return named;
 }
 
-std::mutex gMutex;    ///< one request at a time on the service's socket
-int gSocket = -1;     ///< this process's end of the service's socket
-pid_t gOwner = -1;    ///< the process that started the service (a fork starts its own)
-pid_t gService = -1;  ///< the service, reaped when it is started again
+std::mutex gMutex;     ///< one request at a time on the service's socket
+int gSocket = -1;      ///< this process's end of the service's socket
+pid_t gOwner = -1;     ///< the process that started the service (a fork starts its own)
+pid_t gService = -1;   ///< the service, reaped when it is started again
+int gAnswerFile = -1;  ///< in a child: the caller's answer file
 
 void writeAll(int fd, const std::string& bytes)
 {
@@ -52,10 +55,12 @@ void writeAll(int fd, const std::string& bytes)
     }
 }
 
-/// The child: limits, then the reader; its answer goes to `out` as "D..." or "E...".
+/// The child: limits, then the reader; its answer goes to `out` as "D..." or "E...", and what it
+/// writes to `file` (-1: none) to the caller's answer file.
 [[noreturn]] void runReader(IsolatedReader reader, const std::string& argument, uint64_t extraBytes,
-                            unsigned seconds, int out)
+                            unsigned seconds, int out, int file)
 {
+    gAnswerFile = file;
     // Heap-corruption reports and library asserts would only repeat what the parent says.
     const int devnull = ::open("/dev/null", O_WRONLY);
     if (devnull >= 0) ::dup2(devnull, 2), ::dup2(devnull, 1);
@@ -104,7 +109,7 @@ void writeAll(int fd, const std::string& bytes)
     for (;;) {
         char buf[kMaxRequest];
         iovec iov{buf, sizeof buf};
-        alignas(cmsghdr) char control[CMSG_SPACE(sizeof(int))];
+        alignas(cmsghdr) char control[CMSG_SPACE(2 * sizeof(int))];
         msghdr msg{};
         msg.msg_iov = &iov;
         msg.msg_iovlen = 1;
@@ -113,10 +118,12 @@ void writeAll(int fd, const std::string& bytes)
         const ssize_t n = ::recvmsg(sock, &msg, MSG_CMSG_CLOEXEC);
         if (n < 0 && errno == EINTR) continue;
         if (n <= 0) ::_exit(0);
-        int out = -1;
+        int passed[2] = {-1, -1};  // the answer's pipe, the answer file
         for (cmsghdr* c = CMSG_FIRSTHDR(&msg); c; c = CMSG_NXTHDR(&msg, c))
             if (c->cmsg_level == SOL_SOCKET && c->cmsg_type == SCM_RIGHTS)
-                std::memcpy(&out, CMSG_DATA(c), sizeof out);
+                std::memcpy(passed, CMSG_DATA(c),
+                            std::min(sizeof passed, size_t(c->cmsg_len - CMSG_LEN(0))));
+        const int out = passed[0], file = passed[1];
         Request r{};
         int32_t status = -1;
         if (size_t(n) >= sizeof r) std::memcpy(&r, buf, sizeof r);
@@ -131,7 +138,7 @@ void writeAll(int fd, const std::string& bytes)
                 const pid_t child = ::fork();
                 if (child == 0) {
                     ::close(sock);
-                    runReader(found->second, argument, r.extraBytes, r.seconds, out);
+                    runReader(found->second, argument, r.extraBytes, r.seconds, out, file);
                 }
                 int ws = 0;
                 if (child > 0)
@@ -141,6 +148,7 @@ void writeAll(int fd, const std::string& bytes)
             }
         }
         if (out >= 0) ::close(out);
+        if (file >= 0) ::close(file);
         if (::send(sock, &status, sizeof status, MSG_NOSIGNAL) != ssize_t(sizeof status))
             ::_exit(0);
     }
@@ -200,26 +208,28 @@ bool startLocked()
     return true;
 }
 
-/// Sends one request with `out`; false where the service is gone.
+/// Sends one request with `out` and `file` (where >= 0); false where the service is gone.
 bool sendRequest(const std::string& name, const std::string& argument, uint64_t extraBytes,
-                 unsigned seconds, int out)
+                 unsigned seconds, int out, int file)
 {
+    const int passed[2] = {out, file};
+    const size_t count = file >= 0 ? 2 : 1;
     const Request r{uint32_t(name.size()), uint32_t(argument.size()), seconds, extraBytes};
     std::string bytes(reinterpret_cast<const char*>(&r), sizeof r);
     bytes += name;
     bytes += argument;
     iovec iov{bytes.data(), bytes.size()};
-    alignas(cmsghdr) char control[CMSG_SPACE(sizeof(int))] = {};
+    alignas(cmsghdr) char control[CMSG_SPACE(2 * sizeof(int))] = {};
     msghdr msg{};
     msg.msg_iov = &iov;
     msg.msg_iovlen = 1;
     msg.msg_control = control;
-    msg.msg_controllen = sizeof control;
+    msg.msg_controllen = CMSG_SPACE(count * sizeof(int));
     cmsghdr* c = CMSG_FIRSTHDR(&msg);
     c->cmsg_level = SOL_SOCKET;
     c->cmsg_type = SCM_RIGHTS;
-    c->cmsg_len = CMSG_LEN(sizeof(int));
-    std::memcpy(CMSG_DATA(c), &out, sizeof out);
+    c->cmsg_len = CMSG_LEN(count * sizeof(int));
+    std::memcpy(CMSG_DATA(c), passed, count * sizeof(int));
     ssize_t n;
     while ((n = ::sendmsg(gSocket, &msg, MSG_NOSIGNAL)) < 0 && errno == EINTR) {
     }
@@ -228,7 +238,7 @@ bool sendRequest(const std::string& name, const std::string& argument, uint64_t 
 
 /// The reader's answer from the service: what the child wrote to the pipe, and its wait status.
 IsolatedResult askService(const char* name, const std::string& argument, uint64_t extraBytes,
-                          unsigned seconds)
+                          unsigned seconds, int answerFile)
 {
     IsolatedResult result;
     int fds[2] = {-1, -1};
@@ -241,7 +251,7 @@ IsolatedResult askService(const char* name, const std::string& argument, uint64_
             result.error = std::string("cannot read: pipe: ") + std::strerror(errno);
             return result;
         }
-        sent = sendRequest(name, argument, extraBytes, seconds, fds[1]);
+        sent = sendRequest(name, argument, extraBytes, seconds, fds[1], answerFile);
         ::close(fds[1]);
         if (!sent) {
             ::close(fds[0]);
@@ -314,7 +324,7 @@ void startIsolatedReaders()
 }
 
 IsolatedResult runIsolated(const char* name, const std::string& argument, uint64_t extraBytes,
-                           unsigned seconds)
+                           unsigned seconds, int answerFile)
 {
     if (sizeof(Request) + std::strlen(name) + argument.size() > kMaxRequest) {
         IsolatedResult result;
@@ -322,7 +332,9 @@ IsolatedResult runIsolated(const char* name, const std::string& argument, uint64
         return result;
     }
     std::lock_guard<std::mutex> lock(gMutex);
-    return askService(name, argument, extraBytes, seconds);
+    return askService(name, argument, extraBytes, seconds, answerFile);
 }
+
+int isolatedAnswerFile() { return gAnswerFile; }
 
 }  // namespace vdbm

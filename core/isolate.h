@@ -29,8 +29,9 @@ struct IsolatedResult {
     }
 };
 
-/// A reader run in the child: its answer, or an exception whose text says why not. It must do
-/// only serial work (the child has one thread).
+/// A reader run in the child: its answer, or an exception whose text says why not. It may start
+/// threads of its own (TBB): the child was forked from the one-threaded service, so it holds no
+/// lock another thread took.
 using IsolatedReader = std::string (*)(const std::string& argument);
 
 /// Makes `reader` known by `name` to the service; call it at static initialisation (a
@@ -46,8 +47,13 @@ void startIsolatedReaders();
 /// on top of what the child maps when it starts and `seconds` of time; returns its answer, the
 /// text of an exception it threw, or how it died ("the reader did not finish in N s /
 /// crashed / was killed from outside (signal N, NAME)"). The child's stdout and stderr go to
-/// /dev/null. Calls from several threads take turns.
+/// /dev/null. `answerFile` (>= 0), a file descriptor of the caller's, is handed to the child
+/// for answers too large for a string (isolatedAnswerFile). Calls from several threads take
+/// turns.
 IsolatedResult runIsolated(const char* name, const std::string& argument, uint64_t extraBytes,
-                           unsigned seconds);
+                           unsigned seconds, int answerFile = -1);
+
+/// In a reader's child: the caller's answer file (runIsolated's `answerFile`), -1 where none.
+int isolatedAnswerFile();
 
 }  // namespace vdbm

@@ -214,9 +214,9 @@ TEST_F(Volume, BakedTemperatureGridEmitsLikeItsField)
     EXPECT_LT(std::sqrt(err / ref), 3e-3) << "relative RMS radiance difference";
 }
 
-/// A GridFile reads a .vdb once for all the grids loaded from it: the second grid still loads
-/// after the file is gone. A grid loaded twice (converted in place the first time: a level
-/// set) comes out the same both times.
+/// A GridFile reads a .vdb once, in the child, for all the grids it was opened for: they still
+/// load after the file is deleted, each the same grid however often it is asked for; a wanted
+/// grid the file cannot give fails when it is loaded, naming it, and the others load.
 TEST_F(Volume, GridFileReadsAVdbOnceForAllItsGrids)
 {
     auto density = boxGrid(0, 9, 0.5f);
@@ -224,23 +224,38 @@ TEST_F(Volume, GridFileReadsAVdbOnceForAllItsGrids)
         openvdb::tools::createLevelSetSphere<openvdb::FloatGrid>(1.0f, openvdb::Vec3f(0), 0.1f);
     sphere->setName("sphere");
     write(path("two.vdb"), {density, sphere});
-    const GridFile file(path("two.vdb"));
-    const auto first = file.load();
+    const GridFile file(path("two.vdb"), {"", "sphere", "nope"});
     fs::remove(path("two.vdb"));
+    const auto first = file.load();
     LoadOptions named;
     named.gridName = "sphere";
     const auto a = file.load(named), b = file.load(named);
     EXPECT_EQ(first->info.name, "density");
     EXPECT_EQ(first->info.maxValue, 0.5);
+    EXPECT_EQ(first->info.activeVoxels, 1000u);
     EXPECT_EQ(a->info.name, "sphere");
-    EXPECT_EQ(a->info.activeVoxels, b->info.activeVoxels);
-    EXPECT_EQ(a->info.maxValue, b->info.maxValue);
-    EXPECT_EQ(a->warnings, b->warnings);
+    EXPECT_EQ(a, b);
     ASSERT_FALSE(a->warnings.empty());
     EXPECT_EQ(a->warnings[0], "level set 'sphere' converted to a fog volume");
-    EXPECT_EQ(a->phases.read, first->phases.read);  // the one read, reported by each grid
+    EXPECT_EQ(a->phases.validate, first->phases.validate);  // the one parse, reported by each
+    EXPECT_GT(a->phases.convert, 0.0);
     named.gridName = "nope";
-    EXPECT_THROW(file.load(named), VolumeError);
+    try {
+        file.load(named);
+        ADD_FAILURE() << "a grid the file does not hold was loaded";
+    } catch (const VolumeError& e) {
+        EXPECT_NE(std::string(e.what()).find("two.vdb: no grid named 'nope' (grids: density "
+                                             "(float), sphere (float))"),
+                  std::string::npos)
+            << e.what();
+    }
+    // The grids render as a .nvdb of them does: the same buffer, whichever process made it.
+    write(path("one.vdb"), {boxGrid(0, 9, 0.5f)});
+    convertToNanoVdb(path("one.vdb"), path("one.nvdb"));
+    const auto viaChild = loadGrid(path("one.vdb")), viaFile = loadGrid(path("one.nvdb"));
+    EXPECT_EQ(viaChild->info.activeVoxels, viaFile->info.activeVoxels);
+    EXPECT_EQ(viaChild->tables.brickValues, viaFile->tables.brickValues);
+    EXPECT_EQ(viaChild->tables.majorantValues, viaFile->tables.majorantValues);
 }
 
 /// A constant grid (value 1 on voxels [0, 39]^3) under a rotated, scaled, translated transform.
@@ -797,6 +812,49 @@ TEST_F(Volume, TruncatedAndCorruptedFiles)
         EXPECT_NE(what.find("'\\xffensity'"), std::string::npos) << what;
         EXPECT_EQ(what.find('\xff'), std::string::npos) << what;
     }
+}
+
+/// OpenVDB files carry no checksum, but its writer stores each grid's active voxel count and
+/// bounding box: a grid whose topology parses yet disagrees with them is refused, naming both.
+TEST_F(Volume, TopologyThatDisagreesWithTheFilesStatisticsIsRefused)
+{
+    write(path("box.vdb"), {boxGrid(0, 3, 0.5f)});
+    std::ifstream in(path("box.vdb"), std::ios::binary);
+    const std::string bytes((std::istreambuf_iterator<char>(in)), {});
+    // A metadatum is stored as its name, its type name and its value, each after its length
+    // (int32): the value of "file_voxel_count" (int64) follows "int64" and the length 8.
+    const auto valueAt = [&](const std::string& key, const std::string& type) {
+        const size_t at = bytes.find(key);
+        EXPECT_NE(at, std::string::npos) << key;
+        return at + key.size() + 4 + type.size() + 4;
+    };
+    const size_t count = valueAt("file_voxel_count", "int64");
+    int64_t stored = 0;
+    std::memcpy(&stored, &bytes[count], 8);
+    ASSERT_EQ(stored, 64);  // the 4^3 box, where the layout above is right
+    EXPECT_EQ(errorOf(path("box.vdb")), "(no error)");
+    const auto patched = [&](size_t at, const void* value, size_t n) {
+        std::string b = bytes;
+        std::memcpy(&b[at], value, n);
+        std::ofstream(path("patched.vdb"), std::ios::binary) << b;
+        return errorOf(path("patched.vdb"));
+    };
+    const int64_t more = 65;
+    EXPECT_EQ(patched(count, &more, 8),
+              path("patched.vdb") +
+                  ": corrupt VDB file (grid 'density' holds 64 active voxels where the file's "
+                  "statistics say 65)");
+    const int32_t high[3] = {3, 4, 3};
+    EXPECT_EQ(patched(valueAt("file_bbox_max", "vec3i"), high, 12),
+              path("patched.vdb") +
+                  ": corrupt VDB file (grid 'density' spans [0, 0, 0] to [3, 3, 3] where the "
+                  "file's statistics say [0, 0, 0] to [3, 4, 3])");
+    // A file written without the statistics is read as before.
+    openvdb::io::File bare(path("bare.vdb"));
+    bare.setGridStatsMetadataEnabled(false);
+    bare.write(openvdb::GridPtrVec{boxGrid(0, 3, 0.5f)});
+    bare.close();
+    EXPECT_EQ(errorOf(path("bare.vdb")), "(no error)");
 }
 
 TEST_F(Volume, WrongGridTypesAndNames)

@@ -5,6 +5,8 @@
 #include <openvdb/tools/Count.h>
 #include <openvdb/tools/Dense.h>
 #include <openvdb/tools/LevelSetUtil.h>
+#include <openvdb/tools/Prune.h>
+#include <openvdb/tree/LeafManager.h>
 
 #include <nanovdb/util/GridChecksum.h>
 #include <nanovdb/util/GridStats.h>
@@ -14,11 +16,16 @@
 
 #include <tbb/parallel_for.h>
 
+#include <sys/mman.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
 #include "core/isolate.h"
 
 #include <filesystem>
 
 #include <algorithm>
+#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -215,12 +222,10 @@ std::string gridList(const openvdb::GridPtrVec& grids)
     return s.empty() ? "none" : s;
 }
 
-/// Parses a VDB file, in the child of core/isolate.h. OpenVDB trusts the sizes and counts it
-/// reads, so a truncated or corrupted file can make it crash, hang or allocate without bound;
-/// the child checks that the file parses and was read to its end. Parsing is deterministic, so
-/// the parent then reads the same file by the same code path safely. (Sending the grids back
-/// re-serialized cost more than parsing twice: 0.2 s of copies for a 2 MB file.)
-std::string parseVdbFile(const std::string& path)
+/// Parses a VDB file whole, in a child of core/isolate.h. OpenVDB trusts the sizes and counts
+/// it reads, so a truncated or corrupted file can make it crash, hang or allocate without
+/// bound; the child checks that the file parses and was read to its end.
+openvdb::GridPtrVecPtr parseVdbGrids(const std::string& path)
 {
     initOpenVdb();  // the service was forked before this process registered the grid types
     try {
@@ -234,7 +239,7 @@ std::string parseVdbFile(const std::string& path)
             throw std::runtime_error("truncated or corrupt VDB file (read " +
                                      std::to_string(int64_t(pos)) + " of " +
                                      std::to_string(fileSize) + " bytes)");
-        return std::string();
+        return grids;
     } catch (const std::ios_base::failure&) {
         throw std::runtime_error("truncated or corrupt VDB file (read past its end)");
     } catch (const std::bad_alloc&) {
@@ -249,12 +254,23 @@ std::string parseVdbFile(const std::string& path)
         throw std::runtime_error("corrupt VDB file (" + oneLine(what) + ")");
     }
 }
+
+/// The child's reader for a file only checked (`info`): the parse, after which this process
+/// parses the same file by the same code path safely (parsing is deterministic).
+std::string parseVdbFile(const std::string& path)
+{
+    parseVdbGrids(path);
+    return std::string();
+}
 [[maybe_unused]] const bool kVdbReaderKnown = registerIsolatedReader("vdb", parseVdbFile);
+
+/// A child's time limit for a VDB file: 10 s, and a second per 8 MiB.
+unsigned vdbSeconds(uint64_t fileSize) { return unsigned(10 + fileSize / (8 << 20)); }
 
 void parseInChild(const std::string& path, uint64_t fileSize)
 {
     const IsolatedResult r =
-        runIsolated("vdb", path, (2ull << 30) + fileSize * 64, unsigned(10 + fileSize / (8 << 20)));
+        runIsolated("vdb", path, (2ull << 30) + fileSize * 64, vdbSeconds(fileSize));
     if (!r.ok) fail(path, r.reason("VDB"));
 }
 
@@ -264,64 +280,117 @@ double secondsSince(std::chrono::steady_clock::time_point start)
     return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
 }
 
-openvdb::GridPtrVecPtr readAllGrids(const std::string& path, LoadPhases* phases = nullptr)
+/// A grid's topology against the statistics its writer stored beside it (OpenVDB's writer adds
+/// the active voxel count and bounding box unless told not to): a flipped bit in a node's masks
+/// or a lost node parses, but changes them. Grids without them are not checked.
+void checkFileStatistics(const std::string& path, const openvdb::GridBase& grid)
+{
+    const std::string name = printable(grid.getName());
+    const auto count =
+        grid.getMetadata<openvdb::Int64Metadata>(openvdb::GridBase::META_FILE_VOXEL_COUNT);
+    const uint64_t voxels = grid.activeVoxelCount();
+    if (count && uint64_t(count->value()) != voxels)
+        fail(path, "corrupt VDB file (grid '" + name + "' holds " + std::to_string(voxels) +
+                       " active voxels where the file's statistics say " +
+                       std::to_string(count->value()) + ")");
+    const auto lo = grid.getMetadata<openvdb::Vec3IMetadata>(openvdb::GridBase::META_FILE_BBOX_MIN);
+    const auto hi = grid.getMetadata<openvdb::Vec3IMetadata>(openvdb::GridBase::META_FILE_BBOX_MAX);
+    if (!lo || !hi || voxels == 0) return;
+    const openvdb::CoordBBox box = grid.evalActiveVoxelBoundingBox();
+    const openvdb::CoordBBox stated(openvdb::Coord(lo->value()), openvdb::Coord(hi->value()));
+    if (box != stated) {
+        std::ostringstream os;
+        os << "corrupt VDB file (grid '" << name << "' spans " << box.min() << " to " << box.max()
+           << " where the file's statistics say " << stated.min() << " to " << stated.max() << ")";
+        fail(path, os.str());
+    }
+}
+
+/// Every grid of a .vdb file, for `info`: validated in the child, then parsed here by the same
+/// code path (parsing is deterministic), whatever their types.
+openvdb::GridPtrVecPtr readAllGrids(const std::string& path)
 {
     initOpenVdb();
     std::error_code ec;
     const uint64_t size = std::filesystem::file_size(path, ec);
     if (ec) fail(path, "cannot open the file: " + ec.message());
-    auto start = std::chrono::steady_clock::now();
     parseInChild(path, size);
-    if (phases) phases->validate = secondsSince(start);
-    start = std::chrono::steady_clock::now();
     try {
         std::ifstream in(path, std::ios::binary);
         in.exceptions(std::ios::failbit | std::ios::badbit);
         openvdb::io::Stream stream(in, false);
         openvdb::GridPtrVecPtr grids = stream.getGrids();
-        if (phases) phases->read = secondsSince(start);
+        for (const auto& g : *grids) checkFileStatistics(path, *g);
         return grids;
+    } catch (const VolumeError&) {
+        throw;
     } catch (const std::exception& e) {
         fail(path, std::string("cannot read VDB file: ") + e.what());
     }
 }
 
-/// Fixes or refuses NaN/Inf and negative voxel values; zeroes inactive values.
+/// Fixes or refuses NaN/Inf and negative voxel values; zeroes inactive values. Leaves on every
+/// core, then the tiles above them; the first bad value is the first in the tree's order.
 void sanitize(const std::string& path, openvdb::FloatGrid& grid, const LoadOptions& options,
               std::vector<std::string>& warnings)
 {
-    uint64_t nonFinite = 0, negative = 0;
+    using Tree = openvdb::FloatTree;
+    using Leaf = Tree::LeafNodeType;
+    const bool replace = options.nan == NanPolicy::ReplaceWithZero;
+    std::atomic<uint64_t> nonFinite{0}, negative{0}, inactive{0};
+    std::mutex firstMutex;
+    size_t firstLeaf = ~size_t(0);
     openvdb::Coord firstBad;
-    for (auto it = grid.tree().beginValueOn(); it; ++it) {
-        const float v = *it;
+    openvdb::tree::LeafManager<Tree> leaves(grid.tree());
+    leaves.foreach ([&](Leaf& leaf, size_t n) {
+        uint64_t bad = 0, below = 0, off = 0;
+        openvdb::Coord first;
+        for (openvdb::Index i = 0; i < Leaf::SIZE; ++i) {
+            const float v = leaf.getValue(i);
+            if (!leaf.isValueOn(i)) {
+                if (v != 0.0f) leaf.setValueOnly(i, 0.0f), ++off;
+            } else if (!std::isfinite(v)) {
+                if (bad++ == 0) first = leaf.offsetToGlobalCoord(i);
+                if (replace) leaf.setValueOnly(i, 0.0f);
+            } else if (v < 0.0f) {
+                leaf.setValueOnly(i, 0.0f), ++below;
+            }
+        }
+        nonFinite += bad, negative += below, inactive += off;
+        if (bad > 0) {
+            std::lock_guard<std::mutex> lock(firstMutex);
+            if (n < firstLeaf) firstLeaf = n, firstBad = first;
+        }
+    });
+    // Tiles: the values of the nodes above the leaves.
+    auto on = grid.tree().beginValueOn();
+    on.setMaxDepth(Tree::ValueOnIter::LEAF_DEPTH - 1);
+    for (; on; ++on) {
+        const float v = *on;
         if (!std::isfinite(v)) {
-            if (nonFinite++ == 0) firstBad = it.getCoord();
-            if (options.nan == NanPolicy::ReplaceWithZero) it.setValue(0.0f);
+            if (nonFinite++ == 0) firstBad = on.getCoord();
+            if (replace) on.setValue(0.0f);
         } else if (v < 0.0f) {
             ++negative;
-            it.setValue(0.0f);
+            on.setValue(0.0f);
         }
     }
-    if (nonFinite > 0 && options.nan == NanPolicy::Refuse) {
+    auto off = grid.tree().beginValueOff();
+    off.setMaxDepth(Tree::ValueOffIter::LEAF_DEPTH - 1);
+    for (; off; ++off)
+        if (*off != 0.0f) off.setValue(0.0f), ++inactive;
+    const uint64_t bad = nonFinite, below = negative, offNonZero = inactive;
+    if (bad > 0 && !replace) {
         std::ostringstream os;
-        os << "grid '" << grid.getName() << "' has " << nonFinite << " NaN or Inf voxel"
-           << (nonFinite > 1 ? "s" : "") << " (first at " << firstBad
+        os << "grid '" << grid.getName() << "' has " << bad << " NaN or Inf voxel"
+           << (bad > 1 ? "s" : "") << " (first at " << firstBad
            << "); use --nan-to-zero to replace them with 0";
         fail(path, os.str());
     }
-    if (nonFinite > 0)
-        warnings.push_back(std::to_string(nonFinite) + " NaN or Inf voxels replaced with 0");
-    if (negative > 0)
-        warnings.push_back(std::to_string(negative) + " negative voxels clamped to 0");
-    uint64_t inactive = 0;
-    for (auto it = grid.tree().beginValueOff(); it; ++it) {
-        if (*it != 0.0f) {
-            it.setValue(0.0f);
-            ++inactive;
-        }
-    }
-    if (inactive > 0)
-        warnings.push_back(std::to_string(inactive) + " inactive non-zero values set to 0");
+    if (bad > 0) warnings.push_back(std::to_string(bad) + " NaN or Inf voxels replaced with 0");
+    if (below > 0) warnings.push_back(std::to_string(below) + " negative voxels clamped to 0");
+    if (offNonZero > 0)
+        warnings.push_back(std::to_string(offNonZero) + " inactive non-zero values set to 0");
     if (grid.background() != 0.0f) {
         openvdb::tools::changeBackground(grid.tree(), 0.0f);
         warnings.push_back("background set to 0");
@@ -400,6 +469,237 @@ std::shared_ptr<LoadedGrid> loadOpenVdb(const std::string& path, const openvdb::
     }
     out->phases.convert = secondsSince(start);
     out->info.memoryBytes = out->handle.size();
+    return out;
+}
+
+// ---- a .vdb read in the child: parsed, checked, sanitized and converted there ----
+
+/// Numbers and length-prefixed strings, as a child's request and answer carry them.
+struct Packer {
+    std::string bytes;
+    void put(uint64_t v) { bytes.append(reinterpret_cast<const char*>(&v), sizeof v); }
+    void put(int64_t v) { put(uint64_t(v)); }
+    void put(double v) { bytes.append(reinterpret_cast<const char*>(&v), sizeof v); }
+    void put(const std::string& s)
+    {
+        put(uint64_t(s.size()));
+        bytes += s;
+    }
+};
+struct Unpacker {
+    const std::string& bytes;
+    size_t at = 0;
+    void take(void* out, size_t n)
+    {
+        if (n > bytes.size() - at) throw std::runtime_error("a malformed answer from the reader");
+        std::memcpy(out, bytes.data() + at, n);
+        at += n;
+    }
+    uint64_t u64()
+    {
+        uint64_t v;
+        take(&v, sizeof v);
+        return v;
+    }
+    double f64()
+    {
+        double v;
+        take(&v, sizeof v);
+        return v;
+    }
+    std::string str()
+    {
+        const uint64_t n = u64();
+        if (n > bytes.size() - at) throw std::runtime_error("a malformed answer from the reader");
+        std::string s = bytes.substr(at, n);
+        at += n;
+        return s;
+    }
+};
+
+void pack(Packer& p, const GridInfo& info)
+{
+    for (const std::string* s : {&info.name, &info.type, &info.gridClass, &info.transform})
+        p.put(*s);
+    p.put(uint64_t(info.isFloat));
+    for (int i = 0; i < 3; ++i) {
+        p.put(info.voxelSize[i]);
+        p.put(info.indexMin[i]);
+        p.put(info.indexMax[i]);
+        p.put(info.worldMin[i]);
+        p.put(info.worldMax[i]);
+    }
+    p.put(info.activeVoxels);
+    p.put(info.minValue);
+    p.put(info.maxValue);
+    p.put(info.memoryBytes);
+}
+
+GridInfo unpackInfo(Unpacker& u)
+{
+    GridInfo info;
+    for (std::string* s : {&info.name, &info.type, &info.gridClass, &info.transform}) *s = u.str();
+    info.isFloat = u.u64() != 0;
+    for (int i = 0; i < 3; ++i) {
+        info.voxelSize[i] = u.f64();
+        info.indexMin[i] = int64_t(u.u64());
+        info.indexMax[i] = int64_t(u.u64());
+        info.worldMin[i] = u.f64();
+        info.worldMax[i] = u.f64();
+    }
+    info.activeVoxels = u.u64();
+    info.minValue = u.f64();
+    info.maxValue = u.f64();
+    info.memoryBytes = u.u64();
+    return info;
+}
+
+constexpr uint64_t kAnswerAlignment = 4096;  // each grid's buffer starts on a page
+
+/// The child's reader of grids to render: parses the file whole, checks its grids' statistics,
+/// and loads the wanted grids as this process would (loadOpenVdb), writing their NanoVDB buffers
+/// to the caller's answer file, so that the caller parses nothing. Answers "G" and, per grid,
+/// where its buffer lies, its info, warnings and phases, or why the file cannot give it (none
+/// of that name, NaN voxels, ...: a VolumeError's message); or "V" and the message of what is
+/// wrong with the whole file.
+/// Request: the path, the NaN policy, the count of grids and their names.
+std::string convertVdbFile(const std::string& request)
+{
+    Unpacker in{request};
+    const std::string path = in.str();
+    LoadOptions options;
+    options.nan = in.u64() ? NanPolicy::ReplaceWithZero : NanPolicy::Refuse;
+    std::vector<std::string> names(in.u64());
+    for (std::string& name : names) name = in.str();
+    const int file = isolatedAnswerFile();
+    if (file < 0) throw std::runtime_error("the reader has no answer file");
+    const auto start = std::chrono::steady_clock::now();
+    const openvdb::GridPtrVecPtr grids = parseVdbGrids(path);
+    Packer out;
+    try {
+        for (const auto& g : *grids) checkFileStatistics(path, *g);
+        if (grids->empty()) fail(path, "the file holds no grids");
+        LoadPhases phases;
+        phases.validate = secondsSince(start);
+        std::map<std::string, std::vector<std::string>> fixed;
+        uint64_t end = 0;
+        out.put(uint64_t(names.size()));
+        for (const std::string& name : names) {
+            options.gridName = name;
+            std::shared_ptr<LoadedGrid> loaded;
+            try {
+                loaded = loadOpenVdb(path, *grids, phases, options, fixed);
+            } catch (const VolumeError& e) {
+                out.put(uint64_t(0));
+                out.put(std::string(e.what()));
+                continue;
+            }
+            out.put(uint64_t(1));
+            const uint64_t at = (end + kAnswerAlignment - 1) / kAnswerAlignment * kAnswerAlignment;
+            const uint64_t size = loaded->handle.size();
+            for (uint64_t done = 0; done < size;) {
+                const ssize_t n =
+                    ::pwrite(file, loaded->handle.data() + done,
+                             size_t(std::min<uint64_t>(size - done, 1u << 30)), off_t(at + done));
+                if (n < 0 && errno == EINTR) continue;
+                if (n <= 0)
+                    throw std::runtime_error(std::string("cannot hand the grid over: ") +
+                                             std::strerror(errno));
+                done += uint64_t(n);
+            }
+            end = at + size;
+            out.put(at);
+            out.put(size);
+            pack(out, loaded->info);
+            out.put(uint64_t(loaded->warnings.size()));
+            for (const std::string& w : loaded->warnings) out.put(w);
+            out.put(loaded->phases.validate);
+            out.put(loaded->phases.sanitize);
+            out.put(loaded->phases.convert);
+        }
+    } catch (const VolumeError& e) {
+        return "V" + std::string(e.what());
+    }
+    return "G" + out.bytes;
+}
+[[maybe_unused]] const bool kVdbConverterKnown =
+    registerIsolatedReader("vdb-convert", convertVdbFile);
+
+/// A grid read in the child, or why it could not be (VolumeError's message).
+struct Converted {
+    std::shared_ptr<LoadedGrid> grid;
+    std::string error;
+};
+
+/// The grids `names` of a .vdb file (an empty name: the first float grid), read in the child
+/// (convertVdbFile): each a NanoVDB buffer in memory this process maps from the child's answer
+/// file, with the tables still to build. Throws what is wrong with the whole file.
+std::vector<Converted> convertInChild(const std::string& path,
+                                      const std::vector<std::string>& names, NanPolicy nan)
+{
+    initOpenVdb();
+    std::error_code ec;
+    const uint64_t fileSize = std::filesystem::file_size(path, ec);
+    if (ec) fail(path, "cannot open the file: " + ec.message());
+    const int fd = ::memfd_create("vdbmarch-grids", MFD_CLOEXEC);
+    if (fd < 0) fail(path, std::string("cannot read: memfd_create: ") + std::strerror(errno));
+    const std::shared_ptr<void> closer(nullptr, [fd](void*) { ::close(fd); });
+    Packer request;
+    request.put(path);
+    request.put(uint64_t(nan == NanPolicy::ReplaceWithZero));
+    request.put(uint64_t(names.size()));
+    for (const std::string& name : names) request.put(name);
+    const auto start = std::chrono::steady_clock::now();
+    // Its address space holds the parsed file and the converted grids.
+    const IsolatedResult r = runIsolated("vdb-convert", request.bytes, (4ull << 30) + fileSize * 96,
+                                         vdbSeconds(fileSize), fd);
+    if (!r.ok) fail(path, r.reason("VDB"));
+    if (r.data.empty() || (r.data[0] != 'G' && r.data[0] != 'V'))
+        fail(path, "cannot read: a malformed answer from the reader");
+    if (r.data[0] == 'V') throw VolumeError(r.data.substr(1));
+    struct stat st {};
+    if (::fstat(fd, &st) != 0) fail(path, std::string("cannot read: ") + std::strerror(errno));
+    const size_t length = size_t(st.st_size);
+    void* base =
+        length ? ::mmap(nullptr, length, PROT_READ | PROT_WRITE, MAP_PRIVATE, fd, 0) : nullptr;
+    if (base == MAP_FAILED)
+        fail(path, std::string("cannot map the converted grid: ") + std::strerror(errno));
+    const std::shared_ptr<void> storage(base, [length](void* p) {
+        if (p) ::munmap(p, length);
+    });
+    const std::string answer = r.data.substr(1);
+    Unpacker in{answer};
+    std::vector<Converted> out(in.u64());
+    if (out.size() != names.size()) fail(path, "cannot read: a malformed answer from the reader");
+    double childSeconds = 0.0, validate = 0.0;
+    for (Converted& c : out) {
+        if (in.u64() == 0) {
+            c.error = in.str();
+            continue;
+        }
+        auto& loaded = c.grid;
+        loaded = std::make_shared<LoadedGrid>();
+        const uint64_t at = in.u64(), size = in.u64();
+        if (size == 0 || at > length || size > length - at)
+            fail(path, "cannot read: a malformed answer from the reader");
+        loaded->storage = storage;
+        loaded->handle = nanovdb::GridHandle<nanovdb::HostBuffer>(
+            nanovdb::HostBuffer::createFull(size, static_cast<char*>(base) + at));
+        loaded->info = unpackInfo(in);
+        loaded->warnings.resize(in.u64());
+        for (std::string& w : loaded->warnings) w = in.str();
+        LoadPhases& p = loaded->phases;
+        p.validate = in.f64();
+        p.sanitize = in.f64();
+        p.convert = in.f64();
+        childSeconds += p.sanitize + p.convert;
+        validate = p.validate;
+        if (!loaded->grid()) fail(path, "cannot read: a malformed answer from the reader");
+    }
+    // What the child's own phases leave of the time it took: its start and the hand-over.
+    const double handOver = std::max(0.0, secondsSince(start) - validate - childSeconds);
+    for (Converted& c : out)
+        if (c.grid) c.grid->phases.read = handOver;
     return out;
 }
 
@@ -590,20 +890,27 @@ void buildTables(LoadedGrid& loaded)
 
 }  // namespace
 
-/// A .vdb file's grids, parsed once (GridFile).
-struct GridFile::Parsed {
-    openvdb::GridPtrVecPtr grids;
-    LoadPhases phases;                                      ///< validation and read
-    std::map<std::string, std::vector<std::string>> fixed;  ///< what loading changed, by grid
-};
-
-GridFile::GridFile(const std::string& path) : mPath(path)
+GridFile::GridFile(const std::string& path, const std::vector<std::string>& wanted, NanPolicy nan)
+    : mPath(path)
 {
     try {
-        if (sniff(path) != FileKind::OpenVdb) return;
-        mParsed = std::make_shared<Parsed>();
-        mParsed->grids = readAllGrids(path, &mParsed->phases);
-        if (mParsed->grids->empty()) fail(path, "the file holds no grids");
+        mVdb = sniff(path) == FileKind::OpenVdb;
+        if (!mVdb) return;
+        const std::vector<Converted> converted = convertInChild(path, wanted, nan);
+        std::error_code ec;
+        const uint64_t fileBytes = std::filesystem::file_size(path, ec);
+        for (size_t i = 0; i < converted.size(); ++i) {
+            Loaded entry;
+            entry.asked.gridName = wanted[i];
+            entry.asked.nan = nan;
+            entry.grid = converted[i].grid;
+            entry.error = converted[i].error;
+            if (entry.grid) {
+                entry.grid->phases.fileBytes = fileBytes;
+                buildTables(*entry.grid);
+            }
+            mLoaded.push_back(entry);
+        }
     } catch (const VolumeError&) {
         throw;
     } catch (const std::exception& e) {
@@ -614,13 +921,24 @@ GridFile::GridFile(const std::string& path) : mPath(path)
 std::shared_ptr<LoadedGrid> GridFile::load(const LoadOptions& options) const
 {
     const std::string& path = mPath;
+    for (const Loaded& l : mLoaded) {
+        if (l.asked.gridName != options.gridName || l.asked.nan != options.nan) continue;
+        if (!l.grid) throw VolumeError(l.error);
+        return l.grid;
+    }
     try {
-        auto loaded =
-            mParsed ? loadOpenVdb(path, *mParsed->grids, mParsed->phases, options, mParsed->fixed)
-                    : loadNanoVdb(path, options);
+        std::shared_ptr<LoadedGrid> loaded;
+        if (mVdb) {
+            Converted c = convertInChild(path, {options.gridName}, options.nan).at(0);
+            if (!c.grid) throw VolumeError(c.error);
+            loaded = c.grid;
+        } else {
+            loaded = loadNanoVdb(path, options);
+        }
         std::error_code ec;
         loaded->phases.fileBytes = std::filesystem::file_size(path, ec);
         buildTables(*loaded);
+        mLoaded.push_back({options, loaded, {}});
         return loaded;
     } catch (const VolumeError&) {
         throw;
@@ -631,7 +949,7 @@ std::shared_ptr<LoadedGrid> GridFile::load(const LoadOptions& options) const
 
 std::shared_ptr<LoadedGrid> loadGrid(const std::string& path, const LoadOptions& options)
 {
-    return GridFile(path).load(options);
+    return GridFile(path, {options.gridName}, options.nan).load(options);
 }
 
 std::shared_ptr<LoadedGrid> gridFromDense(const float* values, const int n[3], double voxelSize,
@@ -765,31 +1083,44 @@ GridInfo bakeToVdb(const DensitySpec& density, double voxelSize, const std::stri
         lo[i] = int(lows[i]), hi[i] = int(highs[i]);
     }
     initOpenVdb();
-    // The voxel centres of the density's box, sampled by `value` (on every core) one slab of
-    // leaf-aligned x planes at a time, so that memory holds a slab, not the box; values > 0 are
-    // kept as active voxels of a fog grid named `name`.
+    // The voxel centres of the density's box, sampled by `value` one slab of leaf-aligned x
+    // planes at a time (each of the slab's leaves on a core of its own), so that memory holds a
+    // slab's leaves, not the box; values other than 0 are kept as active voxels of a fog grid
+    // named `name`, and leaves of one value become tiles.
+    using Leaf = openvdb::FloatTree::LeafNodeType;
+    constexpr int kLeaf = int(Leaf::DIM);
+    const int y0 = lo.y() & ~(kLeaf - 1), z0 = lo.z() & ~(kLeaf - 1);
+    const int ny = (hi.y() - y0) / kLeaf + 1, nz = (hi.z() - z0) / kLeaf + 1;
+    const openvdb::CoordBBox box(lo, hi);
     const double planes = double(hi.x() - lo.x() + 1) * double(1 + channels.size());
     double planesDone = 0.0;
     const auto voxelize = [&](const char* name, const auto& value) {
         auto grid = openvdb::FloatGrid::create(0.0f);
-        constexpr int kSlab = 8;  // x planes of one leaf
-        for (int x0 = lo.x() & ~(kSlab - 1); x0 <= hi.x(); x0 += kSlab) {
-            const int first = std::max(x0, lo.x()), last = std::min(x0 + kSlab - 1, hi.x());
-            const openvdb::CoordBBox slab(openvdb::Coord(first, lo.y(), lo.z()),
-                                          openvdb::Coord(last, hi.y(), hi.z()));
-            openvdb::tools::Dense<float, openvdb::tools::LayoutXYZ> dense(slab, 0.0f);
-            tbb::parallel_for(lo.y(), hi.y() + 1, [&](int y) {
-                for (int x = first; x <= last; ++x)
-                    for (int z = lo.z(); z <= hi.z(); ++z) {
-                        const Vec3 p{float(x * voxelSize), float(y * voxelSize),
-                                     float(z * voxelSize)};
-                        dense.setValue(openvdb::Coord(x, y, z), value(p));
+        std::vector<std::unique_ptr<Leaf>> slab(size_t(ny) * size_t(nz));
+        for (int x0 = lo.x() & ~(kLeaf - 1); x0 <= hi.x(); x0 += kLeaf) {
+            tbb::parallel_for(size_t(0), slab.size(), [&](size_t k) {
+                const openvdb::Coord origin(x0, y0 + kLeaf * int(k / size_t(nz)),
+                                            z0 + kLeaf * int(k % size_t(nz)));
+                auto leaf = std::make_unique<Leaf>(origin, 0.0f, false);
+                bool any = false;
+                for (openvdb::Index i = 0; i < Leaf::SIZE; ++i) {
+                    const openvdb::Coord c = leaf->offsetToGlobalCoord(i);
+                    if (!box.isInside(c)) continue;
+                    const float v = value(Vec3{float(c.x() * voxelSize), float(c.y() * voxelSize),
+                                               float(c.z() * voxelSize)});
+                    if (v != 0.0f) {
+                        leaf->setValueOn(i, v);
+                        any = true;
                     }
+                }
+                if (any) slab[k] = std::move(leaf);
             });
-            openvdb::tools::copyFromDense(dense, *grid, 0.0f);
-            planesDone += double(last - first + 1);
+            for (std::unique_ptr<Leaf>& leaf : slab)
+                if (leaf) grid->tree().addLeaf(leaf.release());
+            planesDone += double(std::min(x0 + kLeaf - 1, hi.x()) - std::max(x0, lo.x()) + 1);
             if (progress) progress(planesDone / planes);
         }
+        openvdb::tools::prune(grid->tree());
         grid->setTransform(openvdb::math::Transform::createLinearTransform(voxelSize));
         grid->setName(name);
         grid->setGridClass(openvdb::GRID_FOG_VOLUME);

@@ -46,16 +46,17 @@ struct GridInfo {
 /// Where a grid's load went: wall seconds of each phase (0 where a phase did not run: .nvdb
 /// files are not converted) and the bytes of what it built.
 struct LoadPhases {
-    double validate = 0;  ///< .vdb: the crash-isolated parse in a child; .nvdb: its checksum
-    double read = 0;      ///< reading the file (.vdb: parsing it again in this process)
-    double sanitize = 0;  ///< NaN, negative and inactive values, level set to fog
-    double convert = 0;   ///< OpenVDB to NanoVDB
+    double validate = 0;  ///< .vdb: the parse in the crash-isolated child; .nvdb: its checksum
+    double read = 0;      ///< .vdb: the child's start and its hand-over; .nvdb: the file's read
+    double sanitize = 0;  ///< NaN, negative and inactive values, level set to fog (.vdb: child)
+    double convert = 0;   ///< OpenVDB to NanoVDB (in the child)
     double tables = 0;    ///< majorant cells and brick table
     uint64_t fileBytes = 0, gridBytes = 0, majorantBytes = 0, brickBytes = 0;
 };
 
 /// A float grid ready to render: a NanoVDB buffer on the host.
 struct LoadedGrid {
+    std::shared_ptr<void> storage;  ///< the memory the handle's buffer lies in, if not its own
     nanovdb::GridHandle<nanovdb::HostBuffer> handle;
     GridTables tables;  ///< majorant cells and brick table (density/grid_tables.h)
     GridInfo info;
@@ -64,21 +65,29 @@ struct LoadedGrid {
     const nanovdb::FloatGrid* grid() const { return handle.grid<float>(); }
 };
 
-/// A grid file opened to load one or more of its float grids: a .vdb is validated (in the
-/// crash-isolated child) and parsed once, however many grids are loaded from it, and its
-/// OpenVDB grids are held until the GridFile goes; an .nvdb is read per grid (its reads are
-/// cheap and check their own bytes). Throws VolumeError.
+/// A grid file opened to load one or more of its float grids. A .vdb is parsed only in a
+/// crash-isolated child, which validates it and converts the grids `wanted` names (an empty
+/// name: the first float grid) to NanoVDB in one pass; this process maps what it wrote and
+/// parses nothing. A grid loaded that was not wanted takes a child of its own. An .nvdb is
+/// read per grid (its reads are cheap and check their own bytes). Throws VolumeError.
 class GridFile {
 public:
-    explicit GridFile(const std::string& path);
+    explicit GridFile(const std::string& path, const std::vector<std::string>& wanted = {""},
+                      NanPolicy nan = NanPolicy::Refuse);
     /// The grid `options` name (the first float grid where none), validated and ready to
-    /// render. A .vdb's validation and read phases are reported by every grid loaded from it.
+    /// render; the same grid for the same options.
     std::shared_ptr<LoadedGrid> load(const LoadOptions& options = {}) const;
 
 private:
-    struct Parsed;
     std::string mPath;
-    std::shared_ptr<Parsed> mParsed;  ///< a .vdb's grids
+    bool mVdb = false;
+    /// The grids loaded so far (or why not), by the options that asked for them.
+    struct Loaded {
+        LoadOptions asked;
+        std::shared_ptr<LoadedGrid> grid;
+        std::string error;
+    };
+    mutable std::vector<Loaded> mLoaded;
 };
 
 /// Reads a float grid from a .vdb or .nvdb file and validates it: GridFile(path).load(options).
