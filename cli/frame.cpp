@@ -80,6 +80,9 @@ void publishFrame(OutputFiles& outputs, const RenderOptions& o, const Scene& sce
                  o.output.c_str(), image.width, image.height, stats.backend.c_str(),
                  stats.device.c_str(), stats.seconds,
                  stats.seconds > 0 ? 1e-6 * double(stats.densitySamples) / stats.seconds : 0.0);
+    if (stats.backend == "cuda")
+        std::fprintf(stderr, "vdbmarch: device memory %.1f MiB, uploaded in %.3f s\n",
+                     double(stats.deviceBytes) / (1 << 20), stats.setupSeconds);
     if (!o.png.empty()) std::fprintf(stderr, "vdbmarch: preview %s\n", o.png.c_str());
 }
 

@@ -229,13 +229,26 @@ RenderStats renderScene(const RenderOptions& o, Scene& scene, Image& image,
                         const ProgressFn& progress, const PassFn& passDone)
 {
     bool cuda = o.backend == "cuda";
-    if (o.backend == "auto") {
+    if (o.backend != "cpu") {
+        // A scene the device cannot hold is refused (cuda) or rendered on the CPU (auto) before
+        // anything is uploaded.
         const CudaDevice dev = probeCuda();
-        cuda = dev.available;
-        if (!o.quiet)
-            std::fprintf(
-                stderr, "vdbmarch: backend auto: %s\n",
-                cuda ? ("cuda (" + dev.name + ")").c_str() : ("cpu; " + dev.reason).c_str());
+        const CudaMemory memory = dev.available ? cudaMemory() : CudaMemory{};
+        const std::string shortfall =
+            memory.totalBytes > 0
+                ? deviceMemoryShortfall(estimateWork(scene.density, scene.job), memory.freeBytes)
+                : std::string();
+        if (cuda && !shortfall.empty())
+            throw std::runtime_error(o.input + ": " + shortfall +
+                                     ": render on the CPU (--backend cpu), or lower the "
+                                     "resolution or the grid's resolution");
+        if (o.backend == "auto") {
+            cuda = dev.available && shortfall.empty();
+            const std::string why = !dev.available ? dev.reason : shortfall;
+            if (!o.quiet)
+                std::fprintf(stderr, "vdbmarch: backend auto: %s\n",
+                             cuda ? ("cuda (" + dev.name + ")").c_str() : ("cpu; " + why).c_str());
+        }
     }
     // The flag's values are the strategies' names (checked by the command line).
     ShadowStrategy strategy = ShadowStrategy::Auto;
@@ -329,6 +342,7 @@ std::string statsJson(const RenderStats& stats, const Scene& scene, const RunTim
     if (stats.backend == "cuda") {
         j["kernel_seconds"] = stats.kernelSeconds;
         j["copy_seconds"] = stats.copySeconds;
+        j["device_bytes"] = stats.deviceBytes;
     }
     j["samples_per_second"] =
         stats.seconds > 0 ? double(stats.densitySamples) / stats.seconds : 0.0;

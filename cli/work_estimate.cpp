@@ -42,6 +42,13 @@ WorkEstimate estimateWork(const DensitySpec& density, const RenderJob& job)
     }
     w.samples = double(job.width) * double(job.height) * double(m.spp) * w.samplesPerRay *
                 (1.0 + w.shadowSamplesPerStep);
+    const EmitterSpec& e = job.emitter;
+    w.deviceGridBytes =
+        (density.hasGrid ? deviceBytes(density.grid) : 0) +
+        (e.map != EmissionMap::Uniform && e.source.hasGrid ? deviceBytes(e.source.grid) : 0);
+    const EnvironmentSpec& env = job.environment;
+    w.deviceBytes = w.deviceGridBytes + w.frameBytes + env.texels.size() * sizeof(env.texels[0]) +
+                    (env.rowCdf.size() + env.columnCdf.size()) * sizeof(float);
     return w;
 }
 
@@ -77,6 +84,19 @@ std::vector<std::string> checkWork(const WorkEstimate& work, const RenderJob& jo
     if (work.samples > kLargeSamples)
         warnings.push_back(std::string(what) + ": this may take long");
     return warnings;
+}
+
+std::string deviceMemoryShortfall(const WorkEstimate& work, uint64_t freeBytes)
+{
+    if (work.deviceBytes <= freeBytes) return {};
+    const auto gib = [](uint64_t bytes) { return double(bytes) / double(1u << 30); };
+    char what[240];
+    std::snprintf(what, sizeof what,
+                  "the render needs %.2f GiB of device memory (grids and their tables %.2f GiB, "
+                  "the frame %.2f GiB) and the device has %.2f GiB free",
+                  gib(work.deviceBytes), gib(work.deviceGridBytes), gib(work.frameBytes),
+                  gib(freeBytes));
+    return what;
 }
 
 }  // namespace vdbm

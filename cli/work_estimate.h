@@ -20,6 +20,9 @@ struct WorkEstimate {
     double samplesPerRay = 0.0;
     double shadowSamplesPerStep = 0.0;  ///< every light's shadow ray from one lit step
     double samples = 0.0;               ///< per frame: pixels x spp x per ray x (1 + shadow)
+    /// On a CUDA device: the grids' uploads (density/grid.h deviceBytes), the environment map,
+    /// and the frame.
+    uint64_t deviceGridBytes = 0, deviceBytes = 0;
 };
 WorkEstimate estimateWork(const DensitySpec& density, const RenderJob& job);
 
@@ -34,5 +37,9 @@ constexpr uint64_t kLargeFrameBytes = uint64_t(1) << 30;
 /// Throws std::invalid_argument, stating the estimate, where it passes a limit and `force` is
 /// not set; returns the warnings for what is large.
 std::vector<std::string> checkWork(const WorkEstimate& work, const RenderJob& job, bool force);
+
+/// Why the work does not fit a CUDA device with `freeBytes` free (stating both), empty where
+/// it fits.
+std::string deviceMemoryShortfall(const WorkEstimate& work, uint64_t freeBytes);
 
 }  // namespace vdbm

@@ -79,6 +79,18 @@ struct GridField {
     }
 };
 
+/// The bytes a device holds of a field (march/device_scene.cu uploads them): its majorant
+/// cells, and its brick table where it has one, else the tree's buffer, which samples then read.
+inline uint64_t deviceBytes(const GridField& f)
+{
+    const MajorantGrid& m = f.majorants;
+    const BrickTable& t = f.bricks;
+    uint64_t bytes = m.values ? uint64_t(m.n[0]) * m.n[1] * m.n[2] * sizeof(float) : 0;
+    if (!t.cells) return bytes + (f.grid ? f.grid->gridSize() : 0);
+    return bytes + uint64_t(t.n[0]) * t.n[1] * t.n[2] * sizeof(int32_t) +
+           (uint64_t(t.brickCount) * BrickTable::kVoxels + t.tileCount) * sizeof(float);
+}
+
 /// A per-thread view of a GridField: trilinear samples through its brick table (or the tree).
 class GridSampler {
 public:

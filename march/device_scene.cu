@@ -57,7 +57,7 @@ void DeviceGrid::upload(const GridField& host, const std::string& what)
 {
     view = host;
     // The grid buffer only where there is no brick table: samples read the bricks, and only the
-    // tree path (BrickTable's fallback) reads the tree.
+    // tree path (BrickTable's fallback) reads the tree. deviceBytes (density/grid.h) counts it so.
     const BrickTable& t = host.bricks;
     const bool table = t.cells != nullptr;
     mBuffer.assign(table ? 0 : size_t(host.grid->gridSize()),

@@ -133,6 +133,7 @@ struct RenderStats {
     double kernelSeconds = 0.0;  ///< CUDA: the kernels alone (events around them)
     double launchSeconds = 0.0;  ///< CUDA: the host's time issuing the launches
     double copySeconds = 0.0;    ///< CUDA: the frame's copy back, after the kernels ended
+    uint64_t deviceBytes = 0;    ///< CUDA: device memory the scene, frame and counters took
     // CUDA: what the compiler and the occupancy calculator say of the kernel that ran.
     int registers = 0;       ///< registers per thread
     int localBytes = 0;      ///< local memory (spills) per thread
@@ -208,6 +209,13 @@ struct CudaDevice {
     int multiprocessors = 0;
 };
 CudaDevice probeCuda();
+
+/// Free and total memory of the device the CUDA backend renders on, in bytes (0 and 0 where
+/// there is none). Creates the device's context.
+struct CudaMemory {
+    uint64_t freeBytes = 0, totalBytes = 0;
+};
+CudaMemory cudaMemory();
 
 /// Makes the CUDA backend render on device `ordinal` modulo the devices there are (MPI ranks
 /// pick theirs by their rank on the node); probeCuda then reports that device. Returns the

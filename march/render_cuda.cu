@@ -124,6 +124,20 @@ CudaDevice probeCuda()
     return d;
 }
 
+CudaMemory cudaMemory()
+{
+    CudaMemory m;
+    size_t freeBytes = 0, totalBytes = 0;
+    if (!probeCuda().available || cudaSetDevice(gDevice) != cudaSuccess ||
+        cudaMemGetInfo(&freeBytes, &totalBytes) != cudaSuccess) {
+        cudaGetLastError();
+        return m;
+    }
+    m.freeBytes = freeBytes;
+    m.totalBytes = totalBytes;
+    return m;
+}
+
 RenderStats renderCuda(const DensitySpec& density, const RenderJob& job, Image& image,
                        ShadowStrategy strategy, const ProgressFn& progress)
 {
@@ -136,6 +150,8 @@ RenderStats renderCuda(const DensitySpec& density, const RenderJob& job, Image& 
     if (!dev.available) throw std::runtime_error("CUDA backend: " + dev.reason);
     VDBM_CUDA_CHECK(cudaSetDevice(gDevice));
     const auto setupStart = std::chrono::steady_clock::now();
+    size_t freeBefore = 0, freeAfter = 0, totalBytes = 0;
+    VDBM_CUDA_CHECK(cudaMemGetInfo(&freeBefore, &totalBytes));
 
     const DeviceScene scene(density, job);
     const PixelWindow window = job.region();
@@ -145,6 +161,7 @@ RenderStats renderCuda(const DensitySpec& density, const RenderJob& job, Image& 
     VDBM_CUDA_CHECK(cudaMemset(counters.get(), 0, 2 * sizeof(unsigned long long)));
     KernelTimer timer;
     VDBM_CUDA_CHECK(cudaDeviceSynchronize());
+    VDBM_CUDA_CHECK(cudaMemGetInfo(&freeAfter, &totalBytes));
 
     RenderLaunch launch;
     launch.view = makeSceneView(job, scene.lights());
@@ -196,6 +213,7 @@ RenderStats renderCuda(const DensitySpec& density, const RenderJob& job, Image& 
     stats.launchSeconds = seconds(start, launched);
     stats.copySeconds = seconds(finished, copied);
     stats.setupSeconds = seconds(setupStart, start);
+    stats.deviceBytes = freeBefore > freeAfter ? freeBefore - freeAfter : 0;
     return stats;
 }
 

@@ -15,6 +15,8 @@ CudaDevice probeCuda()
 
 int selectCudaDevice(int) { return -1; }
 
+CudaMemory cudaMemory() { return {}; }
+
 double measureCudaBandwidth() { return 0.0; }
 
 std::vector<AttenuationResult> benchAttenuationCuda(const std::vector<int>&,

@@ -380,6 +380,35 @@ TEST(WorkEstimate, CountsEveryStepsShadowRaysByTheEstimatorsRule)
     EXPECT_EQ(checkWork(WorkEstimate{}, job, false).size(), 0u);
 }
 
+/// A CUDA render's device memory is estimated from what the device would hold of each grid (its
+/// majorant cells, and its brick table or else its tree) and the frame; the tables' sizes agree
+/// with what loading counted, and a device one byte short is refused stating both.
+TEST(WorkEstimate, CountsTheDeviceMemoryOfGridsTablesAndFrame)
+{
+    Scene scene = loadScene(std::string(VDBMARCH_DATA) + "/scenes/cloud_grid.json");
+    ASSERT_TRUE(scene.grid);
+    const LoadPhases& p = scene.grid->phases;
+    ASSERT_NE(scene.density.grid.bricks.cells, nullptr);
+    EXPECT_EQ(deviceBytes(scene.density.grid), p.majorantBytes + p.brickBytes);
+    const WorkEstimate w = estimateWork(scene.density, scene.job);
+    EXPECT_EQ(w.deviceGridBytes, p.majorantBytes + p.brickBytes);
+    EXPECT_EQ(w.deviceBytes, w.deviceGridBytes + w.frameBytes);
+    EXPECT_EQ(deviceMemoryShortfall(w, w.deviceBytes), "");
+    const std::string shortfall = deviceMemoryShortfall(w, w.deviceBytes - 1);
+    EXPECT_NE(shortfall.find("GiB of device memory (grids and their tables "), std::string::npos)
+        << shortfall;
+    EXPECT_NE(shortfall.find("GiB free"), std::string::npos) << shortfall;
+    // Without a brick table the device holds the tree instead.
+    GridField tree = scene.density.grid;
+    tree.bricks.cells = nullptr;
+    EXPECT_EQ(deviceBytes(tree), p.majorantBytes + p.gridBytes);
+    // An emission grid is uploaded beside the density.
+    Scene fire = loadScene(std::string(VDBMARCH_DATA) + "/scenes/fire_grid.json");
+    ASSERT_TRUE(fire.job.emitter.source.hasGrid);
+    EXPECT_EQ(estimateWork(fire.density, fire.job).deviceGridBytes,
+              deviceBytes(fire.density.grid) + deviceBytes(fire.job.emitter.source.grid));
+}
+
 /// A frame the host cannot hold (forced past the work estimate's limit) fails naming the scene
 /// and the frame's size, not with "std::bad_alloc", and writes nothing. The process's address space
 /// is capped (ulimit -v, 3 GB) so that what fails does not depend on the machine's memory; a small

@@ -374,6 +374,30 @@ TEST(Gpu, GridRenderMatchesCpu)
             }
 }
 
+/// The stats say what the device held: the grid's upload as density/grid.h counts it and the
+/// frame, within the allocator's rounding; the upload took time; cudaMemory reports the
+/// device's memory.
+TEST(Gpu, StatsReportTheDeviceMemoryAndTheUpload)
+{
+    REQUIRE_CUDA();
+    const DensitySpec spec = cloudGridSpec();
+    RenderJob job = parityJob();
+    job.width = 1920, job.height = 1080;  // a frame of 32 MiB
+    job.march.steps = 16;
+    Image image;
+    const RenderStats s = renderCuda(spec, job, image, ShadowStrategy::Auto);
+    const uint64_t held = deviceBytes(spec.grid) + uint64_t(job.width) * job.height * 16;
+    EXPECT_GE(s.deviceBytes, held);
+    EXPECT_LE(s.deviceBytes, held + (64u << 20));
+    EXPECT_GT(s.setupSeconds, 0.0);
+    const CudaMemory m = cudaMemory();
+    EXPECT_GT(m.totalBytes, held);
+    EXPECT_LE(m.freeBytes, m.totalBytes);
+    std::printf("device memory: %.1f MiB held of %.0f MiB, upload %.4f s\n",
+                double(s.deviceBytes) / (1 << 20), double(m.totalBytes) / (1 << 20),
+                s.setupSeconds);
+}
+
 /// Renders job on the CPU and, with `strategy`, on the device: stats.device names `label` (e.g.
 /// "per-step 8 lanes"), and the image and both sample counts are the CPU's.
 void expectStrategyMatchesCpu(const DensitySpec& spec, const RenderJob& job,
