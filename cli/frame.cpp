@@ -86,13 +86,35 @@ void publishFrame(OutputFiles& outputs, const RenderOptions& o, const Scene& sce
     if (!o.png.empty()) std::fprintf(stderr, "vdbmarch: preview %s\n", o.png.c_str());
 }
 
+PreparedFrame prepareFrame(const RenderOptions& o, int frame)
+{
+    PreparedFrame p;
+    p.options = o;
+    p.frame = frame;
+    try {
+        // Every output is checked before any work, and all are published together at the end.
+        p.outputs = std::make_unique<OutputFiles>();
+        addFrameOutputs(*p.outputs, o);
+        p.scene.emplace(loadFrame(o, frame, p.times));
+    } catch (...) {
+        p.error = std::current_exception();
+    }
+    return p;
+}
+
 void renderFrame(const RenderOptions& o, int frame, const ProgressFn& progress)
 {
-    // Every output is checked before any work, and all are published together at the end.
-    OutputFiles outputs;
-    addFrameOutputs(outputs, o);
-    RunTimes times;
-    Scene scene = loadFrame(o, frame, times);
+    PreparedFrame prepared = prepareFrame(o, frame);
+    renderPreparedFrame(prepared, progress);
+}
+
+void renderPreparedFrame(PreparedFrame& prepared, const ProgressFn& progress)
+{
+    if (prepared.error) std::rethrow_exception(prepared.error);
+    const RenderOptions& o = prepared.options;
+    OutputFiles& outputs = *prepared.outputs;
+    RunTimes& times = prepared.times;
+    Scene& scene = *prepared.scene;
     Image image;
     RenderStats stats;
     {

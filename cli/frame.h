@@ -5,6 +5,9 @@
 #include "cli/outputs.h"
 #include "cli/run.h"
 
+#include <exception>
+#include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -27,8 +30,27 @@ void publishFrame(OutputFiles& outputs, const RenderOptions& o, const Scene& sce
                   const Image& image, const RenderStats& stats, RunTimes& times,
                   const std::string& extraStats = {});
 
-/// Renders one frame into its outputs. `progress`, where given, takes the frame's finished
-/// fraction instead of a progress bar of its own.
+/// A frame made ready to render: its outputs checked, its scene loaded and prepared
+/// (loadFrame); or the error that stopped it, kept for renderPreparedFrame to throw.
+struct PreparedFrame {
+    RenderOptions options;
+    int frame = -1;
+    std::unique_ptr<OutputFiles> outputs;
+    std::optional<Scene> scene;
+    RunTimes times;
+    std::exception_ptr error;
+};
+
+/// Checks a frame's outputs and loads its scene; never throws. A sequence prepares the next
+/// frame on a thread of its own while the current one renders.
+PreparedFrame prepareFrame(const RenderOptions& o, int frame = -1);
+
+/// Renders a prepared frame into its outputs (throws the error that stopped its preparation).
+/// `progress`, where given, takes the frame's finished fraction instead of a progress bar of
+/// its own.
+void renderPreparedFrame(PreparedFrame& prepared, const ProgressFn& progress = {});
+
+/// Renders one frame into its outputs: prepareFrame, then renderPreparedFrame.
 void renderFrame(const RenderOptions& o, int frame = -1, const ProgressFn& progress = {});
 
 /// A sequence's frames: first to last (inclusive) every step.

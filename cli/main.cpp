@@ -21,6 +21,7 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <future>
 #include <iostream>
 #include <new>
 #include <sstream>
@@ -73,30 +74,44 @@ int runAttenuationBench(const std::string& outDir, bool quick,
 }
 
 /// Renders the frames of o.frames: every frame pattern in the input, its grid files and the
-/// outputs filled with the frame's number. A frame that fails says why and the rest go on;
-/// exits 1 where any failed, naming them.
+/// outputs filled with the frame's number. The next frame loads on a thread of its own while
+/// the current one renders (unless --no-load-ahead). A frame that fails says why and the rest
+/// go on; exits 1 where any failed, naming them.
 int runSequence(const RenderOptions& o)
 {
     const FrameRange range = sequenceFrames(o);
-    ProgressBar bar("frames", !o.quiet);
-    int rendered = 0, kept = 0, done = 0;
-    std::vector<int> failed;
-    for (int frame = range.first; frame <= range.last; frame += range.step, ++done) {
-        const RenderOptions f = frameOptions(o, frame);
-        if (o.resume && frameComplete(f)) {
+    std::vector<int> frames;
+    int kept = 0;
+    for (int i = 0; i < range.count(); ++i) {
+        const int frame = range.frame(i);
+        if (o.resume && frameComplete(frameOptions(o, frame)))
             ++kept;
-            continue;
-        }
+        else
+            frames.push_back(frame);
+    }
+    const auto prepare = [&](size_t i) {
+        return std::async(
+            o.loadAhead ? std::launch::async : std::launch::deferred,
+            [&o, frame = frames[i]] { return prepareFrame(frameOptions(o, frame), frame); });
+    };
+    ProgressBar bar("frames", !o.quiet);
+    int rendered = 0;
+    std::vector<int> failed;
+    std::future<PreparedFrame> next;
+    if (!frames.empty()) next = prepare(0);
+    for (size_t i = 0; i < frames.size(); ++i) {
+        const double done = double(kept + i) / range.count();
+        PreparedFrame current = next.get();
+        if (i + 1 < frames.size()) next = prepare(i + 1);
         try {
-            renderFrame(f, frame,
-                        [&](double x) { bar.update((double(done) + x) / range.count()); });
+            renderPreparedFrame(current, [&](double x) { bar.update(done + x / range.count()); });
             ++rendered;
         } catch (const std::exception& e) {
             bar.finish();
-            std::fprintf(stderr, "vdbmarch: frame %d: %s\n", frame, e.what());
-            failed.push_back(frame);
+            std::fprintf(stderr, "vdbmarch: frame %d: %s\n", current.frame, e.what());
+            failed.push_back(current.frame);
         }
-        bar.update(double(done + 1) / range.count());
+        bar.update(done + 1.0 / range.count());
     }
     bar.finish();
     std::string list;
@@ -345,6 +360,9 @@ int main(int argc, char** argv)
                        "%04d-style pattern of the input (or its grid files) and of every output");
     render->add_flag("--resume", ro.resume,
                      "with --frames: keep frames whose outputs are already complete");
+    render->add_flag("!--no-load-ahead", ro.loadAhead,
+                     "with --frames: load each frame only once the one before is written, "
+                     "instead of while it renders (one frame's grids in memory at a time)");
 
     std::string infoFile;
     CLI::App* info = app.add_subcommand(

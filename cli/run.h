@@ -29,8 +29,9 @@ struct RenderOptions {
     bool force = false;  ///< render what the work estimate refuses
     int threads = 0;
     int stepLanes = 8;
-    std::string frames;   ///< a sequence: "A", "A-B" or "A-B:STEP" (empty: one frame)
-    bool resume = false;  ///< a sequence: keep frames whose outputs are already complete
+    std::string frames;     ///< a sequence: "A", "A-B" or "A-B:STEP" (empty: one frame)
+    bool resume = false;    ///< a sequence: keep frames whose outputs are already complete
+    bool loadAhead = true;  ///< a sequence: load the next frame while the current one renders
 };
 
 /// Whether a path names a grid file (.vdb, .nvdb) rather than a scene.

@@ -144,6 +144,17 @@ TEST_F(Cli, FrameSequencesRenderEveryFrameAndResume)
         << err;
     EXPECT_NE(err.find("4 frames: 3 rendered, 0 kept (complete), 1 failed (3)"), std::string::npos)
         << err;
+    // Each frame loaded only after the one before was written: the same frames, the same failure.
+    const std::string serial = " -o " + (dir / "n.%02d.exr").string() +
+                               " --res 16x9 --steps 16 "
+                               "--shadow-steps 4 --no-load-ahead";
+    EXPECT_EQ(run("render " + grids + " --frames 1-4" + serial), 1);
+    EXPECT_NE(err.find("4 frames: 3 rendered, 0 kept (complete), 1 failed (3)"), std::string::npos)
+        << err;
+    for (const char* f : {"01", "02", "04"})
+        EXPECT_EQ(readExr((dir / ("n." + std::string(f) + ".exr")).string()).rgba,
+                  readExr((dir / ("o." + std::string(f) + ".exr")).string()).rgba)
+            << "frame " << f;
 
     fs::copy_file(dir / "good.vdb", dir / "f.03.vdb", fs::copy_options::overwrite_existing);
     const auto written = fs::last_write_time(dir / "o.01.exr");

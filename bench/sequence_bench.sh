@@ -1,0 +1,48 @@
+#!/usr/bin/env bash
+# Frames per second of a grid sequence, with each frame loaded while the one before renders
+# (the default) and with --no-load-ahead (each frame loaded after the one before is written).
+# The sequence is FRAMES copies of one grid file (each frame loads and renders the same work);
+# the two configurations run ROUNDS times (default 3) in turns, and the table gives the fastest
+# whole run of each.
+#
+#   bench/sequence_bench.sh GRID [WxH [BACKEND]]   (defaults 320x180, cpu; FRAMES default 8)
+set -euo pipefail
+[ $# -ge 1 ] || { echo "usage: bench/sequence_bench.sh GRID [WxH [BACKEND]]" >&2; exit 2; }
+root=$(cd "$(dirname "$0")/.." && pwd)
+vdbmarch=${VDBMARCH:-$root/build/cli/vdbmarch}
+grid=$(realpath "$1")
+res=${2:-320x180}
+backend=${3:-cpu}
+frames=${FRAMES:-8}
+rounds=${ROUNDS:-3}
+tmp=$(mktemp -d)
+trap 'rm -rf "$tmp"' EXIT
+ext=${grid##*.}
+for ((f = 1; f <= frames; ++f)); do ln -s "$grid" "$(printf "%s/g.%04d.%s" "$tmp" "$f" "$ext")"; done
+# One frame alone: its load and render times.
+"$vdbmarch" render "$tmp/g.0001.$ext" -o "$tmp/one.exr" --res "$res" --backend "$backend" -q \
+  --stats-json "$tmp/one.json"
+declare -A best
+for ((r = 0; r < rounds; ++r)); do
+  for c in ahead serial; do
+    flag=(); [ "$c" = serial ] && flag=(--no-load-ahead)
+    rm -f "$tmp"/o.*.exr
+    start=$(date +%s.%N)
+    "$vdbmarch" render "$tmp/g.%04d.$ext" --frames "1-$frames" -o "$tmp/o.%04d.exr" --res "$res" \
+      --backend "$backend" -q "${flag[@]}"
+    wall=$(echo "$(date +%s.%N) - $start" | bc)
+    if [ -z "${best[$c]:-}" ] || awk -v a="$wall" -v b="${best[$c]}" 'BEGIN{exit !(a < b)}'; then
+      best[$c]=$wall
+    fi
+  done
+done
+read -r load render device < <(python3 -c "import json; j=json.load(open('$tmp/one.json')); print('%.3f %.3f %s' % (j['load_seconds'], j['seconds'], j['device'].replace(' ', '_')))")
+echo "$(basename "$grid") x $frames frames, $res, backend $backend (${device//_/ }), $(nproc) cores;"
+echo "one frame alone: load ${load} s, render ${render} s. Fastest of $rounds runs each."
+echo
+echo "| frames loaded | whole run s | frames/s |"
+echo "| --- | --- | --- |"
+for c in ahead serial; do
+  name="while the one before renders"; [ "$c" = serial ] && name="after the one before (--no-load-ahead)"
+  printf "| %s | %.2f | %.2f |\n" "$name" "${best[$c]}" "$(echo "$frames / ${best[$c]}" | bc -l)"
+done
