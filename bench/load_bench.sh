@@ -6,6 +6,9 @@
 # vdbmarch's load phases (--stats-json) of that run.
 #
 #   bench/load_bench.sh GRID.vdb [WxH]      (default 64x36; build/cli/vdbmarch must exist)
+#
+# LOAD_CSV=FILE appends the rows to FILE as CSV (active_voxels,run,wall_seconds,
+# load_seconds,peak_mib; a header where FILE is new), which `vdbmarch chart` draws.
 set -euo pipefail
 [ $# -ge 1 ] || { echo "usage: bench/load_bench.sh GRID.vdb [WxH]" >&2; exit 2; }
 root=$(cd "$(dirname "$0")/.." && pwd)
@@ -54,3 +57,12 @@ for c in "${configs[@]}"; do
     echo "| $name | ${best[$c]} | $((peak[$c] / 1024)) | $(phase "$tmp/$c.json") |"
   fi
 done
+if [ -n "${LOAD_CSV:-}" ]; then
+  [ -s "$LOAD_CSV" ] || echo "active_voxels,run,wall_seconds,load_seconds,peak_mib" >"$LOAD_CSV"
+  for c in "${configs[@]}"; do
+    load=""
+    [ "$c" != vdb_render ] &&
+      load=$(python3 -c "import json,sys; print(json.load(open(sys.argv[1]))['load_seconds'])" "$tmp/$c.json")
+    echo "$voxels,$c,${best[$c]},$load,$((peak[$c] / 1024))" >>"$LOAD_CSV"
+  done
+fi

@@ -5,6 +5,8 @@
 # 15 min on 2 cores).
 #
 #   bench/load_sweep.sh DIR [VOXEL_SIZE ...]   (default 0.0125 0.006 0.004 0.0037 0.0024)
+#
+# The rows also go to DIR/load.csv (written anew), and its chart to DIR/load.svg.
 set -euo pipefail
 [ $# -ge 1 ] || { echo "usage: bench/load_sweep.sh DIR [VOXEL_SIZE ...]" >&2; exit 2; }
 root=$(cd "$(dirname "$0")/.." && pwd)
@@ -14,11 +16,13 @@ shift
 sizes=("$@")
 [ ${#sizes[@]} -gt 0 ] || sizes=(0.0125 0.006 0.004 0.0037 0.0024)
 mkdir -p "$dir"
+rm -f "$dir/load.csv"
 for v in "${sizes[@]}"; do
   grid=$dir/cloud-$v.vdb
   [ -f "$grid" ] || "$vdbmarch" bake "$root/data/scenes/cloud.json" "$grid" --voxel-size "$v" -q
   echo "### voxel size $v"
   echo
-  ROUNDS=${ROUNDS:-3} "$root/bench/load_bench.sh" "$grid"
+  LOAD_CSV=$dir/load.csv ROUNDS=${ROUNDS:-3} "$root/bench/load_bench.sh" "$grid"
   echo
 done
+"$vdbmarch" chart "$dir/load.csv" -o "$dir/load.svg"

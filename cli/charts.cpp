@@ -286,6 +286,67 @@ std::vector<TransportPoint> readTransportCsv(const std::string& path)
     return points;
 }
 
+Chart loadChart(const std::vector<LoadPoint>& points)
+{
+    Chart chart;
+    chart.title = "Load: time against grid size";
+    chart.xLabel = "active voxels";
+    chart.yLabel = "seconds";
+    std::vector<std::string> runs;
+    for (const LoadPoint& p : points)
+        if (std::find(runs.begin(), runs.end(), p.run) == runs.end()) runs.push_back(p.run);
+    int colour = 0;
+    for (const std::string& run : runs) {
+        ChartSeries wall, load;
+        wall.name = run + ", whole run";
+        load.name = run + ", load";
+        wall.color = load.color = chartColor(colour++);
+        load.color = load.color * 0.6f;
+        wall.connect = load.connect = true;
+        for (const LoadPoint& p : points) {
+            if (p.run != run) continue;
+            wall.points.push_back({p.voxels, p.wallSeconds});
+            if (p.loadSeconds >= 0.0) load.points.push_back({p.voxels, p.loadSeconds});
+        }
+        for (ChartSeries* s : {&wall, &load}) {
+            std::sort(s->points.begin(), s->points.end());
+            if (!s->points.empty()) chart.series.push_back(*s);
+        }
+    }
+    return chart;
+}
+
+std::vector<LoadPoint> readLoadCsv(const std::string& path)
+{
+    const Csv csv = readCsv(path);
+    if (!headerStarts(csv, {"active_voxels", "run", "wall_seconds", "load_seconds", "peak_mib"}))
+        throw std::runtime_error(path + ": not a load benchmark's CSV (unexpected header)");
+    std::vector<LoadPoint> points;
+    for (size_t i = 0; i < csv.rows.size(); ++i) {
+        const std::vector<std::string>& c = csv.rows[i];
+        const auto number = [&](size_t k, bool optional) {
+            if (c[k].empty() && optional) return -1.0;
+            char* end = nullptr;
+            const double v = std::strtod(c[k].c_str(), &end);
+            if (c[k].empty() || *end)
+                throw std::runtime_error(path + ": line " + std::to_string(i + 2) +
+                                         " is malformed");
+            return v;
+        };
+        if (c.size() != 5)
+            throw std::runtime_error(path + ": line " + std::to_string(i + 2) + " has " +
+                                     std::to_string(c.size()) + " cells, not 5");
+        LoadPoint p;
+        p.voxels = number(0, false);
+        p.run = c[1];
+        p.wallSeconds = number(2, false);
+        p.loadSeconds = number(3, true);
+        p.peakMib = number(4, false);
+        points.push_back(p);
+    }
+    return points;
+}
+
 std::string chartOfCsv(const std::string& path, const std::string& title)
 {
     const Csv csv = readCsv(path);
@@ -294,12 +355,14 @@ std::string chartOfCsv(const std::string& path, const std::string& title)
         chart = transportChart(readTransportCsv(path), "");
     else if (headerStarts(csv, {"backend", "variant", "steps", "tau"}))
         chart = attenuationChart(readAttenuationCsv(path));
+    else if (headerStarts(csv, {"active_voxels", "run"}))
+        chart = loadChart(readLoadCsv(path));
     else if (isSweep(csv))
         chart = sweepChart(readSweepCsv(path));
     else
         throw std::runtime_error(path +
-                                 ": not a CSV vdbmarch charts (a sweep's, attenuation.csv or "
-                                 "transport.csv)");
+                                 ": not a CSV vdbmarch charts (a sweep's, attenuation.csv, "
+                                 "transport.csv or load.csv)");
     if (!title.empty()) chart.title = title;
     return chartSvg(chart);
 }

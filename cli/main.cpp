@@ -435,11 +435,12 @@ int main(int argc, char** argv)
 
     std::string chartCsv, chartOut, chartTitle;
     CLI::App* chart = app.add_subcommand(
-        "chart", "chart a results CSV (a sweep's, attenuation.csv, transport.csv) as SVG");
+        "chart",
+        "chart a results CSV (a sweep's, attenuation.csv, transport.csv, load.csv) as SVG");
     chart
         ->add_option("csv", chartCsv,
-                     "the CSV a sweep, bench attenuation or vdbmarch_bench "
-                     "--transport wrote")
+                     "the CSV a sweep, bench attenuation, vdbmarch_bench --transport or "
+                     "bench/load_sweep.sh wrote")
         ->required();
     chart->add_option("-o,--output", chartOut, "the .svg (default: the CSV's name, .svg)");
     chart->add_option("--title", chartTitle, "the chart's title (default: the table's)");

@@ -149,6 +149,16 @@ TEST(Chart, ResultsCsvsAreToldApartByTheirHeaders)
         "backend,variant,steps,tau,ns_per_step_accumulate,ns_per_step_read_every_step,t,exact,"
         "rel_error\ncpu,powf,10,1e-06,9.1,27.9,0.999998927,0.999999,7.2e-08\n"));
     EXPECT_NE(attenuation.find("data-name=\"cpu powf\""), std::string::npos);
+    // Load: a whole-run series per run, a load series where the run reports its load.
+    const std::string load =
+        chartOfCsv(writeFile("load.csv",
+                             "active_voxels,run,wall_seconds,load_seconds,peak_mib\n"
+                             "764380,vdb_render,0.06,,40\n764380,nvdb,0.13,0.027,90\n"
+                             "23300000,vdb_render,0.25,,69\n23300000,nvdb,0.61,0.403,343\n"));
+    EXPECT_EQ(count(group(load, "vdb_render, whole run"), "<circle"), 2u);
+    EXPECT_EQ(load.find("data-name=\"vdb_render, load\""), std::string::npos);
+    EXPECT_EQ(count(group(load, "nvdb, load"), "<circle"), 2u);
+    EXPECT_NE(load.find("Load: time against grid size"), std::string::npos);
 }
 
 TEST(Chart, ABadCsvNamesItsFileAndLine)
@@ -164,6 +174,16 @@ TEST(Chart, ABadCsvNamesItsFileAndLine)
         EXPECT_NE(
             std::string(e.what()).find(bad + ": line 2 column seconds: 'fast' is not a number"),
             std::string::npos)
+            << e.what();
+    }
+    const std::string shortRow = writeFile(
+        "short.csv", "active_voxels,run,wall_seconds,load_seconds,peak_mib\n1e6,vdb,0.1\n");
+    try {
+        chartOfCsv(shortRow);
+        ADD_FAILURE() << "no error";
+    } catch (const std::runtime_error& e) {
+        EXPECT_NE(std::string(e.what()).find(shortRow + ": line 2 has 3 cells, not 5"),
+                  std::string::npos)
             << e.what();
     }
     const std::string other = writeFile("other.csv", "a,b\n1,2\n");
