@@ -30,7 +30,7 @@ for v in "${sizes[@]}"; do
     start=$(date +%s.%N)
     "$vdbmarch" bake "$dir/smooth.json" "$grid.vdb" --voxel-size "$v" -q
     "$vdbmarch" convert "$grid.vdb" "$grid.nvdb" >/dev/null
-    echo "smooth-$v: baked and converted in $(echo "$(date +%s.%N) - $start" | bc) s" >&2
+    echo "smooth-$v: baked and converted in $(awk -v a="$start" -v b="$(date +%s.%N)" 'BEGIN{printf "%.1f", b - a}') s" >&2
     rm -f "$grid.vdb"
   fi
   for ((r = 0; r < rounds; ++r)); do

@@ -30,7 +30,7 @@ for ((r = 0; r < rounds; ++r)); do
     start=$(date +%s.%N)
     "$vdbmarch" render "$tmp/g.%04d.$ext" --frames "1-$frames" -o "$tmp/o.%04d.exr" --res "$res" \
       --backend "$backend" -q "${flag[@]}"
-    wall=$(echo "$(date +%s.%N) - $start" | bc)
+    wall=$(awk -v a="$start" -v b="$(date +%s.%N)" 'BEGIN{printf "%.3f", b - a}')
     if [ -z "${best[$c]:-}" ] || awk -v a="$wall" -v b="${best[$c]}" 'BEGIN{exit !(a < b)}'; then
       best[$c]=$wall
     fi
@@ -44,5 +44,5 @@ echo "| frames loaded | whole run s | frames/s |"
 echo "| --- | --- | --- |"
 for c in ahead serial; do
   name="while the one before renders"; [ "$c" = serial ] && name="after the one before (--no-load-ahead)"
-  printf "| %s | %.2f | %.2f |\n" "$name" "${best[$c]}" "$(echo "$frames / ${best[$c]}" | bc -l)"
+  printf "| %s | %.2f | %.2f |\n" "$name" "${best[$c]}" "$(awk -v n="$frames" -v t="${best[$c]}" 'BEGIN{print n / t}')"
 done
