@@ -323,25 +323,16 @@ std::vector<LoadPoint> readLoadCsv(const std::string& path)
         throw std::runtime_error(path + ": not a load benchmark's CSV (unexpected header)");
     std::vector<LoadPoint> points;
     for (size_t i = 0; i < csv.rows.size(); ++i) {
-        const std::vector<std::string>& c = csv.rows[i];
-        const auto number = [&](size_t k, bool optional) {
-            if (c[k].empty() && optional) return -1.0;
-            char* end = nullptr;
-            const double v = std::strtod(c[k].c_str(), &end);
-            if (c[k].empty() || *end)
-                throw std::runtime_error(path + ": line " + std::to_string(i + 2) +
-                                         " is malformed");
-            return v;
-        };
-        if (c.size() != 5)
-            throw std::runtime_error(path + ": line " + std::to_string(i + 2) + " has " +
-                                     std::to_string(c.size()) + " cells, not 5");
+        const Row row(csv, i, path);
+        const size_t cells = csv.rows[i].size();
+        if (cells != 5) row.fail("has " + std::to_string(cells) + " cells, not 5");
         LoadPoint p;
-        p.voxels = number(0, false);
-        p.run = c[1];
-        p.wallSeconds = number(2, false);
-        p.loadSeconds = number(3, true);
-        p.peakMib = number(4, false);
+        p.voxels = row.number("active_voxels");
+        p.run = row.text("run");
+        p.wallSeconds = row.number("wall_seconds");
+        // vdb_render reports no load time: the cell is empty.
+        p.loadSeconds = row.text("load_seconds").empty() ? -1.0 : row.number("load_seconds");
+        p.peakMib = row.number("peak_mib");
         points.push_back(p);
     }
     return points;

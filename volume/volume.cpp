@@ -633,11 +633,11 @@ struct Converted {
 
 /// The grids `names` of a .vdb file (an empty name: the first float grid), read in the child
 /// (convertVdbFile): each a NanoVDB buffer in memory this process maps from the child's answer
-/// file, with the tables still to build. Throws what is wrong with the whole file.
+/// file, with the tables still to build (and the file's size in its phases). Throws what is
+/// wrong with the whole file.
 std::vector<Converted> convertInChild(const std::string& path,
                                       const std::vector<std::string>& names, NanPolicy nan)
 {
-    initOpenVdb();
     std::error_code ec;
     const uint64_t fileSize = std::filesystem::file_size(path, ec);
     if (ec) fail(path, "cannot open the file: " + ec.message());
@@ -689,6 +689,7 @@ std::vector<Converted> convertInChild(const std::string& path,
         loaded->warnings.resize(in.u64());
         for (std::string& w : loaded->warnings) w = in.str();
         LoadPhases& p = loaded->phases;
+        p.fileBytes = fileSize;
         p.validate = in.f64();
         p.sanitize = in.f64();
         p.convert = in.f64();
@@ -897,18 +898,13 @@ GridFile::GridFile(const std::string& path, const std::vector<std::string>& want
         mVdb = sniff(path) == FileKind::OpenVdb;
         if (!mVdb) return;
         const std::vector<Converted> converted = convertInChild(path, wanted, nan);
-        std::error_code ec;
-        const uint64_t fileBytes = std::filesystem::file_size(path, ec);
         for (size_t i = 0; i < converted.size(); ++i) {
             Loaded entry;
             entry.asked.gridName = wanted[i];
             entry.asked.nan = nan;
             entry.grid = converted[i].grid;
             entry.error = converted[i].error;
-            if (entry.grid) {
-                entry.grid->phases.fileBytes = fileBytes;
-                buildTables(*entry.grid);
-            }
+            if (entry.grid) buildTables(*entry.grid);
             mLoaded.push_back(entry);
         }
     } catch (const VolumeError&) {
@@ -934,9 +930,9 @@ std::shared_ptr<LoadedGrid> GridFile::load(const LoadOptions& options) const
             loaded = c.grid;
         } else {
             loaded = loadNanoVdb(path, options);
+            std::error_code ec;
+            loaded->phases.fileBytes = std::filesystem::file_size(path, ec);
         }
-        std::error_code ec;
-        loaded->phases.fileBytes = std::filesystem::file_size(path, ec);
         buildTables(*loaded);
         mLoaded.push_back({options, loaded, {}});
         return loaded;
