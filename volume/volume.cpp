@@ -255,24 +255,8 @@ openvdb::GridPtrVecPtr parseVdbGrids(const std::string& path)
     }
 }
 
-/// The child's reader for a file only checked (`info`): the parse, after which this process
-/// parses the same file by the same code path safely (parsing is deterministic).
-std::string parseVdbFile(const std::string& path)
-{
-    parseVdbGrids(path);
-    return std::string();
-}
-[[maybe_unused]] const bool kVdbReaderKnown = registerIsolatedReader("vdb", parseVdbFile);
-
 /// A child's time limit for a VDB file: 10 s, and a second per 8 MiB.
 unsigned vdbSeconds(uint64_t fileSize) { return unsigned(10 + fileSize / (8 << 20)); }
-
-void parseInChild(const std::string& path, uint64_t fileSize)
-{
-    const IsolatedResult r =
-        runIsolated("vdb", path, (2ull << 30) + fileSize * 64, vdbSeconds(fileSize));
-    if (!r.ok) fail(path, r.reason("VDB"));
-}
 
 /// Seconds since `start`.
 double secondsSince(std::chrono::steady_clock::time_point start)
@@ -303,29 +287,6 @@ void checkFileStatistics(const std::string& path, const openvdb::GridBase& grid)
         os << "corrupt VDB file (grid '" << name << "' spans " << box.min() << " to " << box.max()
            << " where the file's statistics say " << stated.min() << " to " << stated.max() << ")";
         fail(path, os.str());
-    }
-}
-
-/// Every grid of a .vdb file, for `info`: validated in the child, then parsed here by the same
-/// code path (parsing is deterministic), whatever their types.
-openvdb::GridPtrVecPtr readAllGrids(const std::string& path)
-{
-    initOpenVdb();
-    std::error_code ec;
-    const uint64_t size = std::filesystem::file_size(path, ec);
-    if (ec) fail(path, "cannot open the file: " + ec.message());
-    parseInChild(path, size);
-    try {
-        std::ifstream in(path, std::ios::binary);
-        in.exceptions(std::ios::failbit | std::ios::badbit);
-        openvdb::io::Stream stream(in, false);
-        openvdb::GridPtrVecPtr grids = stream.getGrids();
-        for (const auto& g : *grids) checkFileStatistics(path, *g);
-        return grids;
-    } catch (const VolumeError&) {
-        throw;
-    } catch (const std::exception& e) {
-        fail(path, std::string("cannot read VDB file: ") + e.what());
     }
 }
 
@@ -624,6 +585,56 @@ std::string convertVdbFile(const std::string& request)
 }
 [[maybe_unused]] const bool kVdbConverterKnown =
     registerIsolatedReader("vdb-convert", convertVdbFile);
+
+/// The child's reader for `info`: parses the file whole, checks its grids' statistics and
+/// describes every grid, whatever its type. Answers "I" and the count and GridInfo of each, or
+/// "V" and the message of what is wrong with the file.
+std::string describeVdbFile(const std::string& path)
+{
+    const openvdb::GridPtrVecPtr grids = parseVdbGrids(path);
+    Packer out;
+    try {
+        if (grids->empty()) fail(path, "the file holds no grids");
+        out.put(uint64_t(grids->size()));
+        for (const auto& g : *grids) {
+            checkFileStatistics(path, *g);
+            GridInfo info;
+            fillInfo(info, *g);
+            pack(out, info);
+        }
+    } catch (const VolumeError& e) {
+        return "V" + std::string(e.what());
+    }
+    return "I" + out.bytes;
+}
+[[maybe_unused]] const bool kVdbDescriberKnown =
+    registerIsolatedReader("vdb-describe", describeVdbFile);
+
+/// Every grid of a .vdb file, described in the child (describeVdbFile): this process parses
+/// nothing.
+std::vector<GridInfo> describeInChild(const std::string& path)
+{
+    std::error_code ec;
+    const uint64_t fileSize = std::filesystem::file_size(path, ec);
+    if (ec) fail(path, "cannot open the file: " + ec.message());
+    const IsolatedResult r =
+        runIsolated("vdb-describe", path, (2ull << 30) + fileSize * 64, vdbSeconds(fileSize));
+    if (!r.ok) fail(path, r.reason("VDB"));
+    if (r.data.empty() || (r.data[0] != 'I' && r.data[0] != 'V'))
+        fail(path, "cannot read: a malformed answer from the reader");
+    if (r.data[0] == 'V') throw VolumeError(r.data.substr(1));
+    const std::string answer = r.data.substr(1);
+    Unpacker in{answer};
+    try {
+        const uint64_t count = in.u64();
+        if (count > answer.size()) throw std::runtime_error("a malformed answer");
+        std::vector<GridInfo> out(count);
+        for (GridInfo& info : out) info = unpackInfo(in);
+        return out;
+    } catch (const std::exception&) {
+        fail(path, "cannot read: a malformed answer from the reader");
+    }
+}
 
 /// A grid read in the child, or why it could not be (VolumeError's message).
 struct Converted {
@@ -1018,14 +1029,7 @@ std::vector<GridInfo> describeFile(const std::string& path)
         }
         return out;
     }
-    const openvdb::GridPtrVecPtr grids = readAllGrids(path);
-    if (grids->empty()) fail(path, "the file holds no grids");
-    for (const auto& g : *grids) {
-        GridInfo info;
-        fillInfo(info, *g);
-        out.push_back(info);
-    }
-    return out;
+    return describeInChild(path);
 }
 
 void writeNanoVdb(LoadedGrid& grid, const std::string& out)
