@@ -47,19 +47,8 @@ VDBM_HOSTDEV inline float gradientNoise(Vec3 p, uint32_t seed)
     return clampf(n, -1.0f, 1.0f);
 }
 
-/// Fractal Brownian motion: sum_k gain^k * noise(p * lacunarity^k). |fbm| <= sum_k gain^k.
-VDBM_HOSTDEV inline float fbm(Vec3 p, int octaves, float lacunarity, float gain, uint32_t seed)
-{
-    float sum = 0.0f, amp = 1.0f;
-    for (int k = 0; k < octaves; ++k) {
-        sum += amp * gradientNoise(p, seed + uint32_t(k) * 1013u);
-        p = p * lacunarity;
-        amp *= gain;
-    }
-    return sum;
-}
-
-/// The bound on |fbm| for the given octaves and gain.
+/// The bound on |fbm| = |sum_k gain^k * noise(p * lacunarity^k)| for the given octaves and
+/// gain (|noise| <= 1).
 VDBM_HOSTDEV inline float fbmBound(int octaves, float gain)
 {
     float sum = 0.0f, amp = 1.0f;

@@ -107,7 +107,23 @@ struct NoiseCloud {
                          gradientNoise(s, seed + 303u)) *
                         warp;
         }
-        const float v = shape + amplitude * fbm(s, octaves, lacunarity, gain, seed);
+        // fbm octave by octave (noise.h), stopping once the octaves left (each |noise| <= 1)
+        // cannot bring v back over the threshold, nor below 1 where it is already over: the
+        // result is then exactly 0 or density. The margin covers the sums' rounding.
+        constexpr float kMargin = 1e-4f;
+        float sum = 0.0f, amp = 1.0f, rest = fbmBound(octaves, gain);
+        for (int k = 0; k < octaves; ++k) {
+            sum += amp * gradientNoise(s, seed + uint32_t(k) * 1013u);
+            rest -= amp;
+            if (k + 1 < octaves) {
+                const float reach = amplitude * rest + kMargin;
+                if (shape + amplitude * sum + reach <= threshold) return 0.0f;
+                if (shape + amplitude * sum - reach >= 1.0f) return density;
+            }
+            s = s * lacunarity;
+            amp *= gain;
+        }
+        const float v = shape + amplitude * sum;
         return density * clampf((v - threshold) / (1.0f - threshold), 0.0f, 1.0f);
     }
     /// shape >= threshold - amplitude * bound(fbm)  <=>  |q| <= 1 - threshold + amplitude * bound.
