@@ -9,7 +9,9 @@
 # our light's intensity is 4 pi; its `-gain` (a made-up dimming of shadow attenuation with
 # distance) is set to 0. Its cutoff (0.005) does two things, both biased: samples of density
 # below it count as empty, and a ray stops once |T|^2 < 0.005, i.e. grey T < 0.0408. The
-# "as vdb_render" rows ask vdbmarch for the same (--min-density 0.005 --cutoff 0.0408).
+# "as vdb_render" rows ask vdbmarch for the same (--min-density 0.005 --cutoff 0.0408). The
+# default rows are vdbmarch's defaults: no cutoffs, Russian roulette on transmittance and on
+# shadow rays (unbiased); "no roulette" turns both off.
 # Both write ZIP-compressed EXRs (each one's default).
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
@@ -56,7 +58,7 @@ once() {
 stat() { python3 -c "import json; print(json.load(open('$1'))['$2'])"; }
 ours() { "$exe" render "$tmp/scene.json" --res "$res" --threads "$threads" -q "$@"; }
 matched=(--min-density 0.005 --cutoff 0.0408)
-roulette=${ROULETTE:-0.05}
+noroulette=(--roulette 0 --shadow-roulette 0)
 peer=(vdb_render "$grid" "$tmp/peer.exr" -res "$res" -translate 0,0.3,4.2 -lookat 0,0,0 -fov 42
   -step "$step" -shadowstep "$shadow" -cpus "$threads" -absorb 0.1,0.1,0.1 -scatter 1.5,1.5,1.5
   -light 0.3,0.3,0,0.7,0.7,0.7 -gain 0 -cutoff 0.005 -compression zip)
@@ -65,28 +67,28 @@ peer=(vdb_render "$grid" "$tmp/peer.exr" -res "$res" -translate 0,0.3,4.2 -looka
 # each keeps its fastest run.
 for _ in $(seq "$repeats"); do
   once peer "${peer[@]}"
+  once default ours -o "$tmp/default.exr"
+  once default_noskip ours -o "$tmp/default_noskip.exr" --no-skip
+  once plain ours -o "$tmp/plain.exr" "${noroulette[@]}"
   once match ours -o "$tmp/match.exr" "${matched[@]}"
-  once match_noskip ours -o "$tmp/match_noskip.exr" "${matched[@]}" --no-skip
-  once unbiased ours -o "$tmp/unbiased.exr"
-  once unbiased_noskip ours -o "$tmp/unbiased_noskip.exr" --no-skip
-  once roulette ours -o "$tmp/roulette.exr" --roulette "$roulette"
+  once match_plain ours -o "$tmp/match_plain.exr" "${matched[@]}" "${noroulette[@]}"
   once start "$exe" render "$tmp/scene.json" --res 8x8 --threads "$threads" -q -o "$tmp/tiny.exr"
 done
-for name in peer match match_noskip unbiased unbiased_noskip roulette start; do
+names=(default default_noskip plain match match_plain)
+for name in peer "${names[@]}" start; do
   printf -v "t_$name" '%s' "$(best <"$tmp/$name.wall")"
   printf -v "r_$name" '%s' "$(best <"$tmp/$name.render")"
   [ "$name" = peer ] || printf -v "samples_$name" '%s' "$(stat "$tmp/$name.json" density_samples)"
 done
 # The reference: a quarter of the steps' length, double-precision attenuation, no cutoffs.
 ours -o "$tmp/reference.exr" --step-voxels "$(python3 -c "print($step / 4)")" \
-  --shadow-step-voxels "$(python3 -c "print($shadow / 4)")" --attenuation pow
+  --shadow-step-voxels "$(python3 -c "print($shadow / 4)")" --attenuation pow "${noroulette[@]}"
 rmse() { "$exe" compare "$tmp/reference.exr" "$1" | awk '/^rmse/ {print $2}'; }
-for name in peer match match_noskip unbiased unbiased_noskip roulette; do
+for name in peer "${names[@]}"; do
   printf -v "e_$name" '%s' "$(rmse "$tmp/$name.exr")"
 done
 diff_match=$("$exe" compare "$tmp/peer.exr" "$tmp/match.exr")
-diff_skip=$("$exe" compare "$tmp/match_noskip.exr" "$tmp/match.exr" | head -1)
-diff_skip_u=$("$exe" compare "$tmp/unbiased_noskip.exr" "$tmp/unbiased.exr" | head -1)
+diff_skip=$("$exe" compare "$tmp/default_noskip.exr" "$tmp/default.exr" | head -1)
 
 ratio() { python3 -c "print(f'{$t_peer / $1:.2f}')"; }
 row() {  # settings, name
@@ -107,17 +109,17 @@ mkdir -p "$(dirname "$out")"
   echo "each the fastest of $repeats runs taken in turns (this machine is shared: single runs vary by up to 30%)."
   echo "The scene is the same for both: see the script's header for how vdb_render's units map to ours."
   echo
-  echo "RMSE: all RGBA values against a reference march of a quarter of the step lengths, pow, no cutoffs."
+  echo "RMSE: all RGBA values against a reference march of a quarter of the step lengths, pow, no cutoffs or roulettes."
   echo
   echo "| renderer | settings | wall s | render s | density samples | vdb_render / this (wall) | RMSE |"
   echo "| --- | --- | --- | --- | --- | --- | --- |"
   printf '| vdb_render (OpenVDB %s) | -cutoff 0.005 -gain 0 | %.3f | %.3f | - | 1.00 | %.4f |\n' \
     "$(vdb_render -version 2>&1 | grep -o '[0-9.]*' | head -1)" "$t_peer" "$r_peer" "$e_peer"
+  row "default (unbiased): roulette $(stat "$tmp/default.json" roulette | xargs printf '%.2g'), shadow roulette $(stat "$tmp/default.json" shadow_roulette | xargs printf '%.2g')" default
+  row "default, no empty-space skipping: --no-skip" default_noskip
+  row "unbiased, no roulette: --roulette 0 --shadow-roulette 0" plain
   row "as vdb_render: --min-density 0.005 --cutoff 0.0408" match
-  row "as vdb_render, no empty-space skipping" match_noskip
-  row "unbiased: no cutoffs" unbiased
-  row "unbiased, no empty-space skipping" unbiased_noskip
-  row "unbiased, Russian roulette below T = $roulette: --roulette $roulette" roulette
+  row "as vdb_render, no roulette" match_plain
   echo
   printf 'vdbmarch start-up (an 8x8 render: process start, crash-isolated VDB parse, NanoVDB conversion, majorant cells, EXR write): %.3f s.\n' "$t_start"
   echo
@@ -126,8 +128,7 @@ mkdir -p "$(dirname "$out")"
   echo '```'
   echo "vdb_render vs vdbmarch as vdb_render:"
   echo "$diff_match"
-  echo "skipping on vs off, as vdb_render: $diff_skip"
-  echo "skipping on vs off, unbiased:      $diff_skip_u"
+  echo "skipping on vs off, default: $diff_skip"
   echo '```'
   cat "$root/bench/cpu_vs_vdb_render.analysis.md"
 } >"$out"

@@ -302,7 +302,13 @@ int main(int argc, char** argv)
     render
         ->add_option("--roulette", ro.roulette,
                      "Russian roulette once T falls below this (unbiased: rays end early at "
-                     "random, the survivors reweighted; march and adaptive; 0: off)")
+                     "random, the survivors reweighted; march and adaptive; default 0.1, 0: off)")
+        ->check(finiteIn(0.0, 0.999));
+    render
+        ->add_option("--shadow-roulette", ro.shadowRoulette,
+                     "Russian roulette on shadow rays: a lit step lighting less than this share "
+                     "of its pixel casts them at random, reweighted (unbiased; march and "
+                     "adaptive; default 0.1, 0: every lit step)")
         ->check(finiteIn(0.0, 0.999));
     render
         ->add_option("--min-density", ro.minDensity,

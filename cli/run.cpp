@@ -164,7 +164,8 @@ void applyOverrides(const RenderOptions& o, Scene& scene)
     if (o.spp) job.march.spp = *o.spp;
     if (o.seed) job.march.seed = uint32_t(*o.seed);
     if (o.cutoff) job.march.cutoff = *o.cutoff;
-    if (o.roulette) job.march.roulette = *o.roulette;
+    if (o.roulette) scene.roulette = *o.roulette;
+    if (o.shadowRoulette) scene.shadowRoulette = *o.shadowRoulette;
     if (o.minDensity) job.march.minDensity = *o.minDensity;
     if (o.jitter) job.march.jitter = true;
     if (!o.attenuation.empty()) job.march.attenuation = attenuationFromName(o.attenuation);
@@ -214,6 +215,7 @@ std::vector<std::string> prepareScene(const RenderOptions& o, Scene& scene)
             if (!o.quiet) std::fprintf(stderr, "vdbmarch: transport auto: %s\n", plan.why.c_str());
         }
         scene.job.stepLanes = o.stepLanes;
+        settleRoulette(scene);
         validateJob(scene.job);
         if (!o.aov.empty()) {
             LayerRequest layers = parseLayers(o.aov);
@@ -335,6 +337,7 @@ std::string statsJson(const RenderStats& stats, const Scene& scene, const RunTim
     j["jitter"] = job.march.jitter;
     j["cutoff"] = job.march.cutoff;
     j["roulette"] = job.march.roulette;
+    j["shadow_roulette"] = job.march.shadowRoulette;
     j["density_samples"] = stats.densitySamples;
     j["shadow_samples"] = stats.shadowSamples;
     j["seconds"] = stats.seconds;

@@ -19,7 +19,8 @@ struct RenderOptions {
     std::string transport, environment, msApprox;
     std::string aov;  ///< EXR layers beside RGBA (cli/layers.h), comma separated
     std::optional<int> steps, shadowSteps, spp, seed, bounces, envSamples;
-    std::optional<float> fov, frame, exposure, cutoff, roulette, minDensity, stepDepth;
+    std::optional<float> fov, frame, exposure, cutoff, roulette, shadowRoulette, minDensity,
+        stepDepth;
     bool passes = false;     ///< --progress: the samples in passes, with the running noise
     double timeLimit = 0.0;  ///< --time-limit: passes until this many seconds are spent
     std::optional<float> stepVoxels, shadowStepVoxels;

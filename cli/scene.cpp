@@ -583,6 +583,7 @@ void readRender(const Reader& r, Scene& scene)
              "seed",
              "cutoff",
              "roulette",
+             "shadow_roulette",
              "min_density",
              "exposure",
              "estimator",
@@ -623,7 +624,9 @@ void readRender(const Reader& r, Scene& scene)
     m.spp = r.integer("spp", 1, 1, 65536);
     m.seed = uint32_t(r.integer("seed", 0, 0, 1 << 30));
     m.cutoff = float(r.number("cutoff", 0.0, 0.0, 0.999));
-    m.roulette = float(r.number("roulette", 0.0, 0.0, 0.999));
+    if (r.has("roulette")) scene.roulette = float(r.number("roulette", 0.0, 0.0, 0.999));
+    if (r.has("shadow_roulette"))
+        scene.shadowRoulette = float(r.number("shadow_roulette", 0.0, 0.0, 0.999));
     m.minDensity = float(r.number("min_density", 0.0, 0.0, 1e30));
     scene.exposure = float(r.number("exposure", 0.0, -50.0, 50.0));
     m.bounces = r.integer("bounces", 1, 1, 1000000);
@@ -707,7 +710,18 @@ Scene parseScene(const std::string& text, const std::string& name, const SceneOp
     if (r.has("render")) readRender(Reader(r.raw("render"), "render", name), scene);
     if (r.has("environment")) scene.job.environment = readEnvironment(r, name);
     applyVoxelSteps(scene);
+    settleRoulette(scene);
     return scene;
+}
+
+void settleRoulette(Scene& scene)
+{
+    MarchSettings& m = scene.job.march;
+    const bool plays = !isTracking(m.estimator) && m.transport != Transport::Path;
+    // The octaves raise shadow transmittances to powers, which a roulette's would bias.
+    const bool linear = m.transport != Transport::Octaves;
+    m.roulette = scene.roulette.value_or(plays && linear ? kDefaultRoulette : 0.0f);
+    m.shadowRoulette = scene.shadowRoulette.value_or(plays ? kDefaultShadowRoulette : 0.0f);
 }
 
 void useGrid(Scene& scene, std::shared_ptr<LoadedGrid> grid)
@@ -768,6 +782,7 @@ Scene sceneForGrid(const std::string& path, const std::string& gridName,
     scene.stepVoxels = 1.0f;
     scene.shadowStepVoxels = 2.0f;
     applyVoxelSteps(scene);
+    settleRoulette(scene);
     return scene;
 }
 

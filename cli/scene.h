@@ -11,6 +11,8 @@
 
 #include <nlohmann/json_fwd.hpp>
 
+#include <optional>
+
 #include <stdexcept>
 #include <string>
 
@@ -30,6 +32,9 @@ struct Scene {
     float exposure = 0.0f;             ///< stops applied to the PNG preview
     float stepVoxels = 0.0f;           ///< primary step in voxels (0: not given in voxels)
     float shadowStepVoxels = 0.0f;
+    /// The roulettes the scene or the command line gave; where neither did, settleRoulette
+    /// takes the defaults.
+    std::optional<float> roulette, shadowRoulette;
     std::shared_ptr<MeshBvh> mesh;  ///< the "bounds" mesh's BVH, if any
     MeshReport meshReport;
     std::vector<std::string> warnings;  ///< from loading the grid or the mesh
@@ -72,6 +77,17 @@ void useGrid(Scene& scene, std::shared_ptr<LoadedGrid> grid);
 
 /// Turns steps given in voxels into world units (needs a grid density).
 void applyVoxelSteps(Scene& scene);
+
+/// The roulettes of the march (MarchSettings::roulette, shadowRoulette): those given, else
+/// kDefaultRoulette and kDefaultShadowRoulette where the estimator and transport play them
+/// (march and adaptive; single, or octaves for the shadow roulette alone), 0 where they do
+/// not. Called once they are known.
+void settleRoulette(Scene& scene);
+
+/// The roulettes a render plays unless told otherwise: unbiased, and they end rays in opaque
+/// media after a few steps (docs/results/cpu-vs-vdb_render.md measures the trade).
+constexpr float kDefaultRoulette = 0.1f;
+constexpr float kDefaultShadowRoulette = 0.1f;
 
 /// Attenuation variant from its name (incremental, powf, pow, optical-depth); throws
 /// std::invalid_argument naming the choices.

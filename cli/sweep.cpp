@@ -29,6 +29,12 @@ std::string label(const SweepRun& r)
     return buf;
 }
 
+/// Tracking is unbiased and plays its own roulette: none of the march's shortcuts or roulettes.
+void unbiasedTracking(MarchSettings& m)
+{
+    m.cutoff = m.minDensity = m.roulette = m.shadowRoulette = 0.0f;
+}
+
 }  // namespace
 
 std::vector<SweepRun> runSweep(const Scene& scene, const SweepOptions& o)
@@ -57,12 +63,13 @@ std::vector<SweepRun> runSweep(const Scene& scene, const SweepOptions& o)
     refJob.march.attenuation = Attenuation::Pow;
     refJob.march.estimator = Estimator::March;
     refJob.march.jitter = false;
+    refJob.march.roulette = refJob.march.shadowRoulette = 0.0f;  // a reference without noise
     validateJob(refJob);
     // Every estimator's job is checked before the reference is spent (delta needs grey media).
     for (Estimator e : o.estimators) {
         RenderJob job = base;
         job.march.estimator = e;
-        if (isTracking(e)) job.march.cutoff = 0.0f, job.march.minDensity = 0.0f;
+        if (isTracking(e)) unbiasedTracking(job.march);
         if (e == Estimator::Adaptive) job.march.stepDepth = o.stepDepths.front();
         try {
             validateJob(job);
@@ -89,8 +96,7 @@ std::vector<SweepRun> runSweep(const Scene& scene, const SweepOptions& o)
             job.march.stepDepth = r.stepDepth;
         } else {
             job.march.spp = r.spp;
-            job.march.cutoff = 0.0f;  // tracking is unbiased: no shortcuts
-            job.march.minDensity = 0.0f;
+            unbiasedTracking(job.march);
         }
         Image img;
         const RenderStats st = renderCpu(scene.density, job, img, {}, o.threads);

@@ -214,6 +214,35 @@ struct Roulette {
     }
 };
 
+/// Which lit steps of a primary ray gather light (MarchSettings::shadowRoulette, threshold
+/// t > 0; 0: every step): a step whose weight w (the roulette's weight times T times the
+/// step's alpha times the albedo, largest channel) is below t gathers, marching its shadow
+/// rays, with probability w / t, its light counted t / w times; a step at or above t always
+/// gathers. The steps are chosen systematically: one uniform offset per ray, and a step is
+/// chosen where the running sum of w / t crosses an integer. Each step's odds are exactly
+/// w / t, so the expectation is unchanged, while a ray gathers about once per t of its opacity
+/// instead of at every step.
+struct LitStepSelection {
+    float threshold = 0.0f;
+    float carry = 0.0f;  ///< the offset plus the sum of w / t so far, modulo 1
+
+    VDBM_HOSTDEV LitStepSelection(float t, uint32_t rayKey)
+        : threshold(t), carry(t > 0.0f ? hashToUnit(hashCombine(rayKey, 0x6c7373u)) : 0.0f)
+    {
+    }
+
+    /// The factor by which the light of a step of weight w counts: 0 (not gathered), 1 or t / w.
+    VDBM_HOSTDEV VDBM_FORCEINLINE float factor(float w)
+    {
+        if (!(w < threshold)) return 1.0f;
+        const float m = w / threshold;
+        carry += m;
+        if (carry < 1.0f) return 0.0f;
+        carry -= 1.0f;
+        return 1.0f / m;
+    }
+};
+
 /// Shadow transmittance by ratio or delta tracking over [0, tmax] of the shadow ray.
 template <Estimator E, class Density, class Along>
 VDBM_HOSTDEV inline Vec3 trackShadow(const Density& density, const Along& along, const Ray& shadow,
@@ -438,6 +467,7 @@ VDBM_HOSTDEV inline RaySample marchRay(const Density& density, const SceneView& 
     const float logInverseCutoff = cutoff ? -logf(s.march.cutoff) : kInf;
     Transmittance<A> tr;
     Roulette roulette(s.march.roulette, key, 0x70726cu);
+    LitStepSelection selection(s.march.shadowRoulette, key);
     Vec3 radiance{0.0f};
     const auto along = alongRay(density, ray);
     uint64_t taken = 0;
@@ -479,16 +509,18 @@ VDBM_HOSTDEV inline RaySample marchRay(const Density& density, const SceneView& 
                 const Vec3 weightT = tr.value() * roulette.weight;
                 if constexpr (Emission::kAny)
                     radiance += weightT * stepAlpha * absorbed * emission(s, ray.at(ti));
-                if (lit) {
+                const Vec3 stepWeight = weightT * stepAlpha * albedo;
+                const float chosen = lit ? selection.factor(maxComponent(stepWeight)) : 0.0f;
+                if (chosen > 0.0f) {
                     const uint32_t stepKey = hashCombine(key, stepBase + uint32_t(i) + 1u);
                     if constexpr (Inscatter::kDealsSteps) {
                         dealt.template addStep<A, E>(density, s, ray.at(ti), ray.dir, stepKey,
-                                                     weightT * stepAlpha * albedo, radiance,
+                                                     stepWeight * chosen, radiance,
                                                      out.shadowSamples);
                     } else {
                         const Vec3 light = inscatter.template operator()<A, E>(
                             density, s, ray.at(ti), ray.dir, stepKey, out.shadowSamples);
-                        radiance += weightT * stepAlpha * albedo * light;
+                        radiance += stepWeight * chosen * light;
                     }
                 }
             }

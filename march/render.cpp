@@ -158,6 +158,8 @@ void validateJob(const RenderJob& job)
     if (m.firstSample < 0 || m.pixelSamples < 0) fail("sample indices must be >= 0");
     if (!(m.cutoff >= 0.0f && m.cutoff < 1.0f)) fail("cutoff must be in [0, 1)");
     if (!(m.roulette >= 0.0f && m.roulette < 1.0f)) fail("roulette must be in [0, 1)");
+    if (!(m.shadowRoulette >= 0.0f && m.shadowRoulette < 1.0f))
+        fail("shadow roulette must be in [0, 1)");
     if (!(m.minDensity >= 0.0f && m.minDensity < 1e30f))
         fail("min density must be >= 0 and finite");
     if (!(job.medium.g > -1.0f && job.medium.g < 1.0f)) fail("medium g must be in (-1, 1)");
@@ -167,8 +169,9 @@ void validateJob(const RenderJob& job)
         const char* name = estimatorName(m.estimator);
         if (m.cutoff > 0.0f)
             fail(std::string(name) + " tracking is unbiased: it takes no cutoff (set cutoff 0)");
-        if (m.roulette > 0.0f)
-            fail(std::string(name) + " tracking plays its own roulette: set roulette 0");
+        if (m.roulette > 0.0f || m.shadowRoulette > 0.0f)
+            fail(std::string(name) +
+                 " tracking plays its own roulette: set roulette and shadow_roulette 0");
         if (m.minDensity > 0.0f)
             fail(std::string(name) + " tracking is unbiased: it takes no min density (set 0)");
     }
@@ -192,8 +195,10 @@ void validateJob(const RenderJob& job)
             fail(
                 "the path transport tracks its own flights (delta) and shadow rays (ratio): "
                 "--estimator applies to the single transport");
-        if (m.cutoff > 0.0f || m.roulette > 0.0f || m.minDensity > 0.0f)
-            fail("the path transport is unbiased: it takes no cutoff, roulette or min density");
+        if (m.cutoff > 0.0f || m.roulette > 0.0f || m.shadowRoulette > 0.0f || m.minDensity > 0.0f)
+            fail(
+                "the path transport is unbiased: it takes no cutoff, roulette, shadow roulette "
+                "or min density");
     } else if (m.bounces != 1) {
         fail(std::string("the ") + transportName(m.transport) + " transport scatters once: " +
              std::to_string(m.bounces) + " bounces need the path transport");

@@ -214,6 +214,11 @@ struct MarchSettings {
     /// falls below this, a ray goes on with probability weight * T / roulette, reweighted, or
     /// ends (integrator.h, Roulette). Unbiased; 0: off.
     float roulette = 0.0f;
+    /// Russian roulette on shadow rays (march and adaptive): a lit step whose weight (the share
+    /// of the pixel it can light: T times its alpha times the albedo) is below this casts its
+    /// shadow rays with probability weight / shadowRoulette, its light reweighted (integrator.h,
+    /// LitStepSelection). Unbiased; 0: every lit step casts them.
+    float shadowRoulette = 0.0f;
     float minDensity = 0.0f;  ///< samples at or below this density count as empty (vdb_render's
                               ///< density cutoff; 0: only zero is empty)
     int spp = 1;              ///< samples per pixel

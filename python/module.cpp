@@ -84,6 +84,8 @@ RenderOptions optionsFrom(const py::kwargs& kw, py::object& progress,
             o.cutoff = v.cast<float>();
         else if (key == "roulette")
             o.roulette = v.cast<float>();
+        else if (key == "shadow_roulette")
+            o.shadowRoulette = v.cast<float>();
         else if (key == "min_density")
             o.minDensity = v.cast<float>();
         else if (key == "step_depth")

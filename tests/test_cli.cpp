@@ -212,7 +212,7 @@ TEST_F(Cli, NumericFlagsRefuseNanAndInfinity)
 {
     const fs::path exr = dir / "out.exr";
     for (const char* flag : {"--fov", "--frame", "--exposure", "--cutoff", "--roulette",
-                             "--min-density", "--step-depth", "--step-voxels"})
+                             "--shadow-roulette", "--min-density", "--step-depth", "--step-voxels"})
         for (const char* value : {"nan", "inf", "-inf", "1e400"}) {
             EXPECT_NE(run("render " + data("scenes/cloud.json") + " -o " + exr.string() +
                           " --res 8x8 " + flag + " " + value),

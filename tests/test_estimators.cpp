@@ -274,11 +274,12 @@ TEST(Estimators, JobsTheyCannotRenderAreRefused)
     EXPECT_NE(message(job).find("step depth"), std::string::npos);
 }
 
-/// Russian roulette on transmittance (integrator.h, Roulette) keeps the march's expectation:
-/// over many keys, the mean radiance and transmittance of rays through the cloud grid, lit by
-/// two lights (shadow rays play it too), match the plain march's within 4 standard errors, for
-/// the march estimator (three attenuation variants) and the adaptive one; rays take fewer
-/// samples on average.
+/// Russian roulette on transmittance (integrator.h, Roulette) and on shadow rays
+/// (LitStepSelection) keeps the march's expectation: over many keys, the mean radiance and
+/// transmittance of rays through the cloud grid, lit by two lights (shadow rays play the
+/// first too), match the plain march's within 4 standard errors, for each roulette alone and
+/// both, the march estimator (three attenuation variants) and the adaptive one; rays take
+/// fewer samples on average.
 TEST(Estimators, RouletteKeepsTheMarchsExpectation)
 {
     const auto grid = loadGrid(std::string(VDBMARCH_DATA) + "/grids/cloud.vdb");
@@ -296,69 +297,82 @@ TEST(Estimators, RouletteKeepsTheMarchsExpectation)
     s.march.shadowSteps = 16;
     const Bounds b = field.worldBox;
     const Vec3 centre = (b.lo + b.hi) * 0.5f;
-    const Ray rays[2] = {Ray{centre - Vec3(0.0f, 0.0f, 3.0f), Vec3(0.0f, 0.0f, 1.0f)},
-                         Ray{centre + Vec3(-2.0f, 0.3f, -2.0f), normalize(Vec3(1.0f, -0.1f, 1.0f))}};
+    const Ray rays[2] = {
+        Ray{centre - Vec3(0.0f, 0.0f, 3.0f), Vec3(0.0f, 0.0f, 1.0f)},
+        Ray{centre + Vec3(-2.0f, 0.3f, -2.0f), normalize(Vec3(1.0f, -0.1f, 1.0f))}};
     for (const Estimator e : {Estimator::March, Estimator::Adaptive})
         for (const Attenuation a :
              {Attenuation::OpticalDepth, Attenuation::Incremental, Attenuation::Powf})
-            for (const Ray& ray : rays) {
-                if (e == Estimator::Adaptive && a != Attenuation::OpticalDepth) continue;
-                const std::string what = std::string(estimatorName(e)) + " " + attenuationName(a);
-                dispatchAttenuation(a, [&](auto tag) {
-                    constexpr Attenuation A = decltype(tag)::value;
-                    const auto march = [&](const SceneView& view, uint32_t key) {
-                        return e == Estimator::Adaptive
-                                   ? marchRay<A, Estimator::Adaptive>(sampler, view, ray, key)
-                                   : marchRay<A>(sampler, view, ray, key);
-                    };
-                    const RaySample plain = march(s, 1u);
-                    ASSERT_LT(plain.transmittance.x, 0.05f) << what << ": the ray is nearly opaque";
-                    SceneView r = s;
-                    r.march.roulette = 0.2f;
-                    const int keys = 4000;
-                    std::vector<double> radiance, transmittance;
-                    uint64_t samples = 0;
-                    for (int k = 0; k < keys; ++k) {
-                        const RaySample x = march(r, pixelKey(k, 3, 0, 5u));
-                        radiance.push_back(x.radiance.y);
-                        transmittance.push_back(x.transmittance.y);
-                        samples += x.primarySamples + x.shadowSamples;
-                    }
-                    const MeanSe l = meanSe(radiance), t = meanSe(transmittance);
-                    EXPECT_NEAR(l.mean, plain.radiance.y, 4.0 * l.se + 1e-7) << what;
-                    EXPECT_NEAR(t.mean, plain.transmittance.y, 4.0 * t.se + 1e-9) << what;
-                    EXPECT_GT(l.se, 0.0) << what << ": the roulette never played";
-                    EXPECT_LT(double(samples) / keys,
-                              0.9 * double(plain.primarySamples + plain.shadowSamples))
-                        << what;
-                });
-            }
+            for (const Ray& ray : rays)
+                for (const Vec3 roulettes :
+                     {Vec3(0.2f, 0.0f, 0.0f), Vec3(0.0f, 0.2f, 0.0f), Vec3(0.2f, 0.2f, 0.0f)}) {
+                    if (e == Estimator::Adaptive && a != Attenuation::OpticalDepth) continue;
+                    const std::string what = std::string(estimatorName(e)) + " " +
+                                             attenuationName(a) + " roulette " +
+                                             std::to_string(roulettes.x) + " shadow roulette " +
+                                             std::to_string(roulettes.y);
+                    dispatchAttenuation(a, [&](auto tag) {
+                        constexpr Attenuation A = decltype(tag)::value;
+                        const auto march = [&](const SceneView& view, uint32_t key) {
+                            return e == Estimator::Adaptive
+                                       ? marchRay<A, Estimator::Adaptive>(sampler, view, ray, key)
+                                       : marchRay<A>(sampler, view, ray, key);
+                        };
+                        const RaySample plain = march(s, 1u);
+                        ASSERT_LT(plain.transmittance.x, 0.05f)
+                            << what << ": the ray is nearly opaque";
+                        SceneView r = s;
+                        r.march.roulette = roulettes.x;
+                        r.march.shadowRoulette = roulettes.y;
+                        const int keys = 4000;
+                        std::vector<double> radiance, transmittance;
+                        uint64_t samples = 0;
+                        for (int k = 0; k < keys; ++k) {
+                            const RaySample x = march(r, pixelKey(k, 3, 0, 5u));
+                            radiance.push_back(x.radiance.y);
+                            transmittance.push_back(x.transmittance.y);
+                            samples += x.primarySamples + x.shadowSamples;
+                        }
+                        const MeanSe l = meanSe(radiance), t = meanSe(transmittance);
+                        EXPECT_NEAR(l.mean, plain.radiance.y, 4.0 * l.se + 1e-7) << what;
+                        EXPECT_NEAR(t.mean, plain.transmittance.y, 4.0 * t.se + 1e-9) << what;
+                        EXPECT_GT(l.se, 0.0) << what << ": the roulette never played";
+                        EXPECT_LT(double(samples) / keys,
+                                  0.9 * double(plain.primarySamples + plain.shadowSamples))
+                            << what;
+                    });
+                }
 }
 
-/// The roulette's threshold is refused outside [0, 1) and with the tracking estimators, which
-/// play their own.
+/// The roulettes' thresholds are refused outside [0, 1) and with the tracking estimators,
+/// which play their own, and the path transport.
 TEST(Estimators, RouletteOutOfRangeOrWithTrackingIsRefused)
 {
-    const auto refused = [](float roulette, Estimator e) {
-        RenderJob job;
-        job.march.roulette = roulette;
-        job.march.estimator = e;
-        try {
-            validateJob(job);
-        } catch (const std::invalid_argument&) {
-            return true;
+    for (const bool shadow : {false, true}) {
+        const auto refused = [shadow](float roulette, Estimator e,
+                                      Transport t = Transport::Single) {
+            RenderJob job;
+            (shadow ? job.march.shadowRoulette : job.march.roulette) = roulette;
+            job.march.estimator = e;
+            job.march.transport = t;
+            try {
+                validateJob(job);
+            } catch (const std::invalid_argument&) {
+                return true;
+            }
+            return false;
+        };
+        EXPECT_FALSE(refused(0.0f, Estimator::March));
+        EXPECT_FALSE(refused(0.5f, Estimator::March));
+        EXPECT_FALSE(refused(0.5f, Estimator::Adaptive));
+        EXPECT_TRUE(refused(1.0f, Estimator::March));
+        EXPECT_TRUE(refused(-0.1f, Estimator::March));
+        EXPECT_TRUE(refused(std::nanf(""), Estimator::March));
+        EXPECT_TRUE(refused(0.5f, Estimator::Ratio));
+        EXPECT_TRUE(refused(0.5f, Estimator::Delta));
+        EXPECT_FALSE(refused(0.0f, Estimator::Ratio));
+        EXPECT_TRUE(refused(0.5f, Estimator::March, Transport::Path));
         }
-        return false;
-    };
-    EXPECT_FALSE(refused(0.0f, Estimator::March));
-    EXPECT_FALSE(refused(0.5f, Estimator::March));
-    EXPECT_FALSE(refused(0.5f, Estimator::Adaptive));
-    EXPECT_TRUE(refused(1.0f, Estimator::March));
-    EXPECT_TRUE(refused(-0.1f, Estimator::March));
-    EXPECT_TRUE(refused(std::nanf(""), Estimator::March));
-    EXPECT_TRUE(refused(0.5f, Estimator::Ratio));
-    EXPECT_TRUE(refused(0.5f, Estimator::Delta));
-    EXPECT_FALSE(refused(0.0f, Estimator::Ratio));
 }
 
 }  // namespace

@@ -820,6 +820,52 @@ TEST(Gpu, EstimatorsMatchCpu)
     }
 }
 
+/// Russian roulette on transmittance and on shadow rays (march and adaptive, as the defaults
+/// play them) renders on the device what it does on the CPU, with every shadow strategy, on the
+/// grid and on the noise. Both draw from the same hashes, but a draw a libm ulp from its
+/// decision can go the other way on one of them, so the images compare as random ones do
+/// (expectMostlyParity); the samples agree within 1% and are fewer than the plain march's.
+TEST(Gpu, RouletteMatchesCpu)
+{
+    REQUIRE_CUDA();
+    for (bool useGrid : {true, false}) {
+        DensitySpec spec;
+        if (useGrid) {
+            spec = cloudGridSpec();
+        } else {
+            FieldLeaf noise;
+            noise.kind = FieldKind::Noise;
+            noise.noise.radii = Vec3(1.4f, 0.75f, 1.0f);
+            noise.noise.threshold = 0.35f;
+            noise.noise.warp = 0.35f;
+            noise.noise.seed = 7;
+            spec.leaves.push_back(noise);
+        }
+        for (Estimator e : {Estimator::March, Estimator::Adaptive})
+            for (const StrategyCase& sc : kStrategies) {
+                // per-step is built for the march estimator only (it falls back to inline).
+                if (e == Estimator::Adaptive && sc.strategy == ShadowStrategy::PerStep) continue;
+                RenderJob job = parityJob();
+                job.march.estimator = e;
+                job.march.stepDepth = 0.2f;
+                job.march.spp = 2;
+                job.stepLanes = sc.stepLanes;
+                Image plainImage, cpu, gpu;
+                const RenderStats plain = renderCpu(spec, job, plainImage);
+                job.march.roulette = 0.1f;
+                job.march.shadowRoulette = 0.1f;
+                const RenderStats cs = renderCpu(spec, job, cpu);
+                const RenderStats gs = renderCuda(spec, job, gpu, sc.strategy);
+                const std::string what =
+                    std::string(useGrid ? "grid " : "noise ") + estimatorName(e) + " " + sc.name();
+                expectMostlyParity(cpu, gpu, what);
+                EXPECT_NEAR(double(gs.densitySamples) / double(cs.densitySamples), 1.0, 0.01)
+                    << what;
+                EXPECT_LT(double(cs.densitySamples), 0.9 * double(plain.densitySamples)) << what;
+            }
+    }
+}
+
 /// The environment on the device: a gradient sky and a lat-long map with a bright texel, lit
 /// by lights or by the environment alone, with every shadow strategy (single scattering, march
 /// and ratio) and the path transport, render what the CPU does.

@@ -233,6 +233,7 @@ TEST(Path, OneBounceMatchesSingleScatteringOnTheBundledScenes)
         single.width = 40;
         single.height = 24;
         single.march.estimator = Estimator::Ratio;
+        single.march.roulette = single.march.shadowRoulette = 0.0f;  // ratio plays its own
         single.march.spp = 64;
         RenderJob path = single;
         path.march.estimator = Estimator::March;

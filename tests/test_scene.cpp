@@ -11,6 +11,7 @@
 #include <fstream>
 
 #include <string>
+#include <utility>
 #include <vector>
 
 namespace vdbm {
@@ -269,6 +270,33 @@ TEST(Scene, TransportBouncesAndEnvironment)
               0u);
     EXPECT_EQ(errorOf(scene(R"("render": {"bounces": 2}, "environment": [1, -1, 1])")),
               "scene.json: environment[1]: must be between 0 and 1e+12");
+}
+
+/// The roulettes default to kDefaultRoulette and kDefaultShadowRoulette where the estimator and
+/// transport play them, to 0 where they do not (tracking, path; the octaves' powers of shadow
+/// transmittance for the roulette on T); a value given is kept, and the range is checked.
+TEST(Scene, RoulettesDefaultWhereTheyArePlayed)
+{
+    const auto scene = [&](const std::string& render) {
+        return parseScene("{" + kDensity + R"(, "render": {)" + render + "}}", "scene.json");
+    };
+    const auto roulettes = [](const Scene& s) {
+        return std::make_pair(s.job.march.roulette, s.job.march.shadowRoulette);
+    };
+    const auto defaults = std::make_pair(kDefaultRoulette, kDefaultShadowRoulette);
+    EXPECT_EQ(roulettes(scene("")), defaults);
+    EXPECT_EQ(roulettes(scene(R"("estimator": "adaptive")")), defaults);
+    EXPECT_EQ(roulettes(scene(R"("transport": "octaves")")),
+              std::make_pair(0.0f, kDefaultShadowRoulette));
+    EXPECT_EQ(roulettes(scene(R"("estimator": "ratio")")), std::make_pair(0.0f, 0.0f));
+    EXPECT_EQ(roulettes(scene(R"("estimator": "delta")")), std::make_pair(0.0f, 0.0f));
+    EXPECT_EQ(roulettes(scene(R"("bounces": 4)")), std::make_pair(0.0f, 0.0f));
+    EXPECT_EQ(roulettes(scene(R"("roulette": 0, "shadow_roulette": 0.3)")),
+              std::make_pair(0.0f, 0.3f));
+    EXPECT_EQ(roulettes(scene(R"("roulette": 0.25)")),
+              std::make_pair(0.25f, kDefaultShadowRoulette));
+    EXPECT_EQ(errorOf("{" + kDensity + R"(, "render": {"shadow_roulette": 1}})"),
+              "scene.json: render.shadow_roulette: must be between 0 and 0.999");
 }
 
 /// The environment's forms: a constant (any transport), a gradient sky, a lat-long EXR map
