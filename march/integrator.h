@@ -350,6 +350,7 @@ VDBM_HOSTDEV inline ArrivingLight lightArriving(const Density& density, const Sc
     const float logInverseCutoff = cutoff ? -logf(s.march.cutoff) : kInf;
     Roulette roulette(s.march.roulette, key, 0x73726cu);
     uint64_t taken = 0;
+    uint32_t stepBase = 0;  // steps of earlier spans: the roulette's draws go by step, not sample
     const float minDensity = s.march.minDensity;
     // n steps over [t0, t0 + length]: a segment (march) or a majorant span (adaptive).
     const auto marchSteps = [&](float t0, float length, int n) {
@@ -360,15 +361,16 @@ VDBM_HOSTDEV inline ArrivingLight lightArriving(const Density& density, const Sc
             ++taken;
             if (rho > minDensity) {
                 tr.add(rho);
-                ++j;
                 // The (biased) cutoff ends shadow rays too.
                 if (cutoff && transmittanceBelow(tr, s.march.cutoff, logInverseCutoff))
                     return false;
-                if (!roulette.survives(tr, uint32_t(taken))) return false;
+                if (!roulette.survives(tr, stepBase + uint32_t(j))) return false;
+                ++j;
             } else {
                 j = nextSample(along, t0, dt, u, j, minDensity);
             }
         }
+        stepBase += uint32_t(n);
         return true;
     };
     forEachShadowSegment(density, along, shadow, tmax, [&](const Interval& seg) {

@@ -8,6 +8,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <random>
 #include <vector>
@@ -344,6 +345,50 @@ TEST(Estimators, RouletteKeepsTheMarchsExpectation)
                 }
 }
 
+/// The roulettes draw by step index, never by the samples taken, so skipping empty space
+/// (fewer samples, the same steps) leaves an image that plays them unchanged; the roulettes
+/// did play (the image is not the plain march's). (Adaptive steps are sized by the majorant
+/// cells that skipping walks: without them they are other steps.)
+TEST(Estimators, RoulettesLeaveSkippingExact)
+{
+    const auto grid = loadGrid(std::string(VDBMARCH_DATA) + "/grids/cloud.vdb");
+    const auto spec = [&](bool skip) {
+        DensitySpec d;
+        d.hasGrid = true;
+        d.grid = makeGridField(*grid, 1.0f, skip);
+        d.gridOwner = grid;
+        return d;
+    };
+    RenderJob job;
+    job.width = 64;
+    job.height = 36;
+    job.camera.position = Vec3(0.0f, 0.3f, 4.2f);
+    job.camera.lookAt = Vec3(0.0f);
+    job.camera.fovDegrees = 42.0f;
+    job.medium.sigmaA = Vec3(0.4f);
+    job.medium.sigmaS = Vec3(14.0f, 14.5f, 15.0f);
+    job.lights.push_back(Light{LightType::Directional, normalize(Vec3(0.5f, 0.8f, 0.35f)), Vec3(),
+                               Vec3(1.0f), 5.0f});
+    job.lights.push_back(
+        Light{LightType::Point, Vec3(), Vec3(-1.5f, -0.9f, 1.3f), Vec3(1.0f, 0.5f, 0.15f), 3.0f});
+    job.march.stepSize = 0.015f;
+    job.march.shadowStepSize = 0.03f;
+    job.march.roulette = job.march.shadowRoulette = 0.0f;
+    Image plain, skipped, marched;
+    renderCpu(spec(true), job, plain);
+    job.march.roulette = job.march.shadowRoulette = 0.2f;
+    const RenderStats on = renderCpu(spec(true), job, skipped);
+    const RenderStats off = renderCpu(spec(false), job, marched);
+    double maxDiff = 0.0, played = 0.0;
+    for (size_t i = 0; i < skipped.rgba.size(); ++i) {
+        maxDiff = std::max(maxDiff, double(std::fabs(skipped.rgba[i] - marched.rgba[i])));
+        played = std::max(played, double(std::fabs(skipped.rgba[i] - plain.rgba[i])));
+    }
+    EXPECT_EQ(maxDiff, 0.0);
+    EXPECT_GT(played, 1e-3) << "the roulettes never played";
+    EXPECT_LT(on.densitySamples, off.densitySamples);
+}
+
 /// The roulettes' thresholds are refused outside [0, 1) and with the tracking estimators,
 /// which play their own, and the path transport.
 TEST(Estimators, RouletteOutOfRangeOrWithTrackingIsRefused)
@@ -372,7 +417,7 @@ TEST(Estimators, RouletteOutOfRangeOrWithTrackingIsRefused)
         EXPECT_TRUE(refused(0.5f, Estimator::Delta));
         EXPECT_FALSE(refused(0.0f, Estimator::Ratio));
         EXPECT_TRUE(refused(0.5f, Estimator::March, Transport::Path));
-        }
+    }
 }
 
 }  // namespace
