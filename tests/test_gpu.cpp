@@ -257,6 +257,20 @@ DensitySpec cloudGridSpec()
     return spec;
 }
 
+/// A noise cloud of the default scene's radii, threshold and seed as a scene's density.
+DensitySpec noiseCloudSpec(float warp)
+{
+    FieldLeaf noise;
+    noise.kind = FieldKind::Noise;
+    noise.noise.radii = Vec3(1.4f, 0.75f, 1.0f);
+    noise.noise.threshold = 0.35f;
+    noise.noise.warp = warp;
+    noise.noise.seed = 7;
+    DensitySpec spec;
+    spec.leaves.push_back(noise);
+    return spec;
+}
+
 RenderJob parityJob()
 {
     RenderJob job;
@@ -788,17 +802,7 @@ TEST(Gpu, EstimatorsMatchCpu)
 {
     REQUIRE_CUDA();
     for (bool useGrid : {true, false}) {
-        DensitySpec spec;
-        if (useGrid) {
-            spec = cloudGridSpec();
-        } else {
-            FieldLeaf noise;
-            noise.kind = FieldKind::Noise;
-            noise.noise.radii = Vec3(1.4f, 0.75f, 1.0f);
-            noise.noise.threshold = 0.35f;
-            noise.noise.seed = 7;
-            spec.leaves.push_back(noise);
-        }
+        const DensitySpec spec = useGrid ? cloudGridSpec() : noiseCloudSpec(0.0f);
         for (Estimator e : {Estimator::Adaptive, Estimator::Ratio, Estimator::Delta}) {
             RenderJob job = parityJob();
             job.medium.sigmaS = Vec3(14.0f);  // grey, for delta tracking
@@ -829,18 +833,7 @@ TEST(Gpu, RouletteMatchesCpu)
 {
     REQUIRE_CUDA();
     for (bool useGrid : {true, false}) {
-        DensitySpec spec;
-        if (useGrid) {
-            spec = cloudGridSpec();
-        } else {
-            FieldLeaf noise;
-            noise.kind = FieldKind::Noise;
-            noise.noise.radii = Vec3(1.4f, 0.75f, 1.0f);
-            noise.noise.threshold = 0.35f;
-            noise.noise.warp = 0.35f;
-            noise.noise.seed = 7;
-            spec.leaves.push_back(noise);
-        }
+        const DensitySpec spec = useGrid ? cloudGridSpec() : noiseCloudSpec(0.35f);
         for (Estimator e : {Estimator::March, Estimator::Adaptive})
             for (const StrategyCase& sc : kStrategies) {
                 // per-step is built for the march estimator only (it falls back to inline).
