@@ -12,7 +12,6 @@
 #include <nlohmann/json_fwd.hpp>
 
 #include <optional>
-
 #include <stdexcept>
 #include <string>
 

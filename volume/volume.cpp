@@ -610,20 +610,34 @@ std::string describeVdbFile(const std::string& path)
 [[maybe_unused]] const bool kVdbDescriberKnown =
     registerIsolatedReader("vdb-describe", describeVdbFile);
 
+/// The size of the file at `path`; a VolumeError naming it where it cannot be opened.
+uint64_t vdbFileSize(const std::string& path)
+{
+    std::error_code ec;
+    const uint64_t size = std::filesystem::file_size(path, ec);
+    if (ec) fail(path, "cannot open the file: " + ec.message());
+    return size;
+}
+
+/// What a child reading `path` answered after its tag `ok`. Throws what is wrong with the file
+/// where the child failed or answered "V", and a malformed answer where it answered neither.
+std::string childAnswer(const std::string& path, const IsolatedResult& r, char ok)
+{
+    if (!r.ok) fail(path, r.reason("VDB"));
+    if (r.data.empty() || (r.data[0] != ok && r.data[0] != 'V'))
+        fail(path, "cannot read: a malformed answer from the reader");
+    if (r.data[0] == 'V') throw VolumeError(r.data.substr(1));
+    return r.data.substr(1);
+}
+
 /// Every grid of a .vdb file, described in the child (describeVdbFile): this process parses
 /// nothing.
 std::vector<GridInfo> describeInChild(const std::string& path)
 {
-    std::error_code ec;
-    const uint64_t fileSize = std::filesystem::file_size(path, ec);
-    if (ec) fail(path, "cannot open the file: " + ec.message());
-    const IsolatedResult r =
-        runIsolated("vdb-describe", path, (2ull << 30) + fileSize * 64, vdbSeconds(fileSize));
-    if (!r.ok) fail(path, r.reason("VDB"));
-    if (r.data.empty() || (r.data[0] != 'I' && r.data[0] != 'V'))
-        fail(path, "cannot read: a malformed answer from the reader");
-    if (r.data[0] == 'V') throw VolumeError(r.data.substr(1));
-    const std::string answer = r.data.substr(1);
+    const uint64_t fileSize = vdbFileSize(path);
+    const std::string answer = childAnswer(
+        path, runIsolated("vdb-describe", path, (2ull << 30) + fileSize * 64, vdbSeconds(fileSize)),
+        'I');
     Unpacker in{answer};
     try {
         const uint64_t count = in.u64();
@@ -649,9 +663,7 @@ struct Converted {
 std::vector<Converted> convertInChild(const std::string& path,
                                       const std::vector<std::string>& names, NanPolicy nan)
 {
-    std::error_code ec;
-    const uint64_t fileSize = std::filesystem::file_size(path, ec);
-    if (ec) fail(path, "cannot open the file: " + ec.message());
+    const uint64_t fileSize = vdbFileSize(path);
     const int fd = ::memfd_create("vdbmarch-grids", MFD_CLOEXEC);
     if (fd < 0) fail(path, std::string("cannot read: memfd_create: ") + std::strerror(errno));
     const std::shared_ptr<void> closer(nullptr, [fd](void*) { ::close(fd); });
@@ -662,12 +674,11 @@ std::vector<Converted> convertInChild(const std::string& path,
     for (const std::string& name : names) request.put(name);
     const auto start = std::chrono::steady_clock::now();
     // Its address space holds the parsed file and the converted grids.
-    const IsolatedResult r = runIsolated("vdb-convert", request.bytes, (4ull << 30) + fileSize * 96,
-                                         vdbSeconds(fileSize), fd);
-    if (!r.ok) fail(path, r.reason("VDB"));
-    if (r.data.empty() || (r.data[0] != 'G' && r.data[0] != 'V'))
-        fail(path, "cannot read: a malformed answer from the reader");
-    if (r.data[0] == 'V') throw VolumeError(r.data.substr(1));
+    const std::string answer =
+        childAnswer(path,
+                    runIsolated("vdb-convert", request.bytes, (4ull << 30) + fileSize * 96,
+                                vdbSeconds(fileSize), fd),
+                    'G');
     struct stat st {};
     if (::fstat(fd, &st) != 0) fail(path, std::string("cannot read: ") + std::strerror(errno));
     const size_t length = size_t(st.st_size);
@@ -678,7 +689,6 @@ std::vector<Converted> convertInChild(const std::string& path,
     const std::shared_ptr<void> storage(base, [length](void* p) {
         if (p) ::munmap(p, length);
     });
-    const std::string answer = r.data.substr(1);
     Unpacker in{answer};
     std::vector<Converted> out(in.u64());
     if (out.size() != names.size()) fail(path, "cannot read: a malformed answer from the reader");
