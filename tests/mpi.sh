@@ -54,8 +54,10 @@ bad)
   [ -e "$tmp/x.exr" ] && fail "an output was written"
   ;;
 killed)
-  "${mpi[@]}" "$data/scenes/cloud_grid.json" --res 640x360 --spp 4 --backend cpu -q \
-    -o "$tmp/k.exr" >"$tmp/log" 2>&1 &
+  # Long enough (no roulettes, 16 samples a pixel) that the kill always lands mid-frame; the
+  # kill ends the job at once, so its length costs nothing.
+  "${mpi[@]}" "$data/scenes/cloud_grid.json" --res 1280x720 --spp 16 --roulette 0 --shadow-roulette 0 \
+    --backend cpu -q -o "$tmp/k.exr" >"$tmp/log" 2>&1 &
   job=$!
   # Rank 1, once it renders: its process has OMPI_COMM_WORLD_RANK=1 in its environment.
   victim=
@@ -68,6 +70,7 @@ killed)
   done
   [ -n "$victim" ] || fail "rank 1 never started"
   sleep 1
+  kill -0 "$job" 2>/dev/null || fail "the job ended before rank 1 could be killed: $(cat "$tmp/log")"
   kill -9 "$victim"
   wait "$job" && fail "the job succeeded with a rank killed"
   grep -q "rank 1 .*signal 9" "$tmp/log" || fail "the failure does not name rank 1: $(cat "$tmp/log")"
