@@ -1,5 +1,7 @@
 #include "cli/chart.h"
 
+#include "cli/image_io.h"
+
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -35,13 +37,8 @@ std::string escapeXml(const std::string& s)
 
 std::string hexColor(Vec3 linear)
 {
-    const auto srgb = [](float v) {
-        v = std::min(std::max(v, 0.0f), 1.0f);
-        const float s = v <= 0.0031308f ? 12.92f * v : 1.055f * std::pow(v, 1.0f / 2.4f) - 0.055f;
-        return int(std::lround(s * 255.0f));
-    };
     char b[8];
-    std::snprintf(b, sizeof b, "#%02x%02x%02x", srgb(linear.x), srgb(linear.y), srgb(linear.z));
+    std::snprintf(b, sizeof b, "#%02x%02x%02x", srgb8(linear.x), srgb8(linear.y), srgb8(linear.z));
     return b;
 }
 

@@ -214,19 +214,20 @@ bool encodePng(const unsigned char* rgb, size_t width, size_t height,
 
 }  // namespace
 
+unsigned char srgb8(float linear)
+{
+    float v = std::isfinite(linear) ? std::fmin(std::fmax(linear, 0.0f), 1.0f) : 0.0f;
+    v = v <= 0.0031308f ? 12.92f * v : 1.055f * std::pow(v, 1.0f / 2.4f) - 0.055f;
+    return (unsigned char)std::lround(v * 255.0f);
+}
+
 void writePng(const std::string& path, const Image& image, float exposure)
 {
     const float scale = std::exp2(exposure);
-    auto encode = [scale](float linear) {
-        float v = linear * scale;
-        v = std::isfinite(v) ? std::fmin(std::fmax(v, 0.0f), 1.0f) : 0.0f;
-        v = v <= 0.0031308f ? 12.92f * v : 1.055f * std::pow(v, 1.0f / 2.4f) - 0.055f;
-        return (unsigned char)std::lround(v * 255.0f);
-    };
     const size_t w = size_t(image.width), h = size_t(image.height);
     std::vector<unsigned char> rgb(w * h * 3);
     for (size_t p = 0; p < w * h; ++p)
-        for (int c = 0; c < 3; ++c) rgb[p * 3 + c] = encode(image.rgba[p * 4 + c]);
+        for (int c = 0; c < 3; ++c) rgb[p * 3 + c] = srgb8(image.rgba[p * 4 + c] * scale);
 
     std::vector<unsigned char> encoded;
     char error[256] = "";

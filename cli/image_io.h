@@ -53,6 +53,9 @@ EnvironmentImage readEnvironmentMap(const std::string& path);
 /// be read or is no lat-long map.
 EnvironmentSpec loadEnvironmentMap(const std::string& path, float intensity, float rotationDegrees);
 
+/// The 8-bit sRGB code of a linear value, clamped to [0, 1] (NaN and inf: 0).
+unsigned char srgb8(float linear);
+
 /// 8-bit sRGB PNG preview of the radiance scaled by 2^exposure, over black (zlib, no other
 /// image library).
 void writePng(const std::string& path, const Image& image, float exposure);
