@@ -33,13 +33,13 @@ Scene loadFrame(const RenderOptions& o, int frame, RunTimes& times)
 {
     const auto start = std::chrono::steady_clock::now();
     Scene scene = loadInput(o, frame);
-    times.load = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     printWarnings(o.input, scene.warnings, o.quiet);
     if (scene.mesh && !o.quiet)
         std::fprintf(stderr,
                      "vdbmarch: bounded by a mesh of %zu triangles (BVH of %zu nodes, depth %d)\n",
                      scene.meshReport.triangles, scene.mesh->nodes.size(), scene.mesh->depth);
     printWarnings(o.input, prepareScene(o, scene), o.quiet);
+    times.load = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     return scene;
 }
 

@@ -22,13 +22,6 @@
 
 namespace vdbm {
 
-struct LayerRequest {
-    bool transmittance = false, depth = false, lights = false, direct = false, indirect = false,
-         albedo = false;
-    bool all = false;  ///< asked for as "all": direct and indirect only where they exist
-    bool any() const { return transmittance || depth || lights || direct || indirect || albedo; }
-};
-
 /// "T,depth,lights,direct,indirect,albedo" in any order and subset, or "all". Throws
 /// std::invalid_argument naming --aov and the layers it knows.
 LayerRequest parseLayers(const std::string& list);

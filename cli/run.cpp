@@ -123,6 +123,7 @@ SceneOptions sceneOptionsFor(const RenderOptions& o, int frame)
 {
     SceneOptions so;
     so.grid.nan = o.nanToZero ? NanPolicy::ReplaceWithZero : NanPolicy::Refuse;
+    so.grid.brickTable = false;  // prepareScene builds it where the render pays for it
     so.skipEmpty = !o.noSkip;
     so.frame = frame;
     return so;
@@ -198,6 +199,40 @@ void applyOverrides(const RenderOptions& o, Scene& scene)
     if (o.exposure) scene.exposure = *o.exposure;
 }
 
+namespace {
+
+/// Whether the density grid's brick table (density/grid.h) pays for its build. On a device it
+/// does (tree descents diverge), and in a render of passes. On the CPU where the render takes
+/// more than 32 samples per leaf of the grid: a leaf's bricks take about as long to build as 30
+/// samples save by reading them rather than the tree (docs/results/load.md). The work
+/// estimate's bound settles it where it is below that, and a small grid's table (under 10 ms)
+/// is built; else the samples are predicted from a pilot render of about 1024 pixels through
+/// the tree (the bound overstates them 70 to 6000 times).
+bool brickTablePays(const RenderOptions& o, const Scene& scene)
+{
+    if (o.passes || o.timeLimit > 0.0) return true;
+    if (o.backend == "cuda" || (o.backend == "auto" && probeCuda().available)) return true;
+    constexpr double kSamplesPerLeaf = 32.0, kPilotLeaves = 8192.0, kPilotPixels = 1024.0;
+    const double leaves = double(scene.grid->grid()->tree().nodeCount(0));
+    if (scene.work.samples <= kSamplesPerLeaf * leaves) return false;
+    if (leaves < kPilotLeaves) return true;
+    RenderJob pilot = scene.job;
+    const double pixels = double(pilot.width) * double(pilot.height);
+    const int k = int(std::ceil(std::sqrt(pixels / kPilotPixels)));
+    pilot.width = (pilot.width + k - 1) / k;
+    pilot.height = (pilot.height + k - 1) / k;
+    pilot.window = {};
+    pilot.march.spp = 1;
+    Image image;
+    const RenderStats s = renderCpu(scene.density, pilot, image, {}, o.threads);
+    const double predicted = double(s.densitySamples) * pixels /
+                             (double(pilot.width) * double(pilot.height)) *
+                             double(scene.job.march.spp);
+    return predicted > kSamplesPerLeaf * leaves;
+}
+
+}  // namespace
+
 std::vector<std::string> prepareScene(const RenderOptions& o, Scene& scene)
 {
     try {
@@ -218,10 +253,16 @@ std::vector<std::string> prepareScene(const RenderOptions& o, Scene& scene)
         settleRoulette(scene);
         validateJob(scene.job);
         if (!o.aov.empty()) {
-            LayerRequest layers = parseLayers(o.aov);
-            checkLayers(layers, scene.job);
+            scene.layerRequest = parseLayers(o.aov);
+            checkLayers(scene.layerRequest, scene.job);
         }
-        return checkWork(estimateWork(scene.density, scene.job), scene.job, o.force);
+        scene.work = estimateWork(scene.density, scene.job);
+        if (scene.grid && !scene.density.grid.bricks.cells && brickTablePays(o, scene)) {
+            addBrickTable(*scene.grid);
+            scene.density.grid.bricks = scene.grid->tables.bricks;
+            scene.work = estimateWork(scene.density, scene.job);  // the device then holds bricks
+        }
+        return checkWork(scene.work, scene.job, o.force);
     } catch (const std::invalid_argument& e) {
         throw std::invalid_argument(o.input + ": " + e.what());
     }
@@ -236,10 +277,9 @@ RenderStats renderScene(const RenderOptions& o, Scene& scene, Image& image,
         // anything is uploaded.
         const CudaDevice dev = probeCuda();
         const CudaMemory memory = dev.available ? cudaMemory() : CudaMemory{};
-        const std::string shortfall =
-            memory.totalBytes > 0
-                ? deviceMemoryShortfall(estimateWork(scene.density, scene.job), memory.freeBytes)
-                : std::string();
+        const std::string shortfall = memory.totalBytes > 0
+                                          ? deviceMemoryShortfall(scene.work, memory.freeBytes)
+                                          : std::string();
         if (cuda && !shortfall.empty())
             throw std::runtime_error(o.input + ": " + shortfall +
                                      ": render on the CPU (--backend cpu), or lower the "
@@ -273,12 +313,9 @@ RenderStats renderScene(const RenderOptions& o, Scene& scene, Image& image,
             stats = renderInPasses(scene.job, image, o.timeLimit, once, done, taken);
             scene.job.march.spp = taken;  // the stats say what was taken, the layers take it
         }
-        if (!o.aov.empty()) {
-            LayerRequest layers = parseLayers(o.aov);
-            checkLayers(layers, scene.job);
-            scene.layers =
-                renderLayers(layers, scene, image, once, o.threads, o.quiet, scene.layerSeconds);
-        }
+        if (scene.layerRequest.any())
+            scene.layers = renderLayers(scene.layerRequest, scene, image, once, o.threads, o.quiet,
+                                        scene.layerSeconds);
         return stats;
     } catch (const std::bad_alloc&) {
         // A frame the host cannot hold: say how large it is rather than "std::bad_alloc".

@@ -267,6 +267,7 @@ EmissionSource readEmissionSource(const Reader& o, const std::string& sceneFile,
     if (!o.has("grid")) o.fail("missing key 'field' (a procedural field) or 'grid'");
     LoadOptions lo = options.grid;
     lo.gridName = o.string("grid", "");
+    lo.brickTable = true;  // emission is sampled at every step of every ray
     if (lo.gridName.empty()) o.failAt(o.child("grid"), "expected a grid's name");
     if (!o.has("file") && !densityFile)
         o.failAt(o.child("grid"),

@@ -3,6 +3,7 @@
 #pragma once
 
 #include "cli/image_io.h"
+#include "cli/work_estimate.h"
 
 #include "density/field.h"
 #include "march/render.h"
@@ -23,6 +24,14 @@ public:
     using std::runtime_error::runtime_error;
 };
 
+/// The EXR layers beside RGBA that `--aov` asks for (cli/layers.h).
+struct LayerRequest {
+    bool transmittance = false, depth = false, lights = false, direct = false, indirect = false,
+         albedo = false;
+    bool all = false;  ///< asked for as "all": direct and indirect only where they exist
+    bool any() const { return transmittance || depth || lights || direct || indirect || albedo; }
+};
+
 struct Scene {
     RenderJob job;
     std::vector<std::string> lightNames;  ///< one per job.lights: "name", else light0, light1, ...
@@ -39,6 +48,8 @@ struct Scene {
     std::vector<std::string> warnings;  ///< from loading the grid or the mesh
     std::string transportWhy;           ///< --transport auto: what was chosen, and why
     double passNoise = -1.0;            ///< a progressive render's last noise estimate
+    WorkEstimate work;                  ///< the job's cost, estimated once it is prepared
+    LayerRequest layerRequest;          ///< --aov: the layers asked for, checked against the job
     std::vector<ExrChannel> layers;     ///< --aov: the EXR's channels beside RGBA
     double layerSeconds = 0.0;          ///< --aov: the layers' render time
 };

@@ -4,6 +4,7 @@
 #include <tbb/parallel_for.h>
 
 #include <algorithm>
+#include <array>
 #include <cstring>
 #include <map>
 
@@ -57,9 +58,9 @@ void raiseTiles(const nanovdb::FloatGrid& grid, const MajorantGrid& m, std::vect
     }
 }
 
-/// The majorant grid (density/majorant.h): cells of 8 voxels, or of 16, 32, ...
-/// where more than 2^24 cells (64 MiB) would be needed.
-void buildMajorants(const nanovdb::FloatGrid& grid, GridTables& out)
+}  // namespace
+
+void buildMajorantCells(const nanovdb::FloatGrid& grid, GridTables& out)
 {
     const auto ib = grid.indexBBox();
     MajorantGrid& m = out.majorants;
@@ -77,19 +78,40 @@ void buildMajorants(const nanovdb::FloatGrid& grid, GridTables& out)
     std::vector<float>& values = out.majorantValues;
     values.assign(size_t(m.n[0]) * m.n[1] * m.n[2], 0.0f);
     // Leaves: every value, active or not (trilinear samples read both), raises the leaf's own
-    // cell; one on a low face (local coordinate 0) also raises the cells below that face.
-    const auto* leaf = grid.tree().getFirstNode<0>();
-    for (uint32_t l = 0; l < grid.tree().nodeCount(0); ++l, ++leaf) {
-        const nanovdb::Coord o = leaf->origin();
-        const float* v = leaf->data()->mValues;
-        float top = 0.0f;
-        for (int n = 0; n < 512; ++n) {
-            top = std::max(top, v[n]);
-            const int i = n >> 6, j = (n >> 3) & 7, k = n & 7;
-            if (v[n] > 0.0f && (i == 0 || j == 0 || k == 0))
-                raise(m, values, cellsReading(m, o + nanovdb::Coord(i, j, k), 1), v[n]);
-        }
-        raise(m, values, cellsReading(m, o + nanovdb::Coord(1), 7), top);
+    // cell; one on a low face (local coordinate 0) also raises the cells below that face. Cells
+    // are 8 voxels or more and leaves start on a multiple of 8, so the voxels on one set of low
+    // faces (x, y, z, x and y, ...) are read by the same cells: per leaf, the largest value on
+    // each set (in parallel), then one raise per set.
+    const auto* leaves = grid.tree().getFirstNode<0>();
+    const uint32_t leafCount = grid.tree().nodeCount(0);
+    std::vector<std::array<float, 8>> largest(leafCount);  // [4 x face | 2 y face | 1 z face]
+    tbb::parallel_for(uint32_t(0), leafCount, [&](uint32_t l) {
+        const float* v = leaves[l].data()->mValues;
+        std::array<float, 8> top{};
+        for (int i = 0; i < 8; ++i)
+            for (int j = 0; j < 8; ++j) {  // a row along z: z = 0 on the low z face
+                const float* row = v + (i << 6) + (j << 3);
+                const int faces = (i == 0 ? 4 : 0) | (j == 0 ? 2 : 0);
+                float rest = row[1];
+                for (int k = 2; k < 8; ++k) rest = std::max(rest, row[k]);
+                top[faces | 1] = std::max(top[faces | 1], row[0]);
+                top[faces] = std::max(top[faces], rest);
+            }
+        largest[l] = top;
+    });
+    for (uint32_t l = 0; l < leafCount; ++l) {
+        const nanovdb::Coord o = leaves[l].origin();
+        const std::array<float, 8>& top = largest[l];
+        raise(m, values, cellsReading(m, o + nanovdb::Coord(1), 7),
+              *std::max_element(top.begin(), top.end()));
+        for (int faces = 1; faces < 8; ++faces)
+            if (top[faces] > 0.0f)
+                raise(m, values,
+                      cellsReading(m,
+                                   o + nanovdb::Coord(faces & 4 ? 0 : 1, faces & 2 ? 0 : 1,
+                                                      faces & 1 ? 0 : 1),
+                                   1),
+                      top[faces]);
     }
     raiseTiles<1>(grid, m, values);
     raiseTiles<2>(grid, m, values);
@@ -103,11 +125,10 @@ void buildMajorants(const nanovdb::FloatGrid& grid, GridTables& out)
     m.values = values.data();
 }
 
-/// The brick table (density/grid.h) over its index box; none (samples descend
-/// the tree) where it would need more than 2^26 blocks (256 MiB) or its bricks more than 4 GiB
-/// (about 1.5 M bricks: a grid of some 1.5 GiB of leaves). Bricks hold 729 of a block's 512
-/// voxels' worth, and blocks below leaves' faces get bricks too: the cloud grid's 1557 leaves
-/// (3.0 MiB of values) take 2375 bricks (6.6 MiB).
+/// The brick table covers the grid's index box. 4 GiB of bricks is about 1.5 M of them: a grid
+/// of some 1.5 GiB of leaves. Bricks hold 729 of a block's 512 voxels' worth, and blocks below
+/// leaves' faces get bricks too: the cloud grid's 1557 leaves (3.0 MiB of values) take 2375
+/// bricks (6.6 MiB).
 void buildBrickTable(const nanovdb::FloatGrid& grid, GridTables& out)
 {
     const auto ib = grid.indexBBox();
@@ -209,14 +230,6 @@ void buildBrickTable(const nanovdb::FloatGrid& grid, GridTables& out)
     t.tiles = tiles.data();
     t.brickCount = uint32_t(brickBlocks.size());
     t.tileCount = uint32_t(tiles.size());
-}
-
-}  // namespace
-
-void buildGridTables(const nanovdb::FloatGrid& grid, GridTables& out)
-{
-    buildMajorants(grid, out);
-    buildBrickTable(grid, out);
 }
 
 }  // namespace vdbm

@@ -25,8 +25,11 @@ struct GridTables {
 };
 
 /// Majorant cells of 8 voxels, or of 16, 32, ... where more than 2^24 cells (64 MiB) would be
-/// needed; a brick table unless it would need more than 2^26 blocks (256 MiB) or its bricks
-/// more than 4 GiB, where samples descend the tree instead. Into `out`, newly made.
-void buildGridTables(const nanovdb::FloatGrid& grid, GridTables& out);
+/// needed. Into `out`, newly made.
+void buildMajorantCells(const nanovdb::FloatGrid& grid, GridTables& out);
+
+/// The brick table, unless it would need more than 2^26 blocks (256 MiB) or its bricks more
+/// than 4 GiB, where samples descend the tree instead. Into `out`, newly made.
+void buildBrickTable(const nanovdb::FloatGrid& grid, GridTables& out);
 
 }  // namespace vdbm

@@ -109,7 +109,20 @@ TEST_F(Cli, StatsReportTheGridsLoadPhaseByPhase)
         EXPECT_EQ(load["file_bytes"].get<uint64_t>(), fs::file_size(grid)) << grid;
         EXPECT_GT(load["grid_bytes"].get<uint64_t>(), 1u << 20) << grid;
         EXPECT_GT(load["majorant_bytes"].get<uint64_t>(), 0u) << grid;
-        EXPECT_GT(load["brick_bytes"].get<uint64_t>(), load["majorant_bytes"].get<uint64_t>())
+        // A frame of 16 x 9 x 16 x 5 samples at most does not pay for the brick table; one of
+        // 64 x 36 x 16 x 5 does (over 32 samples per leaf: cli/run.cpp, brickTablePays).
+        EXPECT_EQ(load["brick_bytes"].get<uint64_t>(), 0u) << grid;
+        ASSERT_EQ(
+            run("render " + grid + " -o " + exr.string() +
+                " --res 64x36 --steps 16 --shadow-steps 4 --quiet --stats-json " + stats.string()),
+            0)
+            << err;
+        std::ifstream larger(stats);
+        const auto k = nlohmann::json::parse(larger);
+        EXPECT_GT(k["load"]["brick_bytes"].get<uint64_t>(),
+                  k["load"]["majorant_bytes"].get<uint64_t>())
+            << grid;
+        EXPECT_LE(k["load"]["tables_seconds"].get<double>(), k["load_seconds"].get<double>())
             << grid;
     }
 }

@@ -473,13 +473,16 @@ TEST_F(Volume, MinDensityTreatsThinSamplesAsEmpty)
 }
 
 /// The majorant cells hold the largest voxel a sample in them can read: a single voxel raises
-/// its own cell and, on a cell's low face, the cells below it, and no other cell.
+/// its own cell and, on a cell's low faces (one, two or three of them), the cells below them,
+/// and no other cell.
 TEST_F(Volume, MajorantsCoverTheTrilinearStencil)
 {
     auto g = openvdb::FloatGrid::create(0.0f);
     g->setGridClass(openvdb::GRID_FOG_VOLUME);
     g->tree().setValue(openvdb::Coord(16, 20, 21), 0.5f);  // on the low x face of a cell
     g->tree().setValue(openvdb::Coord(3, 4, 5), 0.25f);    // inside a cell
+    g->tree().setValue(openvdb::Coord(24, 24, 5), 0.75f);  // on the low x and y faces
+    g->tree().setValue(openvdb::Coord(32, 40, 48), 1.0f);  // on a cell's low corner
     write(path("two.vdb"), {g});
     const auto grid = loadGrid(path("two.vdb"));
     const MajorantGrid& m = grid->tables.majorants;
@@ -497,10 +500,14 @@ TEST_F(Volume, MajorantsCoverTheTrilinearStencil)
                 float expected = 0.0f;
                 if (reads(16, 20, 21)) expected = 0.5f;
                 if (reads(3, 4, 5)) expected = std::max(expected, 0.25f);
+                if (reads(24, 24, 5)) expected = std::max(expected, 0.75f);
+                if (reads(32, 40, 48)) expected = std::max(expected, 1.0f);
                 EXPECT_EQ(m.at(x, y, z), expected) << x << " " << y << " " << z;
                 raised += expected > 0.0f;
             }
-    EXPECT_EQ(raised, 3);  // (3,4,5)'s cell; (16,20,21)'s cell and the one below in x
+    // (3,4,5)'s cell; (16,20,21)'s and the one below in x; 2 x 2 cells for (24,24,5); and
+    // 2 x 2 x 2 for (32,40,48).
+    EXPECT_EQ(raised, 15);
 }
 
 /// The brick table reads every voxel as the tree does (leaves, tiles of two values, background,

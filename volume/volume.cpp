@@ -896,21 +896,31 @@ std::shared_ptr<LoadedGrid> loadNanoVdb(const std::string& path, const LoadOptio
     return loadCheckedNanoVdb(path, options);
 }
 
-/// A loaded grid's majorant cells and brick table, and what they took.
-void buildTables(LoadedGrid& loaded)
+/// A loaded grid's majorant cells, and what they took.
+void buildMajorants(LoadedGrid& loaded)
 {
     LoadPhases& p = loaded.phases;
     const auto start = std::chrono::steady_clock::now();
-    buildGridTables(*loaded.grid(), loaded.tables);
+    buildMajorantCells(*loaded.grid(), loaded.tables);
     p.tables = secondsSince(start);
-    const GridTables& t = loaded.tables;
     p.gridBytes = loaded.handle.size();
-    p.majorantBytes = t.majorantValues.size() * sizeof(float);
-    p.brickBytes = t.brickCells.size() * sizeof(int32_t) + t.brickValues.size() * sizeof(float) +
-                   t.tileValues.size() * sizeof(float);
+    p.majorantBytes = loaded.tables.majorantValues.size() * sizeof(float);
 }
 
 }  // namespace
+
+void addBrickTable(LoadedGrid& loaded)
+{
+    std::call_once(loaded.bricksBuilt, [&] {
+        const auto start = std::chrono::steady_clock::now();
+        buildBrickTable(*loaded.grid(), loaded.tables);
+        LoadPhases& p = loaded.phases;
+        p.tables += secondsSince(start);
+        const GridTables& t = loaded.tables;
+        p.brickBytes = t.brickCells.size() * sizeof(int32_t) +
+                       t.brickValues.size() * sizeof(float) + t.tileValues.size() * sizeof(float);
+    });
+}
 
 GridFile::GridFile(const std::string& path, const std::vector<std::string>& wanted, NanPolicy nan)
     : mPath(path)
@@ -925,7 +935,7 @@ GridFile::GridFile(const std::string& path, const std::vector<std::string>& want
             entry.asked.nan = nan;
             entry.grid = converted[i].grid;
             entry.error = converted[i].error;
-            if (entry.grid) buildTables(*entry.grid);
+            if (entry.grid) buildMajorants(*entry.grid);
             mLoaded.push_back(entry);
         }
     } catch (const VolumeError&) {
@@ -941,6 +951,7 @@ std::shared_ptr<LoadedGrid> GridFile::load(const LoadOptions& options) const
     for (const Loaded& l : mLoaded) {
         if (l.asked.gridName != options.gridName || l.asked.nan != options.nan) continue;
         if (!l.grid) throw VolumeError(l.error);
+        if (options.brickTable) addBrickTable(*l.grid);
         return l.grid;
     }
     try {
@@ -954,7 +965,8 @@ std::shared_ptr<LoadedGrid> GridFile::load(const LoadOptions& options) const
             std::error_code ec;
             loaded->phases.fileBytes = std::filesystem::file_size(path, ec);
         }
-        buildTables(*loaded);
+        buildMajorants(*loaded);
+        if (options.brickTable) addBrickTable(*loaded);
         mLoaded.push_back({options, loaded, {}});
         return loaded;
     } catch (const VolumeError&) {
@@ -993,7 +1005,8 @@ std::shared_ptr<LoadedGrid> gridFromDense(const float* values, const int n[3], d
         LoadOptions options;
         options.gridName = name;
         auto loaded = loadOpenVdb(what, openvdb::GridPtrVec{grid}, LoadPhases{}, options, fixed);
-        buildTables(*loaded);
+        buildMajorants(*loaded);
+        addBrickTable(*loaded);
         return loaded;
     } catch (const VolumeError&) {
         throw;

@@ -11,6 +11,7 @@
 #include <cstdint>
 #include <functional>
 #include <memory>
+#include <mutex>
 #include <stdexcept>
 #include <string>
 #include <vector>
@@ -28,6 +29,9 @@ enum class NanPolicy { Refuse, ReplaceWithZero };
 struct LoadOptions {
     std::string gridName;  ///< empty: the first float grid
     NanPolicy nan = NanPolicy::Refuse;
+    /// Build the brick table with the grid; without it, addBrickTable builds it where a render
+    /// needs it (samples descend the tree until then).
+    bool brickTable = true;
 };
 
 /// Statistics of one grid in a file.
@@ -50,7 +54,7 @@ struct LoadPhases {
     double read = 0;      ///< .vdb: the child's start and its hand-over; .nvdb: the file's read
     double sanitize = 0;  ///< NaN, negative and inactive values, level set to fog (.vdb: child)
     double convert = 0;   ///< OpenVDB to NanoVDB (in the child)
-    double tables = 0;    ///< majorant cells and brick table
+    double tables = 0;    ///< majorant cells and brick table (where built)
     uint64_t fileBytes = 0, gridBytes = 0, majorantBytes = 0, brickBytes = 0;
 };
 
@@ -62,8 +66,14 @@ struct LoadedGrid {
     GridInfo info;
     std::vector<std::string> warnings;  ///< what was changed on load (level set, NaN, negatives)
     LoadPhases phases;
+    std::once_flag bricksBuilt;  ///< addBrickTable's
     const nanovdb::FloatGrid* grid() const { return handle.grid<float>(); }
 };
+
+/// Builds the grid's brick table where it was loaded without one, once whichever thread asks
+/// first; its time and bytes go into the grid's phases. A GridField made before (makeGridField)
+/// keeps sampling the tree.
+void addBrickTable(LoadedGrid& loaded);
 
 /// A grid file opened to load one or more of its float grids. A .vdb is parsed only in a
 /// crash-isolated child, which validates it and converts the grids `wanted` names (an empty
