@@ -23,6 +23,7 @@
 #include <fstream>
 #include <future>
 #include <iostream>
+#include <iterator>
 #include <new>
 #include <sstream>
 #include <stdexcept>
@@ -187,13 +188,54 @@ CLI::Validator finiteIn(double lo, double hi)
         bounds);
 }
 
+/// Whether a run may touch hundreds of MB of fresh memory: a bake, or a grid file of 64 MiB or
+/// more (or a frame pattern of grid files) named on the command line or in a scene file named
+/// there.
+bool loadsLargeGrids(int argc, char** argv)
+{
+    namespace fs = std::filesystem;
+    constexpr uintmax_t kLarge = uintmax_t(64) << 20, kLargestScene = uintmax_t(1) << 20;
+    const auto endsWith = [](const std::string& s, const std::string& end) {
+        return s.size() >= end.size() && s.compare(s.size() - end.size(), end.size(), end) == 0;
+    };
+    const auto large = [&](const fs::path& p) {
+        const std::string s = p.string();
+        if (!endsWith(s, ".vdb") && !endsWith(s, ".nvdb")) return false;
+        std::error_code ec;
+        const uintmax_t size = fs::file_size(p, ec);
+        return hasFramePattern(s) || (!ec && size >= kLarge);
+    };
+    if (argc > 1 && std::string(argv[1]) == "bake") return true;
+    for (int i = 1; i < argc; ++i) {
+        const fs::path arg = argv[i];
+        if (large(arg)) return true;
+        std::error_code ec;
+        if (!endsWith(arg.string(), ".json") || fs::file_size(arg, ec) > kLargestScene || ec)
+            continue;
+        // The scene's quoted strings that name grid files, relative to its folder.
+        std::ifstream in(arg);
+        const std::string text((std::istreambuf_iterator<char>(in)),
+                               std::istreambuf_iterator<char>());
+        for (size_t open = text.find('"'); open != std::string::npos;) {
+            const size_t close = text.find('"', open + 1);
+            if (close == std::string::npos) break;
+            if (large(arg.parent_path() / text.substr(open + 1, close - open - 1))) return true;
+            open = text.find('"', close + 1);
+        }
+    }
+    return false;
+}
+
 /// Starts this process again, once, with glibc's malloc on transparent huge pages where the
-/// kernel offers them and the user set no malloc tunables (glibc reads them only at start). A
-/// grid's load touches hundreds of MB of fresh memory: on 4 KiB pages its page faults took
-/// most of it (docs/results/load.md). VDBMARCH_SMALL_PAGES=1 keeps the process as it is.
-void restartOnHugePages(char** argv)
+/// kernel offers them, the run loads large grids (loadsLargeGrids) and the user set no malloc
+/// tunables (glibc reads them only at start). Such a load touches hundreds of MB of fresh
+/// memory: on 4 KiB pages its page faults took most of it (docs/results/load.md); the start
+/// again costs about 35 ms, which a small run keeps. VDBMARCH_SMALL_PAGES=1 keeps the process
+/// as it is.
+void restartOnHugePages(int argc, char** argv)
 {
     if (std::getenv("GLIBC_TUNABLES") || std::getenv("VDBMARCH_SMALL_PAGES")) return;
+    if (!loadsLargeGrids(argc, argv)) return;
     std::ifstream thp("/sys/kernel/mm/transparent_hugepage/enabled");
     std::string modes;
     std::getline(thp, modes);
@@ -205,7 +247,7 @@ void restartOnHugePages(char** argv)
 
 int main(int argc, char** argv)
 {
-    restartOnHugePages(argv);
+    restartOnHugePages(argc, argv);
     startIsolatedReaders();  // before TBB or CUDA start threads
     const MpiSession mpi(argc, argv);
     const MpiRanks& ranks = mpi.ranks();

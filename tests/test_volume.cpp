@@ -758,6 +758,17 @@ TEST_F(Volume, TruncatedAndCorruptedFiles)
     std::ofstream(path("cut.nvdb"), std::ios::binary) << nano.substr(0, nano.size() / 2);
     EXPECT_NE(errorOf(path("cut.nvdb")).find("cut.nvdb: "), std::string::npos);
     EXPECT_EQ(errorOf(path("cut.nvdb")).find("(no error)"), std::string::npos);
+    // The checksum covers every node: a byte flipped anywhere in the file's second half (its
+    // leaves) is caught, 16 places from the middle to 64 bytes before the end.
+    for (int k = 0; k < 16; ++k) {
+        std::string b = nano;
+        const size_t at = nano.size() / 2 + size_t(k) * (nano.size() / 2 - 64) / 15;
+        b[at] = char(~b[at]);
+        std::ofstream(path("leaf.nvdb"), std::ios::binary) << b;
+        EXPECT_NE(errorOf(path("leaf.nvdb")).find("is corrupt (NanoVDB validation or checksum"),
+                  std::string::npos)
+            << at << ": " << errorOf(path("leaf.nvdb"));
+    }
     nano[nano.size() / 2] = char(~nano[nano.size() / 2]);
     std::ofstream(path("flip.nvdb"), std::ios::binary) << nano;
     EXPECT_NE(errorOf(path("flip.nvdb")).find("is corrupt (NanoVDB validation or checksum failed)"),

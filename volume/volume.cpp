@@ -15,6 +15,7 @@
 #include <nanovdb/util/OpenToNanoVDB.h>
 
 #include <tbb/parallel_for.h>
+#include <zlib.h>
 
 #include <sys/mman.h>
 #include <sys/stat.h>
@@ -781,6 +782,64 @@ void checkNanoVdbLayout(const std::string& path)
     }
 }
 
+/// Every node the root reaches lies in the grid's buffer, aligned: NanoVDB's detailed
+/// validation of the nodes (which recomputes the checksum byte by byte besides, and checks the
+/// leaves' parents where it means the leaves).
+bool nodesInBounds(const nanovdb::FloatGrid& grid)
+{
+    const auto& root = grid.tree().root();
+    const auto* lo = reinterpret_cast<const uint8_t*>(&root) + root.memUsage();
+    const auto* hi = reinterpret_cast<const uint8_t*>(&grid) + grid.gridSize();
+    const auto inside = [&](const auto& node) {
+        const auto* p = reinterpret_cast<const uint8_t*>(&node);
+        return reinterpret_cast<uintptr_t>(p) % NANOVDB_DATA_ALIGNMENT == 0 && p >= lo &&
+               p + sizeof(node) <= hi;
+    };
+    for (auto upper = root.beginChild(); upper; ++upper) {
+        if (!inside(*upper)) return false;
+        for (auto lower = upper->beginChild(); lower; ++lower) {
+            if (!inside(*lower)) return false;
+            for (auto leaf = lower->beginChild(); leaf; ++leaf)
+                if (!inside(*leaf)) return false;
+        }
+    }
+    return true;
+}
+
+/// Whether the grid's bytes match its stored checksum, NanoVDB's GridChecksum: the CRC-32 of
+/// its grid, tree and root records past their first 16 bytes, and the CRC-32 of the list of its
+/// nodes' CRC-32s (upper nodes, lower, leaves). zlib's crc32 is the same CRC-32, several times
+/// faster than NanoVDB's byte by byte, and the nodes take every core. A grid whose nodes are not
+/// laid out level by level takes NanoVDB's own.
+bool checksumMatches(const nanovdb::FloatGrid& grid)
+{
+    const nanovdb::GridChecksum stored(grid.checksum());
+    if (stored.mode() == nanovdb::ChecksumMode::Disable) return true;
+    if (!grid.isBreadthFirst()) return nanovdb::validateChecksum(grid, stored.mode());
+    const auto crc = [](const void* p, size_t bytes) {
+        return std::uint_fast32_t(crc32_z(0, static_cast<const Bytef*>(p), bytes));
+    };
+    const auto& tree = grid.tree();
+    constexpr size_t kUnchecked = 16;  // the magic number and the checksum itself
+    const size_t head = grid.memUsage() + tree.memUsage() + tree.root().memUsage();
+    uint32_t tail = nanovdb::CRC32::EMPTY;
+    if (stored.mode() == nanovdb::ChecksumMode::Full && !tree.isEmpty()) {
+        const uint32_t n2 = tree.nodeCount(2), n1 = tree.nodeCount(1), n0 = tree.nodeCount(0);
+        std::vector<std::uint_fast32_t> nodes(size_t(n2) + n1 + n0);  // NanoVDB's element type
+        const auto each = [&](const auto* first, uint32_t count, size_t at) {
+            tbb::parallel_for(uint32_t(0), count,
+                              [&](uint32_t i) { nodes[at + i] = crc(first + i, sizeof(*first)); });
+        };
+        each(tree.getFirstNode<2>(), n2, 0);
+        each(tree.getFirstNode<1>(), n1, n2);
+        each(tree.getFirstNode<0>(), n0, size_t(n2) + n1);
+        tail = uint32_t(crc(nodes.data(), nodes.size() * sizeof(nodes[0])));
+    }
+    const auto* bytes = reinterpret_cast<const uint8_t*>(&grid);
+    return nanovdb::GridChecksum(uint32_t(crc(bytes + kUnchecked, head - kUnchecked)), tail) ==
+           stored;
+}
+
 /// loadNanoVdb of a file whose layout checkNanoVdbLayout passed.
 std::shared_ptr<LoadedGrid> loadCheckedNanoVdb(const std::string& path, const LoadOptions& options)
 {
@@ -823,7 +882,9 @@ std::shared_ptr<LoadedGrid> loadCheckedNanoVdb(const std::string& path, const Lo
     const std::string name = grid->gridName();
     out->phases.read = secondsSince(start);
     start = std::chrono::steady_clock::now();
-    if (!nanovdb::isValid(*grid, true, false))
+    // NanoVDB's validation without its byte-by-byte checksum, which took 0.59 s of a 494 MiB
+    // grid's load; the same checks follow.
+    if (!nanovdb::isValid(*grid, false, false) || !nodesInBounds(*grid) || !checksumMatches(*grid))
         fail(path, "grid '" + name + "' is corrupt (NanoVDB validation or checksum failed)");
     out->phases.validate = secondsSince(start);
     start = std::chrono::steady_clock::now();
