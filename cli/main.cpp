@@ -188,13 +188,13 @@ CLI::Validator finiteIn(double lo, double hi)
         bounds);
 }
 
-/// Whether a run may touch hundreds of MB of fresh memory: a bake, or a grid file of 64 MiB or
+/// Whether a run may touch tens of MB of fresh memory or more: a bake, or a grid file of 16 MiB or
 /// more (or a frame pattern of grid files) named on the command line or in a scene file named
 /// there.
 bool loadsLargeGrids(int argc, char** argv)
 {
     namespace fs = std::filesystem;
-    constexpr uintmax_t kLarge = uintmax_t(64) << 20, kLargestScene = uintmax_t(1) << 20;
+    constexpr uintmax_t kLarge = uintmax_t(16) << 20, kLargestScene = uintmax_t(1) << 20;
     const auto endsWith = [](const std::string& s, const std::string& end) {
         return s.size() >= end.size() && s.compare(s.size() - end.size(), end.size(), end) == 0;
     };
