@@ -17,6 +17,7 @@
 #include <tbb/parallel_for.h>
 #include <zlib.h>
 
+#include <fcntl.h>
 #include <sys/mman.h>
 #include <sys/stat.h>
 #include <unistd.h>
@@ -223,6 +224,53 @@ std::string gridList(const openvdb::GridPtrVec& grids)
     return s.empty() ? "none" : s;
 }
 
+/// A file mapped into memory, read through a stream buffer whose seeks and tells move a pointer:
+/// OpenVDB's reader seeks or tells at every node, a system call each on a file stream.
+class MappedFile : public std::streambuf {
+public:
+    explicit MappedFile(const std::string& path)
+    {
+        const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
+        if (fd < 0) throw std::runtime_error(std::string("cannot open: ") + std::strerror(errno));
+        struct stat st {};
+        if (::fstat(fd, &st) == 0 && st.st_size > 0) {
+            mSize = size_t(st.st_size);
+            void* p = ::mmap(nullptr, mSize, PROT_READ, MAP_PRIVATE, fd, 0);
+            mData = p == MAP_FAILED ? nullptr : static_cast<char*>(p);
+        }
+        ::close(fd);
+        if (!mData && mSize > 0) throw std::runtime_error("cannot map the file");
+        if (mData) ::madvise(mData, mSize, MADV_SEQUENTIAL);
+        setg(mData, mData, mData + mSize);
+    }
+    ~MappedFile() override
+    {
+        if (mData) ::munmap(mData, mSize);
+    }
+    MappedFile(const MappedFile&) = delete;
+    MappedFile& operator=(const MappedFile&) = delete;
+    size_t size() const { return mSize; }
+
+protected:
+    pos_type seekoff(off_type off, std::ios_base::seekdir dir, std::ios_base::openmode) override
+    {
+        const off_type from = dir == std::ios_base::beg   ? 0
+                              : dir == std::ios_base::cur ? off_type(gptr() - eback())
+                                                          : off_type(mSize);
+        if (off < -from || off > off_type(mSize) - from) return pos_type(off_type(-1));
+        setg(eback(), eback() + from + off, egptr());
+        return pos_type(from + off);
+    }
+    pos_type seekpos(pos_type pos, std::ios_base::openmode which) override
+    {
+        return seekoff(off_type(pos), std::ios_base::beg, which);
+    }
+
+private:
+    char* mData = nullptr;
+    size_t mSize = 0;
+};
+
 /// Parses a VDB file whole, in a child of core/isolate.h. OpenVDB trusts the sizes and counts
 /// it reads, so a truncated or corrupted file can make it crash, hang or allocate without
 /// bound; the child checks that the file parses and was read to its end.
@@ -230,8 +278,9 @@ openvdb::GridPtrVecPtr parseVdbGrids(const std::string& path)
 {
     initOpenVdb();  // the service was forked before this process registered the grid types
     try {
-        const uint64_t fileSize = std::filesystem::file_size(path);
-        std::ifstream in(path, std::ios::binary);
+        MappedFile file(path);
+        const uint64_t fileSize = file.size();
+        std::istream in(&file);
         in.exceptions(std::ios::failbit | std::ios::badbit);
         openvdb::io::Stream stream(in, false);
         openvdb::GridPtrVecPtr grids = stream.getGrids();
