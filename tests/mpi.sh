@@ -59,11 +59,13 @@ killed)
   "${mpi[@]}" "$data/scenes/cloud_grid.json" --res 1280x720 --spp 16 --roulette 0 --shadow-roulette 0 \
     --backend cpu -q -o "$tmp/k.exr" >"$tmp/log" 2>&1 &
   job=$!
-  # Rank 1, once it renders: its process has OMPI_COMM_WORLD_RANK=1 in its environment.
+  # Rank 1, once it renders: its process has OMPI_COMM_WORLD_RANK=1 in its environment, and
+  # its parent (Open MPI's launcher) has not; the grid readers it forks have both.
+  rank1() { tr '\0' '\n' <"/proc/$1/environ" 2>/dev/null | grep -qx 'OMPI_COMM_WORLD_RANK=1'; }
   victim=
   for _ in $(seq 100); do
     for p in $(pgrep -f "$vdbmarch render" || true); do
-      tr '\0' '\n' <"/proc/$p/environ" 2>/dev/null | grep -qx 'OMPI_COMM_WORLD_RANK=1' && victim=$p
+      rank1 "$p" && ! rank1 "$(ps -o ppid= -p "$p" | tr -d ' ')" && victim=$p
     done
     [ -n "$victim" ] && break
     sleep 0.1
