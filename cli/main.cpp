@@ -195,12 +195,9 @@ bool loadsLargeGrids(int argc, char** argv)
 {
     namespace fs = std::filesystem;
     constexpr uintmax_t kLarge = uintmax_t(16) << 20, kLargestScene = uintmax_t(1) << 20;
-    const auto endsWith = [](const std::string& s, const std::string& end) {
-        return s.size() >= end.size() && s.compare(s.size() - end.size(), end.size(), end) == 0;
-    };
     const auto large = [&](const fs::path& p) {
         const std::string s = p.string();
-        if (!endsWith(s, ".vdb") && !endsWith(s, ".nvdb")) return false;
+        if (!isGridFile(s)) return false;
         std::error_code ec;
         const uintmax_t size = fs::file_size(p, ec);
         return hasFramePattern(s) || (!ec && size >= kLarge);
@@ -210,8 +207,7 @@ bool loadsLargeGrids(int argc, char** argv)
         const fs::path arg = argv[i];
         if (large(arg)) return true;
         std::error_code ec;
-        if (!endsWith(arg.string(), ".json") || fs::file_size(arg, ec) > kLargestScene || ec)
-            continue;
+        if (arg.extension() != ".json" || fs::file_size(arg, ec) > kLargestScene || ec) continue;
         // The scene's quoted strings that name grid files, relative to its folder.
         std::ifstream in(arg);
         const std::string text((std::istreambuf_iterator<char>(in)),

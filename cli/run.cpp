@@ -207,7 +207,7 @@ namespace {
 /// samples save by reading them rather than the tree (docs/results/load.md). The work
 /// estimate's bound settles it where it is below that, and a small grid's table (under 10 ms)
 /// is built; else the samples are predicted from a pilot render of about 1024 pixels through
-/// the tree (the bound overstates them 70 to 6000 times).
+/// the tree (the bound overstated them 73 to 5700 times over five scenes).
 bool brickTablePays(const RenderOptions& o, const Scene& scene)
 {
     if (o.passes || o.timeLimit > 0.0) return true;
