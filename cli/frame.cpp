@@ -81,8 +81,9 @@ void publishFrame(OutputFiles& outputs, const RenderOptions& o, const Scene& sce
                  stats.device.c_str(), stats.seconds,
                  stats.seconds > 0 ? 1e-6 * double(stats.densitySamples) / stats.seconds : 0.0);
     if (stats.backend == "cuda")
-        std::fprintf(stderr, "vdbmarch: device memory %.1f MiB, uploaded in %.3f s\n",
-                     double(stats.deviceBytes) / (1 << 20), stats.setupSeconds);
+        std::fprintf(stderr, "vdbmarch: device memory %.1f MiB, uploaded in %.3f s%s\n",
+                     double(stats.deviceBytes) / (1 << 20), stats.uploadSeconds,
+                     stats.uploadedAhead ? " (ahead of the render)" : "");
     if (!o.png.empty()) std::fprintf(stderr, "vdbmarch: preview %s\n", o.png.c_str());
 }
 

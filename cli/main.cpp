@@ -75,9 +75,10 @@ int runAttenuationBench(const std::string& outDir, bool quick,
 }
 
 /// Renders the frames of o.frames: every frame pattern in the input, its grid files and the
-/// outputs filled with the frame's number. The next frame loads on a thread of its own while
-/// the current one renders (unless --no-load-ahead). A frame that fails says why and the rest
-/// go on; exits 1 where any failed, naming them.
+/// outputs filled with the frame's number. The next frame loads, and uploads to a CUDA device
+/// where it renders there, on a thread of its own while the current one renders (unless
+/// --no-load-ahead). A frame that fails says why and the rest go on; exits 1 where any failed,
+/// naming them.
 int runSequence(const RenderOptions& o)
 {
     const FrameRange range = sequenceFrames(o);
@@ -93,7 +94,11 @@ int runSequence(const RenderOptions& o)
     const auto prepare = [&](size_t i) {
         return std::async(
             o.loadAhead ? std::launch::async : std::launch::deferred,
-            [&o, frame = frames[i]] { return prepareFrame(frameOptions(o, frame), frame); });
+            [&o, frame = frames[i]] {
+                PreparedFrame p = prepareFrame(frameOptions(o, frame), frame);
+                if (p.scene) uploadAhead(p.options, *p.scene);
+                return p;
+            });
     };
     ProgressBar bar("frames", !o.quiet);
     int rendered = 0;
@@ -406,7 +411,8 @@ int main(int argc, char** argv)
                      "with --frames: keep frames whose outputs are already complete");
     render->add_flag("!--no-load-ahead", ro.loadAhead,
                      "with --frames: load each frame only once the one before is written, "
-                     "instead of while it renders (one frame's grids in memory at a time)");
+                     "instead of while it renders (one frame's grids in memory, and on the device, "
+                     "at a time)");
 
     std::string infoFile;
     CLI::App* info = app.add_subcommand(

@@ -268,6 +268,18 @@ std::vector<std::string> prepareScene(const RenderOptions& o, Scene& scene)
     }
 }
 
+void uploadAhead(const RenderOptions& o, Scene& scene)
+{
+    if (o.backend == "cpu" || scene.upload.scene || !probeCuda().available) return;
+    const CudaMemory memory = cudaMemory();
+    if (memory.freeBytes < 2 * scene.work.deviceBytes) return;
+    try {
+        scene.upload = uploadCuda(scene.density, scene.job);
+    } catch (const std::exception&) {
+        // The render uploads the scene itself, and says what fails.
+    }
+}
+
 RenderStats renderScene(const RenderOptions& o, Scene& scene, Image& image,
                         const ProgressFn& progress, const PassFn& passDone)
 {
@@ -277,9 +289,11 @@ RenderStats renderScene(const RenderOptions& o, Scene& scene, Image& image,
         // anything is uploaded.
         const CudaDevice dev = probeCuda();
         const CudaMemory memory = dev.available ? cudaMemory() : CudaMemory{};
-        const std::string shortfall = memory.totalBytes > 0
-                                          ? deviceMemoryShortfall(scene.work, memory.freeBytes)
-                                          : std::string();
+        // An upload ahead (uploadAhead) holds its part of the estimate already.
+        const std::string shortfall =
+            memory.totalBytes > 0
+                ? deviceMemoryShortfall(scene.work, memory.freeBytes + scene.upload.bytes)
+                : std::string();
         if (cuda && !shortfall.empty())
             throw std::runtime_error(o.input + ": " + shortfall +
                                      ": render on the CPU (--backend cpu), or lower the "
@@ -296,26 +310,37 @@ RenderStats renderScene(const RenderOptions& o, Scene& scene, Image& image,
     ShadowStrategy strategy = ShadowStrategy::Auto;
     valueIn(kShadowStrategyNames, o.shadowStrategy, strategy);
     try {
-        const RenderPassFn once = [&](const RenderJob& job, Image& pass) {
-            return cuda ? renderCuda(scene.density, job, pass, strategy)
-                        : renderCpu(scene.density, job, pass, {}, o.threads);
+        const auto render = [&](const RenderJob& job, Image& out, const ProgressFn& report) {
+            return cuda ? renderCuda(scene.density, job, out, strategy, report, &scene.upload)
+                        : renderCpu(scene.density, job, out, report, o.threads);
         };
         RenderStats stats;
         if (!o.passes && !(o.timeLimit > 0.0)) {
-            stats = cuda ? renderCuda(scene.density, scene.job, image, strategy, progress)
-                         : renderCpu(scene.density, scene.job, image, progress, o.threads);
+            stats = render(scene.job, image, progress);
         } else {
+            // The passes differ in their samples alone: one upload serves them all.
+            if (cuda && !scene.upload.scene) scene.upload = uploadCuda(scene.density, scene.job);
             const PassFn done = [&](int passes, int total, double noise) {
                 scene.passNoise = noise;
                 if (passDone) passDone(passes, total, noise);
             };
             int taken = 0;
-            stats = renderInPasses(scene.job, image, o.timeLimit, once, done, taken);
+            stats = renderInPasses(
+                scene.job, image, o.timeLimit,
+                [&](const RenderJob& job, Image& one) { return render(job, one, {}); }, done,
+                taken);
             scene.job.march.spp = taken;  // the stats say what was taken, the layers take it
         }
-        if (scene.layerRequest.any())
-            scene.layers = renderLayers(scene.layerRequest, scene, image, once, o.threads, o.quiet,
-                                        scene.layerSeconds);
+        scene.upload = {};  // the device's memory goes back before the layers and the write
+        if (scene.layerRequest.any()) {
+            // The layers' jobs light the scene in parts: each uploads its own.
+            const RenderPassFn layer = [&](const RenderJob& job, Image& out) {
+                return cuda ? renderCuda(scene.density, job, out, strategy)
+                            : renderCpu(scene.density, job, out, {}, o.threads);
+            };
+            scene.layers = renderLayers(scene.layerRequest, scene, image, layer, o.threads,
+                                        o.quiet, scene.layerSeconds);
+        }
         return stats;
     } catch (const std::bad_alloc&) {
         // A frame the host cannot hold: say how large it is rather than "std::bad_alloc".
@@ -383,6 +408,8 @@ std::string statsJson(const RenderStats& stats, const Scene& scene, const RunTim
         j["kernel_seconds"] = stats.kernelSeconds;
         j["copy_seconds"] = stats.copySeconds;
         j["device_bytes"] = stats.deviceBytes;
+        j["upload_seconds"] = stats.uploadSeconds;
+        j["uploaded_ahead"] = stats.uploadedAhead;
     }
     j["samples_per_second"] =
         stats.seconds > 0 ? double(stats.densitySamples) / stats.seconds : 0.0;

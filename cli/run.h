@@ -55,6 +55,12 @@ void applyOverrides(const RenderOptions& o, Scene& scene);
 /// is refused as absurd without --force).
 std::vector<std::string> prepareScene(const RenderOptions& o, Scene& scene);
 
+/// Uploads a prepared scene to the CUDA device ahead of its render (scene.upload), where
+/// o.backend renders it there and the device has room for it twice over (once more for a frame
+/// rendering beside it): a sequence uploads the next frame while the current one renders.
+/// Where it cannot, or the upload fails, the render uploads the scene itself. Never throws.
+void uploadAhead(const RenderOptions& o, Scene& scene);
+
 /// Renders a prepared scene on the backend o.backend picks (auto: CUDA where a device is,
 /// said on stderr unless quiet): in passes with `passDone` after each (o.passes,
 /// o.timeLimit), else at once with `progress`. Throws std::runtime_error where the host cannot

@@ -52,6 +52,7 @@ struct Scene {
     LayerRequest layerRequest;          ///< --aov: the layers asked for, checked against the job
     std::vector<ExrChannel> layers;     ///< --aov: the EXR's channels beside RGBA
     double layerSeconds = 0.0;          ///< --aov: the layers' render time
+    CudaUpload upload;                  ///< the scene on the CUDA device, uploaded ahead
 };
 
 /// How grids named by a scene are read.

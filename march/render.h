@@ -129,11 +129,13 @@ struct RenderStats {
     uint64_t densitySamples = 0;  ///< primary + shadow
     uint64_t shadowSamples = 0;
     double seconds = 0.0;        ///< rendering (CUDA: kernels and the copy back)
-    double setupSeconds = 0.0;   ///< CUDA: device allocation and upload
+    double setupSeconds = 0.0;   ///< CUDA: the render's own allocation and upload
+    double uploadSeconds = 0.0;  ///< CUDA: the scene's upload, at the render or ahead of it
+    bool uploadedAhead = false;  ///< CUDA: the scene was uploaded before the render (uploadCuda)
     double kernelSeconds = 0.0;  ///< CUDA: the kernels alone (events around them)
     double launchSeconds = 0.0;  ///< CUDA: the host's time issuing the launches
     double copySeconds = 0.0;    ///< CUDA: the frame's copy back, after the kernels ended
-    uint64_t deviceBytes = 0;    ///< CUDA: device memory the scene, frame and counters took
+    uint64_t deviceBytes = 0;    ///< CUDA: device memory allocated for the scene, frame, counters
     // CUDA: what the compiler and the occupancy calculator say of the kernel that ran.
     int registers = 0;       ///< registers per thread
     int localBytes = 0;      ///< local memory (spills) per thread
@@ -230,11 +232,28 @@ double measureCudaBandwidth();
 /// its page-locked stage into an Image.
 void copyWithAllCores(float* dst, const float* src, size_t count);
 
-/// Renders on the first CUDA device; throws std::runtime_error naming the CUDA call and the
-/// error when anything fails (no device, out of memory, a failed launch).
+/// A scene in device memory ahead of its renders (uploadCuda). Opaque outside the CUDA backend.
+class DeviceScene;
+struct CudaUpload {
+    std::shared_ptr<const DeviceScene> scene;  ///< none: nothing was uploaded
+    uint64_t bytes = 0;                        ///< device memory it holds
+    double seconds = 0.0;                      ///< its allocation and upload
+};
+
+/// Uploads what renderCuda reads of `density` and `job` on the device (the grids and their
+/// tables, a bounding mesh's BVH, the lights, the emitter's field and table, the environment
+/// map), on a stream of its own that neither waits for a render in flight nor holds it up: a
+/// sequence uploads the next frame while the current one renders, and a render in passes
+/// uploads once for all of them. Throws std::runtime_error as renderCuda does.
+CudaUpload uploadCuda(const DensitySpec& density, const RenderJob& job);
+
+/// Renders on the selected CUDA device; throws std::runtime_error naming the CUDA call and the
+/// error when anything fails (no device, out of memory, a failed launch). With `uploaded` (made
+/// by uploadCuda of the same density and a job with the same lights, emitter and environment)
+/// the render reads it rather than uploading the scene itself.
 RenderStats renderCuda(const DensitySpec& density, const RenderJob& job, Image& image,
                        ShadowStrategy strategy = ShadowStrategy::Auto,
-                       const ProgressFn& progress = {});
+                       const ProgressFn& progress = {}, const CudaUpload* uploaded = nullptr);
 
 /// Renders on the CPU with `threads` TBB threads (0: all cores).
 RenderStats renderCpu(const DensitySpec& density, const RenderJob& job, Image& image,

@@ -8,6 +8,7 @@
 #include <cuda_runtime.h>
 
 #include <chrono>
+#include <memory>
 #include <stdexcept>
 #include <string>
 
@@ -138,8 +139,36 @@ CudaMemory cudaMemory()
     return m;
 }
 
+CudaUpload uploadCuda(const DensitySpec& density, const RenderJob& job)
+{
+    validateJob(job);
+    const CudaDevice dev = probeCuda();
+    if (!dev.available) throw std::runtime_error("CUDA backend: " + dev.reason);
+    VDBM_CUDA_CHECK(cudaSetDevice(gDevice));
+    const auto start = std::chrono::steady_clock::now();
+    CudaUpload u;
+    u.scene = std::make_shared<const DeviceScene>(density, job);
+    u.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    u.bytes = u.scene->bytes();
+    return u;
+}
+
+namespace {
+
+/// Waits for the render's kernels when it ends, a throw included: the scene's memory is freed in
+/// the order of its upload stream, which does not wait for them.
+struct KernelsEnded {
+    KernelsEnded() = default;
+    ~KernelsEnded() { cudaStreamSynchronize(nullptr); }
+    KernelsEnded(const KernelsEnded&) = delete;
+    KernelsEnded& operator=(const KernelsEnded&) = delete;
+};
+
+}  // namespace
+
 RenderStats renderCuda(const DensitySpec& density, const RenderJob& job, Image& image,
-                       ShadowStrategy strategy, const ProgressFn& progress)
+                       ShadowStrategy strategy, const ProgressFn& progress,
+                       const CudaUpload* uploaded)
 {
     validateJob(job);
     const Estimator e =
@@ -150,18 +179,19 @@ RenderStats renderCuda(const DensitySpec& density, const RenderJob& job, Image& 
     if (!dev.available) throw std::runtime_error("CUDA backend: " + dev.reason);
     VDBM_CUDA_CHECK(cudaSetDevice(gDevice));
     const auto setupStart = std::chrono::steady_clock::now();
-    size_t freeBefore = 0, freeAfter = 0, totalBytes = 0;
-    VDBM_CUDA_CHECK(cudaMemGetInfo(&freeBefore, &totalBytes));
 
-    const DeviceScene scene(density, job);
+    const bool ahead = uploaded && uploaded->scene;
+    const CudaUpload upload = ahead ? *uploaded : uploadCuda(density, job);
+    const DeviceScene& scene = *upload.scene;
     const PixelWindow window = job.region();
     const size_t pixels = size_t(window.width) * window.height;
     DeviceArray<float4> frame(pixels, "the framebuffer");
     DeviceArray<unsigned long long> counters(2, "the sample counters");
-    VDBM_CUDA_CHECK(cudaMemset(counters.get(), 0, 2 * sizeof(unsigned long long)));
+    const KernelsEnded kernelsEnded;
+    VDBM_CUDA_CHECK(cudaMemsetAsync(counters.get(), 0, 2 * sizeof(unsigned long long), nullptr));
     KernelTimer timer;
-    VDBM_CUDA_CHECK(cudaDeviceSynchronize());
-    VDBM_CUDA_CHECK(cudaMemGetInfo(&freeAfter, &totalBytes));
+    // The legacy default stream alone: an upload beside the render goes on.
+    VDBM_CUDA_CHECK(cudaStreamSynchronize(nullptr));
 
     RenderLaunch launch;
     launch.view = makeSceneView(job, scene.lights());
@@ -213,7 +243,9 @@ RenderStats renderCuda(const DensitySpec& density, const RenderJob& job, Image& 
     stats.launchSeconds = seconds(start, launched);
     stats.copySeconds = seconds(finished, copied);
     stats.setupSeconds = seconds(setupStart, start);
-    stats.deviceBytes = freeBefore > freeAfter ? freeBefore - freeAfter : 0;
+    stats.uploadSeconds = upload.seconds;
+    stats.uploadedAhead = ahead;
+    stats.deviceBytes = upload.bytes + frame.bytes() + counters.bytes();
     return stats;
 }
 

@@ -26,8 +26,13 @@ std::vector<AttenuationResult> benchAttenuationCuda(const std::vector<int>&,
     return {};
 }
 
+CudaUpload uploadCuda(const DensitySpec&, const RenderJob&)
+{
+    throw std::runtime_error(probeCuda().reason);
+}
+
 RenderStats renderCuda(const DensitySpec&, const RenderJob&, Image&, ShadowStrategy,
-                       const ProgressFn&)
+                       const ProgressFn&, const CudaUpload*)
 {
     throw std::runtime_error(probeCuda().reason);
 }

@@ -106,7 +106,8 @@ KernelInfo launchBands(const Field& field, const RenderLaunch& r)
         kernel<<<blocks, kBlock>>>(field, r.view, first, count, r.frame, r.counters);
         VDBM_CUDA_CHECK(cudaGetLastError());
         if (r.progress && *r.progress) {
-            VDBM_CUDA_CHECK(cudaDeviceSynchronize());
+            // The render's stream alone: an upload beside it (uploadCuda) goes on.
+            VDBM_CUDA_CHECK(cudaStreamSynchronize(nullptr));
             (*r.progress)(double(first + size_t(count)) / double(tiled));
         }
     }

@@ -11,10 +11,12 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <atomic>
 #include <cmath>
 #include <cstdlib>
 #include <filesystem>
 #include <random>
+#include <thread>
 #include <utility>
 
 namespace vdbm {
@@ -410,6 +412,49 @@ TEST(Gpu, StatsReportTheDeviceMemoryAndTheUpload)
     std::printf("device memory: %.1f MiB held of %.0f MiB, upload %.4f s\n",
                 double(s.deviceBytes) / (1 << 20), double(m.totalBytes) / (1 << 20),
                 s.setupSeconds);
+}
+
+/// A scene uploaded ahead of its render (uploadCuda) renders what an upload at the render gives,
+/// bit for bit, and holds the same memory. So does a scene uploaded on another thread while a
+/// long render runs, and that render too: the upload's stream and the render's keep apart.
+TEST(Gpu, AnUploadAheadRendersAsAnUploadAtTheRender)
+{
+    REQUIRE_CUDA();
+    const DensitySpec spec = cloudGridSpec();
+    const RenderJob job = parityJob();
+    Image atRender, ahead;
+    const RenderStats rs = renderCuda(spec, job, atRender);
+    const CudaUpload upload = uploadCuda(spec, job);
+    const RenderStats as = renderCuda(spec, job, ahead, ShadowStrategy::Auto, {}, &upload);
+    EXPECT_FALSE(rs.uploadedAhead);
+    EXPECT_TRUE(as.uploadedAhead);
+    EXPECT_GT(upload.bytes, deviceBytes(spec.grid));
+    EXPECT_EQ(rs.deviceBytes, as.deviceBytes);
+    EXPECT_EQ(as.uploadSeconds, upload.seconds);
+    EXPECT_EQ(atRender.rgba, ahead.rgba);
+    EXPECT_EQ(rs.densitySamples, as.densitySamples);
+
+    RenderJob wide = job;  // about 50 ms of kernels on an H100
+    wide.width = 1920, wide.height = 1080;
+    RenderJob other = job;  // another scene: its lights are in the upload
+    other.lights[0].intensity = 9.0f;
+    other.lights.pop_back();
+    Image wideAlone, otherAlone;
+    renderCuda(spec, wide, wideAlone);
+    renderCuda(spec, other, otherAlone);
+    CudaUpload otherUpload;
+    std::atomic<int> bands{0};
+    Image wideBeside, otherAhead;
+    std::thread uploader([&] {
+        while (bands == 0) std::this_thread::yield();  // the render's first band has ended
+        otherUpload = uploadCuda(spec, other);
+    });
+    renderCuda(spec, wide, wideBeside, ShadowStrategy::Auto, [&](double) { ++bands; });
+    uploader.join();
+    renderCuda(spec, other, otherAhead, ShadowStrategy::Auto, {}, &otherUpload);
+    EXPECT_GT(bands, 1);
+    EXPECT_EQ(wideAlone.rgba, wideBeside.rgba);
+    EXPECT_EQ(otherAlone.rgba, otherAhead.rgba);
 }
 
 /// Renders job on the CPU and, with `strategy`, on the device: stats.device names `label` (e.g.
