@@ -92,13 +92,12 @@ int runSequence(const RenderOptions& o)
             frames.push_back(frame);
     }
     const auto prepare = [&](size_t i) {
-        return std::async(
-            o.loadAhead ? std::launch::async : std::launch::deferred,
-            [&o, frame = frames[i]] {
-                PreparedFrame p = prepareFrame(frameOptions(o, frame), frame);
-                if (p.scene) uploadAhead(p.options, *p.scene);
-                return p;
-            });
+        return std::async(o.loadAhead ? std::launch::async : std::launch::deferred,
+                          [&o, frame = frames[i]] {
+                              PreparedFrame p = prepareFrame(frameOptions(o, frame), frame);
+                              if (p.scene && o.loadAhead) uploadAhead(p.options, *p.scene);
+                              return p;
+                          });
     };
     ProgressBar bar("frames", !o.quiet);
     int rendered = 0;

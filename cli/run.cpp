@@ -338,8 +338,8 @@ RenderStats renderScene(const RenderOptions& o, Scene& scene, Image& image,
                 return cuda ? renderCuda(scene.density, job, out, strategy)
                             : renderCpu(scene.density, job, out, {}, o.threads);
             };
-            scene.layers = renderLayers(scene.layerRequest, scene, image, layer, o.threads,
-                                        o.quiet, scene.layerSeconds);
+            scene.layers = renderLayers(scene.layerRequest, scene, image, layer, o.threads, o.quiet,
+                                        scene.layerSeconds);
         }
         return stats;
     } catch (const std::bad_alloc&) {

@@ -135,8 +135,7 @@ DeviceScene::DeviceScene(const DensitySpec& density, const RenderJob& job)
     mBlackbody.assign(e.blackbody.size(), e.blackbody.data(), "the blackbody table", s);
     const EnvironmentSpec& env = job.environment;
     mEnvironmentTexels.assign(env.texels.size(), env.texels.data(), "the environment map", s);
-    mEnvironmentRows.assign(env.rowCdf.size(), env.rowCdf.data(), "the environment map's rows",
-                            s);
+    mEnvironmentRows.assign(env.rowCdf.size(), env.rowCdf.data(), "the environment map's rows", s);
     mEnvironmentColumns.assign(env.columnCdf.size(), env.columnCdf.data(),
                                "the environment map's columns", s);
     if (density.hasGrid) {
@@ -162,8 +161,8 @@ uint64_t DeviceScene::bytes() const
 {
     return mLights.bytes() + mEmissionField.bytes() + mEmissionGrid.bytes() +
            mEmissionGridView.bytes() + mBlackbody.bytes() + mEnvironmentTexels.bytes() +
-           mEnvironmentRows.bytes() + mEnvironmentColumns.bytes() + mGrid.bytes() +
-           mNodes.bytes() + mVerts.bytes() + mTriIds.bytes();
+           mEnvironmentRows.bytes() + mEnvironmentColumns.bytes() + mGrid.bytes() + mNodes.bytes() +
+           mVerts.bytes() + mTriIds.bytes();
 }
 
 Emitter DeviceScene::emitter(const Emitter& host) const

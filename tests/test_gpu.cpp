@@ -16,6 +16,7 @@
 #include <cstdlib>
 #include <filesystem>
 #include <random>
+#include <string>
 #include <thread>
 #include <utility>
 
@@ -443,14 +444,27 @@ TEST(Gpu, AnUploadAheadRendersAsAnUploadAtTheRender)
     renderCuda(spec, wide, wideAlone);
     renderCuda(spec, other, otherAlone);
     CudaUpload otherUpload;
+    std::string uploadError;
     std::atomic<int> bands{0};
     Image wideBeside, otherAhead;
     std::thread uploader([&] {
         while (bands == 0) std::this_thread::yield();  // the render's first band has ended
-        otherUpload = uploadCuda(spec, other);
+        try {
+            otherUpload = uploadCuda(spec, other);
+        } catch (const std::exception& e) {
+            uploadError = e.what();
+        }
     });
-    renderCuda(spec, wide, wideBeside, ShadowStrategy::Auto, [&](double) { ++bands; });
+    try {
+        renderCuda(spec, wide, wideBeside, ShadowStrategy::Auto, [&](double) { ++bands; });
+    } catch (...) {
+        bands = 1;
+        uploader.join();
+        throw;
+    }
     uploader.join();
+    ASSERT_EQ(uploadError, "");
+    ASSERT_TRUE(otherUpload.scene);
     renderCuda(spec, other, otherAhead, ShadowStrategy::Auto, {}, &otherUpload);
     EXPECT_GT(bands, 1);
     EXPECT_EQ(wideAlone.rgba, wideBeside.rgba);
