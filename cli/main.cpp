@@ -192,16 +192,17 @@ CLI::Validator finiteIn(double lo, double hi)
         bounds);
 }
 
-/// Whether a run may touch tens of MB of fresh memory or more: a bake, or a grid file of 16 MiB or
-/// more (or a frame pattern of grid files) named on the command line or in a scene file named
-/// there.
-bool loadsLargeGrids(int argc, char** argv)
+/// Whether a run may malloc tens of MB or more: a bake, or a .vdb file of 16 MiB or more (or a
+/// frame pattern of them) named on the command line or in a scene file named there. OpenVDB
+/// builds its trees from malloc's memory; an .nvdb grid and the grids' tables are read into
+/// memory on huge pages of their own (core/huge_pages.h).
+bool parsesLargeGrids(int argc, char** argv)
 {
     namespace fs = std::filesystem;
     constexpr uintmax_t kLarge = uintmax_t(16) << 20, kLargestScene = uintmax_t(1) << 20;
     const auto large = [&](const fs::path& p) {
         const std::string s = p.string();
-        if (!isGridFile(s)) return false;
+        if (!isGridFile(s) || p.extension() != ".vdb") return false;
         std::error_code ec;
         const uintmax_t size = fs::file_size(p, ec);
         return hasFramePattern(s) || (!ec && size >= kLarge);
@@ -227,15 +228,15 @@ bool loadsLargeGrids(int argc, char** argv)
 }
 
 /// Starts this process again, once, with glibc's malloc on transparent huge pages where the
-/// kernel offers them, the run loads large grids (loadsLargeGrids) and the user set no malloc
-/// tunables (glibc reads them only at start). Such a load touches hundreds of MB of fresh
-/// memory: on 4 KiB pages its page faults took most of it (docs/results/load.md); the start
-/// again costs about 35 ms, which a small run keeps. VDBMARCH_SMALL_PAGES=1 keeps the process
-/// as it is.
+/// kernel offers them, the run parses large grids (parsesLargeGrids) and the user set no malloc
+/// tunables (glibc reads them only at start). Such a parse mallocs hundreds of MB: on 4 KiB
+/// pages its page faults took most of it (docs/results/load.md); the start again costs about
+/// 60 ms (libopenvdb's relocations), which other runs keep. VDBMARCH_SMALL_PAGES=1 keeps the
+/// process as it is.
 void restartOnHugePages(int argc, char** argv)
 {
     if (std::getenv("GLIBC_TUNABLES") || std::getenv("VDBMARCH_SMALL_PAGES")) return;
-    if (!loadsLargeGrids(argc, argv)) return;
+    if (!parsesLargeGrids(argc, argv)) return;
     std::ifstream thp("/sys/kernel/mm/transparent_hugepage/enabled");
     std::string modes;
     std::getline(thp, modes);

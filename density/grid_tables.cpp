@@ -30,7 +30,7 @@ CellRange cellsReading(const MajorantGrid& m, const nanovdb::Coord& lo, int dim)
 }
 
 /// Raises every cell of r to at least v.
-void raise(const MajorantGrid& m, std::vector<float>& values, const CellRange& r, float v)
+void raise(const MajorantGrid& m, LargeVector<float>& values, const CellRange& r, float v)
 {
     for (int x = r.lo[0]; x <= r.hi[0]; ++x)
         for (int y = r.lo[1]; y <= r.hi[1]; ++y)
@@ -42,7 +42,7 @@ void raise(const MajorantGrid& m, std::vector<float>& values, const CellRange& r
 
 /// Tiles of value > 0 in the internal nodes of level L raise the cells reading them.
 template <int L>
-void raiseTiles(const nanovdb::FloatGrid& grid, const MajorantGrid& m, std::vector<float>& values)
+void raiseTiles(const nanovdb::FloatGrid& grid, const MajorantGrid& m, LargeVector<float>& values)
 {
     using Node = typename nanovdb::NodeTrait<const nanovdb::NanoRoot<float>, L>::type;
     const Node* node = grid.tree().template getFirstNode<L>();
@@ -75,7 +75,7 @@ void buildMajorantCells(const nanovdb::FloatGrid& grid, GridTables& out)
         }
         if (cells <= (size_t(1) << 24) || m.shift >= 20) break;
     }
-    std::vector<float>& values = out.majorantValues;
+    LargeVector<float>& values = out.majorantValues;
     values.assign(size_t(m.n[0]) * m.n[1] * m.n[2], 0.0f);
     // Leaves: every value, active or not (trilinear samples read both), raises the leaf's own
     // cell; one on a low face (local coordinate 0) also raises the cells below that face. Cells
@@ -84,7 +84,7 @@ void buildMajorantCells(const nanovdb::FloatGrid& grid, GridTables& out)
     // each set (in parallel), then one raise per set.
     const auto* leaves = grid.tree().getFirstNode<0>();
     const uint32_t leafCount = grid.tree().nodeCount(0);
-    std::vector<std::array<float, 8>> largest(leafCount);  // [4 x face | 2 y face | 1 z face]
+    LargeVector<std::array<float, 8>> largest(leafCount);  // [4 x face | 2 y face | 1 z face]
     tbb::parallel_for(uint32_t(0), leafCount, [&](uint32_t l) {
         const float* v = leaves[l].data()->mValues;
         std::array<float, 8> top{};
@@ -144,7 +144,7 @@ void buildBrickTable(const nanovdb::FloatGrid& grid, GridTables& out)
     t.background = grid.tree().background();
     if (count > (size_t(1) << 26)) return;
     // Each block's leaf, or ~k for the value tiles[k] that fills a block without one.
-    std::vector<int32_t> leafOf(count, -1);
+    LargeVector<int32_t> leafOf(count, -1);
     const auto* leaves = grid.tree().getFirstNode<0>();
     for (uint32_t l = 0; l < grid.tree().nodeCount(0); ++l) {
         const nanovdb::Coord o = leaves[l].origin();
@@ -153,7 +153,7 @@ void buildBrickTable(const nanovdb::FloatGrid& grid, GridTables& out)
         if (bx >= 0 && bx < t.n[0] && by >= 0 && by < t.n[1] && bz >= 0 && bz < t.n[2])
             leafOf[t.index(bx, by, bz)] = int32_t(l);
     }
-    std::vector<float>& tiles = out.tileValues;
+    LargeVector<float>& tiles = out.tileValues;
     std::map<uint32_t, int32_t> number;  // by the value's bits
     const auto numberOf = [&](float v) {
         uint32_t bits;
@@ -179,7 +179,7 @@ void buildBrickTable(const nanovdb::FloatGrid& grid, GridTables& out)
     const auto entry = [&](int x, int y, int z) {
         return x < t.n[0] && y < t.n[1] && z < t.n[2] ? leafOf[t.index(x, y, z)] : backgroundTile;
     };
-    std::vector<int32_t>& cells = out.brickCells;
+    LargeVector<int32_t>& cells = out.brickCells;
     cells.assign(count, 0);
     std::vector<size_t> brickBlocks;  // the blocks with bricks, in brick order
     for (int x = 0; x < t.n[0]; ++x)
@@ -203,7 +203,7 @@ void buildBrickTable(const nanovdb::FloatGrid& grid, GridTables& out)
         tiles.clear();
         return;
     }
-    std::vector<float>& bricks = out.brickValues;
+    LargeVector<float>& bricks = out.brickValues;
     bricks.resize(brickBlocks.size() * BrickTable::kVoxels);
     tbb::parallel_for(size_t(0), brickBlocks.size(), [&](size_t k) {
         const size_t i = brickBlocks[k];

@@ -2,10 +2,10 @@
 // majorant cells (density/majorant.h) and the brick table (density/grid.h).
 #pragma once
 
+#include "core/huge_pages.h"
 #include "density/grid.h"
 
 #include <cstdint>
-#include <vector>
 
 namespace vdbm {
 
@@ -14,10 +14,11 @@ namespace vdbm {
 struct GridTables {
     MajorantGrid majorants;  ///< points into majorantValues
     BrickTable bricks;       ///< points into brickCells, brickValues, tileValues (no cells: none)
-    std::vector<float> majorantValues;
-    std::vector<int32_t> brickCells;
-    std::vector<float> brickValues;
-    std::vector<float> tileValues;
+    // On huge pages: the bricks are 1.6 times the grid, and a fresh 4 KiB page costs a fault.
+    LargeVector<float> majorantValues;
+    LargeVector<int32_t> brickCells;
+    LargeVector<float> brickValues;
+    LargeVector<float> tileValues;
 
     GridTables() = default;
     GridTables(const GridTables&) = delete;

@@ -2,6 +2,7 @@
 // conversion, and every kind of bad input (each with its own message, no crash, no output).
 #include "cli/scene.h"
 #include "core/blackbody.h"
+#include "core/huge_pages.h"
 #include "march/render.h"
 #include "mesh/mesh.h"
 #include "test_util.h"
@@ -13,7 +14,10 @@
 
 #include <unistd.h>
 
+#include <algorithm>
 #include <cmath>
+#include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
@@ -693,6 +697,50 @@ TEST_F(Volume, NanoVdbRoundTripRendersTheSame)
     const Image b = renderSpec(gridSpec(loadGrid(path("cloud.nvdb"))), job);
     ASSERT_EQ(a.rgba.size(), b.rgba.size());
     for (size_t i = 0; i < a.rgba.size(); ++i) ASSERT_EQ(a.rgba[i], b.rgba[i]) << i;
+}
+
+/// The VmFlags of the mapping that holds `p` (/proc/self/smaps), empty where none does.
+std::string mappingFlags(const void* p)
+{
+    std::ifstream smaps("/proc/self/smaps");
+    const auto at = reinterpret_cast<uintptr_t>(p);
+    bool inside = false;
+    for (std::string line; std::getline(smaps, line);) {
+        unsigned long long lo = 0, hi = 0;
+        char dash = 0;
+        if (std::sscanf(line.c_str(), "%llx%c%llx", &lo, &dash, &hi) == 3 && dash == '-')
+            inside = at >= lo && at < hi;
+        else if (inside && line.rfind("VmFlags:", 0) == 0)
+            return line;
+    }
+    return {};
+}
+
+/// An .nvdb grid, its majorant cells and its bricks are read into memory asked to lie on huge
+/// pages (core/huge_pages.h), as a large vector is; small vectors come from malloc, and every
+/// one starts at zero.
+TEST_F(Volume, LargeBuffersAreAskedForHugePages)
+{
+    std::ifstream thp("/sys/kernel/mm/transparent_hugepage/enabled");
+    std::string modes;
+    std::getline(thp, modes);
+    if (modes.empty() || modes.find("[never]") != std::string::npos)
+        GTEST_SKIP() << "this kernel gives no transparent huge pages";
+    if (std::getenv("VDBMARCH_SMALL_PAGES")) GTEST_SKIP() << "VDBMARCH_SMALL_PAGES is set";
+    const LargeVector<float> large(size_t(3) << 20);
+    EXPECT_NE(mappingFlags(large.data()).find(" hg"), std::string::npos);
+    EXPECT_EQ(reinterpret_cast<uintptr_t>(large.data()) % (2u << 20), 0u);
+    EXPECT_TRUE(std::all_of(large.begin(), large.end(), [](float v) { return v == 0.0f; }));
+    const LargeVector<float> small(100);
+    EXPECT_EQ(mappingFlags(small.data()).find(" hg"), std::string::npos);
+    EXPECT_TRUE(std::all_of(small.begin(), small.end(), [](float v) { return v == 0.0f; }));
+
+    // The cloud grid is 3.3 MiB as NanoVDB, its bricks 6.6 MiB.
+    convertToNanoVdb(std::string(VDBMARCH_DATA) + "/grids/cloud.vdb", path("cloud.nvdb"));
+    const auto grid = loadGrid(path("cloud.nvdb"));
+    ASSERT_GE(grid->handle.size(), size_t(2) << 20);
+    EXPECT_NE(mappingFlags(grid->grid()).find(" hg"), std::string::npos);
+    EXPECT_NE(mappingFlags(grid->tables.brickValues.data()).find(" hg"), std::string::npos);
 }
 
 TEST_F(Volume, InfoDescribesEveryGrid)

@@ -22,6 +22,7 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
+#include "core/huge_pages.h"
 #include "core/isolate.h"
 
 #include <filesystem>
@@ -895,24 +896,30 @@ std::shared_ptr<LoadedGrid> loadCheckedNanoVdb(const std::string& path, const Lo
     auto out = std::make_shared<LoadedGrid>();
     auto start = std::chrono::steady_clock::now();
     try {
-        if (options.gridName.empty()) {
-            // The first float grid.
-            const auto meta = nanovdb::io::readGridMetaData(path);
-            if (meta.empty()) fail(path, "the file holds no grids");
-            int64_t index = -1;
-            std::string list;
-            for (size_t i = 0; i < meta.size(); ++i) {
-                list += (list.empty() ? "" : ", ") + meta[i].gridName + " (" +
-                        typeName(meta[i].gridType) + ")";
-                if (index < 0 && meta[i].gridType == nanovdb::GridType::Float) index = int64_t(i);
-            }
-            if (index < 0) fail(path, "no float grid (grids: " + list + ")");
-            out->handle = nanovdb::io::readGrid(path, uint64_t(index));
-        } else {
-            if (!nanovdb::io::hasGrid(path, options.gridName))
-                fail(path, "no grid named '" + options.gridName + "'");
-            out->handle = nanovdb::io::readGrid(path, options.gridName);
+        // The grid `options` name, else the first float grid.
+        const auto meta = nanovdb::io::readGridMetaData(path);
+        if (meta.empty()) fail(path, "the file holds no grids");
+        int64_t index = -1;
+        std::string list;
+        for (size_t i = 0; i < meta.size(); ++i) {
+            list += (list.empty() ? "" : ", ") + meta[i].gridName + " (" +
+                    typeName(meta[i].gridType) + ")";
+            // NanoVDB's own match by name: its hash too (a damaged name matches neither).
+            const bool wanted =
+                options.gridName.empty()
+                    ? meta[i].gridType == nanovdb::GridType::Float
+                    : meta[i].nameKey == nanovdb::io::stringHash(options.gridName) &&
+                          meta[i].gridName == options.gridName;
+            if (index < 0 && wanted) index = int64_t(i);
         }
+        if (index < 0 && options.gridName.empty())
+            fail(path, "no float grid (grids: " + list + ")");
+        if (index < 0) fail(path, "no grid named '" + options.gridName + "'");
+        // Read into memory on huge pages: on small ones the read's page faults took most of it.
+        const uint64_t bytes = meta[size_t(index)].gridSize + NANOVDB_DATA_ALIGNMENT;
+        out->storage = sharedLarge(bytes);
+        const nanovdb::HostBuffer pool = nanovdb::HostBuffer::createPool(bytes, out->storage.get());
+        out->handle = nanovdb::io::readGrid(path, uint64_t(index), 0, pool);
     } catch (const VolumeError&) {
         throw;
     } catch (const std::bad_alloc&) {
