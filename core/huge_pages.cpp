@@ -10,13 +10,15 @@ namespace vdbm {
 namespace {
 
 constexpr size_t kHuge = size_t(2) << 20;  // x86-64's huge page
+constexpr size_t kSmallAlignment = 64;     // a cache line; NanoVDB's buffers need 32
 
 }  // namespace
 
 void* allocateLarge(size_t bytes)
 {
     if (bytes < kHuge) {
-        void* p = std::malloc(bytes ? bytes : 1);
+        void* p =
+            std::aligned_alloc(kSmallAlignment, (bytes / kSmallAlignment + 1) * kSmallAlignment);
         if (!p) throw std::bad_alloc();
         return p;
     }

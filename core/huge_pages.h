@@ -10,9 +10,9 @@
 
 namespace vdbm {
 
-/// `bytes` of memory: from 2 MiB on mapped afresh, aligned to 2 MiB and asked to lie on huge
-/// pages (unless VDBMARCH_SMALL_PAGES is set, as benchmarks of small pages do). Throws
-/// std::bad_alloc. Given back with releaseLarge and the same size.
+/// `bytes` of memory aligned to 64 bytes: from 2 MiB on mapped afresh, aligned to 2 MiB and
+/// asked to lie on huge pages (unless VDBMARCH_SMALL_PAGES is set, as benchmarks of small pages
+/// do). Throws std::bad_alloc. Given back with releaseLarge and the same size.
 void* allocateLarge(size_t bytes);
 void releaseLarge(void* p, size_t bytes) noexcept;
 

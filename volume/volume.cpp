@@ -733,13 +733,24 @@ std::vector<Converted> convertInChild(const std::string& path,
     struct stat st {};
     if (::fstat(fd, &st) != 0) fail(path, std::string("cannot read: ") + std::strerror(errno));
     const size_t length = size_t(st.st_size);
-    void* base =
-        length ? ::mmap(nullptr, length, PROT_READ | PROT_WRITE, MAP_PRIVATE, fd, 0) : nullptr;
-    if (base == MAP_FAILED)
-        fail(path, std::string("cannot map the converted grid: ") + std::strerror(errno));
-    const std::shared_ptr<void> storage(base, [length](void* p) {
-        if (p) ::munmap(p, length);
+    // Copied out of the child's file into memory on huge pages, in pieces on every core: read
+    // through a mapping of the file's 4 KiB pages, the tables' pass alone took 0.15 s longer
+    // (108 M voxels).
+    const std::shared_ptr<void> storage = sharedLarge(length);
+    void* base = storage.get();
+    constexpr size_t kPiece = size_t(16) << 20;
+    std::atomic<int> readError{0};
+    tbb::parallel_for(size_t(0), (length + kPiece - 1) / kPiece, [&](size_t k) {
+        const size_t end = std::min(length, (k + 1) * kPiece);
+        for (size_t at = k * kPiece; at < end && !readError;) {
+            const ssize_t n = ::pread(fd, static_cast<char*>(base) + at, end - at, off_t(at));
+            if (n < 0 && errno == EINTR) continue;
+            if (n <= 0) readError = n < 0 ? errno : EIO;
+            at += n > 0 ? size_t(n) : 0;
+        }
     });
+    if (readError)
+        fail(path, std::string("cannot read the converted grid: ") + std::strerror(readError));
     Unpacker in{answer};
     std::vector<Converted> out(in.u64());
     if (out.size() != names.size()) fail(path, "cannot read: a malformed answer from the reader");
