@@ -9,6 +9,8 @@
 #include "volume/volume.h"
 
 #include <gtest/gtest.h>
+#include <nanovdb/util/IO.h>
+#include <nanovdb/util/OpenToNanoVDB.h>
 #include <openvdb/openvdb.h>
 #include <openvdb/tools/LevelSetSphere.h>
 
@@ -981,6 +983,36 @@ TEST_F(Volume, NanAndInfVoxelsAreRefusedOrReplaced)
     EXPECT_EQ(grid->warnings[0], "2 NaN or Inf voxels replaced with 0");
     EXPECT_EQ(grid->grid()->getAccessor().getValue(nanovdb::Coord(2, 3, 4)), 0.0f);
     EXPECT_EQ(grid->info.maxValue, 1.0);
+}
+
+/// An .nvdb written by another tool may hold NaN, Inf and negative voxels: its leaves are
+/// checked on every core, leaf by leaf, as a .vdb's are.
+TEST_F(Volume, NanoVdbNanAndNegativeVoxelsAreRefusedOrReplaced)
+{
+    const auto writeNano = [&](const std::string& name, const openvdb::FloatGrid& g) {
+        nanovdb::io::writeGrid(path(name), nanovdb::openToNanoVDB(g));
+    };
+    auto g = boxGrid(0, 31, 1.0f);  // 64 leaves
+    writeNano("clean.nvdb", *g);
+    EXPECT_EQ(errorOf(path("clean.nvdb")), "(no error)");
+    g->tree().setValue(openvdb::Coord(2, 3, 4), std::nanf(""));
+    g->tree().setValue(openvdb::Coord(29, 30, 31), -INFINITY);
+    g->tree().setValue(openvdb::Coord(17, 9, 1), -0.5f);
+    writeNano("bad.nvdb", *g);
+    EXPECT_NE(errorOf(path("bad.nvdb")).find("has 2 NaN or Inf voxels; use --nan-to-zero"),
+              std::string::npos)
+        << errorOf(path("bad.nvdb"));
+    LoadOptions fix;
+    fix.nan = NanPolicy::ReplaceWithZero;
+    const auto grid = loadGrid(path("bad.nvdb"), fix);
+    ASSERT_EQ(grid->warnings.size(), 2u);
+    EXPECT_EQ(grid->warnings[0], "2 NaN or Inf voxels replaced with 0");
+    EXPECT_EQ(grid->warnings[1], "1 negative voxels clamped to 0");
+    const auto acc = grid->grid()->getAccessor();
+    for (const nanovdb::Coord c :
+         {nanovdb::Coord(2, 3, 4), nanovdb::Coord(29, 30, 31), nanovdb::Coord(17, 9, 1)})
+        EXPECT_EQ(acc.getValue(c), 0.0f);
+    EXPECT_EQ(acc.getValue(nanovdb::Coord(2, 3, 5)), 1.0f);
 }
 
 TEST_F(Volume, NegativeDensitiesAreClampedWithAWarning)

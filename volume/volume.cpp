@@ -29,6 +29,7 @@
 
 #include <algorithm>
 #include <atomic>
+#include <cfloat>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -966,22 +967,32 @@ std::shared_ptr<LoadedGrid> loadCheckedNanoVdb(const std::string& path, const Lo
     }
     if (!(std::fabs(det) > 1e-300) || !std::isfinite(det))
         fail(path, "grid '" + name + "' has a zero or non-invertible transform");
-    // NaN, Inf and negative voxels, in the leaves (tiles carry no such values in a valid fog grid).
-    uint64_t nonFinite = 0, negative = 0;
-    auto* leaf = grid->tree().getFirstNode<0>();
-    for (uint32_t l = 0; l < grid->tree().nodeCount(0); ++l, ++leaf) {
+    // NaN, Inf and negative voxels, in the leaves (tiles carry no such values in a valid fog grid),
+    // on every core. A leaf whose values are all finite and not negative is passed at once.
+    std::atomic<uint64_t> nonFiniteCount{0}, negativeCount{0};
+    auto* leaves = grid->tree().getFirstNode<0>();
+    tbb::parallel_for(uint32_t(0), grid->tree().nodeCount(0), [&](uint32_t l) {
+        auto& leaf = leaves[l];
+        const float* values = leaf.data()->mValues;
+        int clean = 1;
+        for (int i = 0; i < 512; ++i)  // false for NaN, infinities and negative values
+            clean &= int(values[i] >= 0.0f) & int(values[i] <= FLT_MAX);
+        if (clean) return;
+        uint64_t bad = 0, below = 0;
         for (uint32_t i = 0; i < 512; ++i) {
-            if (!leaf->isActive(i)) continue;
-            const float v = leaf->getValue(i);
+            if (!leaf.isActive(i)) continue;
+            const float v = leaf.getValue(i);
             if (!std::isfinite(v)) {
-                ++nonFinite;
-                if (options.nan == NanPolicy::ReplaceWithZero) leaf->setValueOnly(i, 0.0f);
+                ++bad;
+                if (options.nan == NanPolicy::ReplaceWithZero) leaf.setValueOnly(i, 0.0f);
             } else if (v < 0.0f) {
-                ++negative;
-                leaf->setValueOnly(i, 0.0f);
+                ++below;
+                leaf.setValueOnly(i, 0.0f);
             }
         }
-    }
+        nonFiniteCount += bad, negativeCount += below;
+    });
+    const uint64_t nonFinite = nonFiniteCount, negative = negativeCount;
     if (nonFinite > 0 && options.nan == NanPolicy::Refuse)
         fail(path, "grid '" + name + "' has " + std::to_string(nonFinite) +
                        " NaN or Inf voxels; use --nan-to-zero to replace them with 0");
