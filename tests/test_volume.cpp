@@ -695,8 +695,15 @@ TEST_F(Volume, NanoVdbRoundTripRendersTheSame)
     const std::string vdb = std::string(VDBMARCH_DATA) + "/grids/cloud.vdb";
     convertToNanoVdb(vdb, path("cloud.nvdb"));
     const RenderJob job = smallJob();
-    const Image a = renderSpec(gridSpec(loadGrid(vdb)), job);
-    const Image b = renderSpec(gridSpec(loadGrid(path("cloud.nvdb"))), job);
+    const auto fromVdb = loadGrid(vdb), fromNano = loadGrid(path("cloud.nvdb"));
+    const GridInfo described = describeFile(vdb).at(0);  // OpenVDB's own minimum and maximum
+    for (const GridInfo& info : {fromVdb->info, fromNano->info}) {
+        EXPECT_EQ(info.minValue, described.minValue);
+        EXPECT_EQ(info.maxValue, described.maxValue);
+        EXPECT_EQ(info.activeVoxels, described.activeVoxels);
+    }
+    const Image a = renderSpec(gridSpec(fromVdb), job);
+    const Image b = renderSpec(gridSpec(fromNano), job);
     ASSERT_EQ(a.rgba.size(), b.rgba.size());
     for (size_t i = 0; i < a.rgba.size(); ++i) ASSERT_EQ(a.rgba[i], b.rgba[i]) << i;
 }

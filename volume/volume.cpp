@@ -188,7 +188,9 @@ void checkTransform(const std::string& path, const std::string& name,
         fail(path, "grid '" + name + "' has a zero or non-invertible transform");
 }
 
-void fillInfo(GridInfo& info, const openvdb::GridBase& grid)
+/// A grid's name, type, class, voxel size, transform, active voxels and bounding boxes and, with
+/// `values`, its memory and the range of its active values.
+void fillInfo(GridInfo& info, const openvdb::GridBase& grid, bool values)
 {
     info.name = grid.getName();
     info.type = grid.valueType();
@@ -208,6 +210,7 @@ void fillInfo(GridInfo& info, const openvdb::GridBase& grid)
             info.worldMax[i] = world.max()[i];
         }
     }
+    if (!values) return;
     info.memoryBytes = grid.memUsage();
     if (const auto* f = dynamic_cast<const openvdb::FloatGrid*>(&grid)) {
         if (info.activeVoxels > 0) {
@@ -356,6 +359,15 @@ void sanitize(const std::string& path, openvdb::FloatGrid& grid, const LoadOptio
     openvdb::Coord firstBad;
     openvdb::tree::LeafManager<Tree> leaves(grid.tree());
     leaves.foreach ([&](Leaf& leaf, size_t n) {
+        // Passed at once where every value is finite and not negative, and every inactive one 0.
+        const float* values = leaf.buffer().data();
+        const auto& mask = leaf.getValueMask();
+        int clean = 1;
+        for (openvdb::Index i = 0; i < Leaf::SIZE; ++i) {
+            const float v = values[i];
+            clean &= int(v >= 0.0f) & int(v <= FLT_MAX) & int(v == 0.0f || mask.isOn(i));
+        }
+        if (clean) return;
         uint64_t bad = 0, below = 0, off = 0;
         openvdb::Coord first;
         for (openvdb::Index i = 0; i < Leaf::SIZE; ++i) {
@@ -470,7 +482,7 @@ std::shared_ptr<LoadedGrid> loadOpenVdb(const std::string& path, const openvdb::
     }
     if (grid->activeVoxelCount() == 0)
         fail(path, "grid '" + name + "' is empty (no active voxels)");
-    fillInfo(out->info, *grid);
+    fillInfo(out->info, *grid, false);  // the values' range and the memory: the NanoVDB grid's
     checkExtent(path, out->info);
     out->phases.sanitize = secondsSince(start);
     start = std::chrono::steady_clock::now();
@@ -482,6 +494,9 @@ std::shared_ptr<LoadedGrid> loadOpenVdb(const std::string& path, const openvdb::
     }
     out->phases.convert = secondsSince(start);
     out->info.memoryBytes = out->handle.size();
+    const auto& root = out->handle.grid<float>()->tree().root();  // StatsMode::MinMax's
+    out->info.minValue = root.minimum();
+    out->info.maxValue = root.maximum();
     return out;
 }
 
@@ -651,7 +666,7 @@ std::string describeVdbFile(const std::string& path)
         for (const auto& g : *grids) {
             checkFileStatistics(path, *g);
             GridInfo info;
-            fillInfo(info, *g);
+            fillInfo(info, *g, true);
             pack(out, info);
         }
     } catch (const VolumeError& e) {
@@ -1308,7 +1323,7 @@ GridInfo bakeToVdb(const DensitySpec& density, double voxelSize, const std::stri
         fail(out, std::string("cannot write: ") + e.what());
     }
     GridInfo info;
-    fillInfo(info, *grid);
+    fillInfo(info, *grid, true);
     return info;
 }
 
