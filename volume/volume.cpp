@@ -603,6 +603,10 @@ std::string convertVdbFile(const std::string& request)
     if (file < 0) throw std::runtime_error("the reader has no answer file");
     const auto start = std::chrono::steady_clock::now();
     const openvdb::GridPtrVecPtr grids = parseVdbGrids(path);
+    // The child ends with _exit once it has answered: what it read and converted is kept to
+    // that end, not freed node by node first (0.1 s of the hand-over at 238 k leaves).
+    static std::vector<std::shared_ptr<const void>> keptToTheEnd;
+    keptToTheEnd.push_back(grids);
     Packer out;
     try {
         for (const auto& g : *grids) checkFileStatistics(path, *g);
@@ -623,6 +627,7 @@ std::string convertVdbFile(const std::string& request)
                 continue;
             }
             out.put(uint64_t(1));
+            keptToTheEnd.push_back(loaded);
             const uint64_t at = (end + kAnswerAlignment - 1) / kAnswerAlignment * kAnswerAlignment;
             const uint64_t size = loaded->handle.size();
             for (uint64_t done = 0; done < size;) {
