@@ -19,6 +19,7 @@
 
 #include <fcntl.h>
 #include <sys/mman.h>
+#include <sys/resource.h>
 #include <sys/stat.h>
 #include <unistd.h>
 
@@ -313,6 +314,33 @@ openvdb::GridPtrVecPtr parseVdbGrids(const std::string& path)
 /// A child's time limit for a VDB file: 10 s, and a second per 8 MiB.
 unsigned vdbSeconds(uint64_t fileSize) { return unsigned(10 + fileSize / (8 << 20)); }
 
+/// The address space a child may take beyond what it maps at its start: to parse a VDB file,
+/// and to parse and convert one (its grids twice over, and TBB's threads).
+uint64_t parseRoom(uint64_t fileSize) { return (2ull << 30) + fileSize * 64; }
+uint64_t convertRoom(uint64_t fileSize) { return (4ull << 30) + fileSize * 96; }
+
+/// Parses a VDB file in the converting child within a parsing child's room (parseRoom) and
+/// gives the child its whole room back after: a corrupt size the parse reads fails at once
+/// rather than filling the conversion's room until the time limit (8 s for one 106-byte file).
+openvdb::GridPtrVecPtr parseVdbGridsNarrowly(const std::string& path)
+{
+    struct stat st {};
+    struct rlimit whole {};
+    if (::stat(path.c_str(), &st) != 0 || ::getrlimit(RLIMIT_AS, &whole) != 0 ||
+        whole.rlim_cur == RLIM_INFINITY)
+        return parseVdbGrids(path);
+    const rlim_t cut = convertRoom(uint64_t(st.st_size)) - parseRoom(uint64_t(st.st_size));
+    if (whole.rlim_cur <= cut) return parseVdbGrids(path);
+    struct rlimit narrow = whole;
+    narrow.rlim_cur = whole.rlim_cur - cut;
+    ::setrlimit(RLIMIT_AS, &narrow);
+    const struct Restore {
+        struct rlimit limit;
+        ~Restore() { ::setrlimit(RLIMIT_AS, &limit); }
+    } restore{whole};
+    return parseVdbGrids(path);
+}
+
 /// Seconds since `start`.
 double secondsSince(std::chrono::steady_clock::time_point start)
 {
@@ -602,7 +630,7 @@ std::string convertVdbFile(const std::string& request)
     const int file = isolatedAnswerFile();
     if (file < 0) throw std::runtime_error("the reader has no answer file");
     const auto start = std::chrono::steady_clock::now();
-    const openvdb::GridPtrVecPtr grids = parseVdbGrids(path);
+    const openvdb::GridPtrVecPtr grids = parseVdbGridsNarrowly(path);
     // The child ends with _exit once it has answered: what it read and converted is kept to
     // that end, not freed node by node first (0.1 s of the hand-over at 238 k leaves).
     static std::vector<std::shared_ptr<const void>> keptToTheEnd;
@@ -708,8 +736,7 @@ std::vector<GridInfo> describeInChild(const std::string& path)
 {
     const uint64_t fileSize = vdbFileSize(path);
     const std::string answer = childAnswer(
-        path, runIsolated("vdb-describe", path, (2ull << 30) + fileSize * 64, vdbSeconds(fileSize)),
-        'I');
+        path, runIsolated("vdb-describe", path, parseRoom(fileSize), vdbSeconds(fileSize)), 'I');
     Unpacker in{answer};
     try {
         const uint64_t count = in.u64();
@@ -746,11 +773,10 @@ std::vector<Converted> convertInChild(const std::string& path,
     for (const std::string& name : names) request.put(name);
     const auto start = std::chrono::steady_clock::now();
     // Its address space holds the parsed file and the converted grids.
-    const std::string answer =
-        childAnswer(path,
-                    runIsolated("vdb-convert", request.bytes, (4ull << 30) + fileSize * 96,
-                                vdbSeconds(fileSize), fd),
-                    'G');
+    const std::string answer = childAnswer(
+        path,
+        runIsolated("vdb-convert", request.bytes, convertRoom(fileSize), vdbSeconds(fileSize), fd),
+        'G');
     struct stat st {};
     if (::fstat(fd, &st) != 0) fail(path, std::string("cannot read: ") + std::strerror(errno));
     const size_t length = size_t(st.st_size);
