@@ -889,11 +889,9 @@ TEST_F(Volume, TruncatedAndCorruptedFiles)
     }
 }
 
-/// OpenVDB files carry no checksum, but its writer stores each grid's active voxel count and
-/// bounding box: a grid whose topology parses yet disagrees with them is refused, naming both.
 /// A 106-byte file the fuzzer found: its parse asks for gigabytes. The converting child parses
 /// within the describing child's room, so the render refuses it as `info` does, at once (it
-/// used to fill the conversion's room for 8 s and then read past the end).
+/// used to fill the conversion's room for 8 s and then say it read past the end).
 TEST_F(Volume, AnImpossibleSizeIsRefusedByTheRenderAsByInfo)
 {
     const std::string bytes(
@@ -904,17 +902,21 @@ TEST_F(Volume, AnImpossibleSizeIsRefusedByTheRenderAsByInfo)
         "\xfb\xff\xff\xff\xfd\xff\xff\xff\xfb\xff\xff\xff\x06\x00\xd6\xff\xff\x00",
         106);
     std::ofstream(path("size.vdb"), std::ios::binary) << bytes;
-    const std::string impossible = "size.vdb: corrupt VDB file (an impossible size was read)";
-    EXPECT_NE(errorOf(path("size.vdb")).find(impossible), std::string::npos)
-        << errorOf(path("size.vdb"));
+    // "an impossible size was read"; a sanitizer's allocator ends the child instead, the same
+    // for both.
+    std::string described;
     try {
         describeFile(path("size.vdb"));
         ADD_FAILURE() << "the file was described";
     } catch (const VolumeError& e) {
-        EXPECT_NE(std::string(e.what()).find(impossible), std::string::npos) << e.what();
+        described = e.what();
     }
+    EXPECT_EQ(errorOf(path("size.vdb")), described);
+    EXPECT_EQ(described.find("read past its end"), std::string::npos) << described;
 }
 
+/// OpenVDB files carry no checksum, but its writer stores each grid's active voxel count and
+/// bounding box: a grid whose topology parses yet disagrees with them is refused, naming both.
 TEST_F(Volume, TopologyThatDisagreesWithTheFilesStatisticsIsRefused)
 {
     write(path("box.vdb"), {boxGrid(0, 3, 0.5f)});
