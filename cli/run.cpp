@@ -270,9 +270,9 @@ std::vector<std::string> prepareScene(const RenderOptions& o, Scene& scene)
 
 void uploadAhead(const RenderOptions& o, Scene& scene)
 {
-    if (o.backend == "cpu" || scene.upload.scene || !probeCuda().available) return;
-    const CudaMemory memory = cudaMemory();
-    if (memory.freeBytes < 2 * scene.work.deviceBytes) return;
+    if (o.backend == "cpu" || scene.upload.scene) return;
+    // No device: no free bytes (cudaMemory).
+    if (cudaMemory().freeBytes < 2 * scene.work.deviceBytes) return;
     try {
         scene.upload = uploadCuda(scene.density, scene.job);
     } catch (const std::exception&) {
@@ -333,10 +333,9 @@ RenderStats renderScene(const RenderOptions& o, Scene& scene, Image& image,
         }
         scene.upload = {};  // the device's memory goes back before the layers and the write
         if (scene.layerRequest.any()) {
-            // The layers' jobs light the scene in parts: each uploads its own.
+            // The layers' jobs light the scene in parts: with no upload left, each makes its own.
             const RenderPassFn layer = [&](const RenderJob& job, Image& out) {
-                return cuda ? renderCuda(scene.density, job, out, strategy)
-                            : renderCpu(scene.density, job, out, {}, o.threads);
+                return render(job, out, {});
             };
             scene.layers = renderLayers(scene.layerRequest, scene, image, layer, o.threads, o.quiet,
                                         scene.layerSeconds);

@@ -139,18 +139,36 @@ CudaMemory cudaMemory()
     return m;
 }
 
-CudaUpload uploadCuda(const DensitySpec& density, const RenderJob& job)
+namespace {
+
+/// The device the backend renders on (selectCudaDevice's), made current; throws where there is
+/// none.
+CudaDevice currentDevice()
 {
-    validateJob(job);
     const CudaDevice dev = probeCuda();
     if (!dev.available) throw std::runtime_error("CUDA backend: " + dev.reason);
     VDBM_CUDA_CHECK(cudaSetDevice(gDevice));
+    return dev;
+}
+
+/// The scene uploaded to the current device, timed.
+CudaUpload upload(const DensitySpec& density, const RenderJob& job)
+{
     const auto start = std::chrono::steady_clock::now();
     CudaUpload u;
     u.scene = std::make_shared<const DeviceScene>(density, job);
     u.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     u.bytes = u.scene->bytes();
     return u;
+}
+
+}  // namespace
+
+CudaUpload uploadCuda(const DensitySpec& density, const RenderJob& job)
+{
+    validateJob(job);
+    currentDevice();
+    return upload(density, job);
 }
 
 namespace {
@@ -175,14 +193,12 @@ RenderStats renderCuda(const DensitySpec& density, const RenderJob& job, Image& 
         job.march.transport == Transport::Path ? Estimator::Path : job.march.estimator;
     if (job.medium.emits() && !cudaRendersEmission(e, job.march.attenuation))
         throw std::invalid_argument(kCudaEmissionAttenuation);
-    const CudaDevice dev = probeCuda();
-    if (!dev.available) throw std::runtime_error("CUDA backend: " + dev.reason);
-    VDBM_CUDA_CHECK(cudaSetDevice(gDevice));
+    const CudaDevice dev = currentDevice();
     const auto setupStart = std::chrono::steady_clock::now();
 
     const bool ahead = uploaded && uploaded->scene;
-    const CudaUpload upload = ahead ? *uploaded : uploadCuda(density, job);
-    const DeviceScene& scene = *upload.scene;
+    const CudaUpload own = ahead ? *uploaded : upload(density, job);
+    const DeviceScene& scene = *own.scene;
     const PixelWindow window = job.region();
     const size_t pixels = size_t(window.width) * window.height;
     DeviceArray<float4> frame(pixels, "the framebuffer");
@@ -243,9 +259,9 @@ RenderStats renderCuda(const DensitySpec& density, const RenderJob& job, Image& 
     stats.launchSeconds = seconds(start, launched);
     stats.copySeconds = seconds(finished, copied);
     stats.setupSeconds = seconds(setupStart, start);
-    stats.uploadSeconds = upload.seconds;
+    stats.uploadSeconds = own.seconds;
     stats.uploadedAhead = ahead;
-    stats.deviceBytes = upload.bytes + frame.bytes() + counters.bytes();
+    stats.deviceBytes = own.bytes + frame.bytes() + counters.bytes();
     return stats;
 }
 

@@ -373,6 +373,9 @@ void checkFileStatistics(const std::string& path, const openvdb::GridBase& grid)
     }
 }
 
+/// Whether a voxel value needs no fixing: finite and not negative (false for NaN).
+bool finiteNonNegative(float v) { return (v >= 0.0f) & (v <= FLT_MAX); }  // no branch: vectorized
+
 /// Fixes or refuses NaN/Inf and negative voxel values; zeroes inactive values. Leaves on every
 /// core, then the tiles above them; the first bad value is the first in the tree's order.
 void sanitize(const std::string& path, openvdb::FloatGrid& grid, const LoadOptions& options,
@@ -393,7 +396,7 @@ void sanitize(const std::string& path, openvdb::FloatGrid& grid, const LoadOptio
         int clean = 1;
         for (openvdb::Index i = 0; i < Leaf::SIZE; ++i) {
             const float v = values[i];
-            clean &= int(v >= 0.0f) & int(v <= FLT_MAX) & int(v == 0.0f || mask.isOn(i));
+            clean &= int(finiteNonNegative(v)) & int(v == 0.0f || mask.isOn(i));
         }
         if (clean) return;
         uint64_t bad = 0, below = 0, off = 0;
@@ -1021,8 +1024,7 @@ std::shared_ptr<LoadedGrid> loadCheckedNanoVdb(const std::string& path, const Lo
         auto& leaf = leaves[l];
         const float* values = leaf.data()->mValues;
         int clean = 1;
-        for (int i = 0; i < 512; ++i)  // false for NaN, infinities and negative values
-            clean &= int(values[i] >= 0.0f) & int(values[i] <= FLT_MAX);
+        for (int i = 0; i < 512; ++i) clean &= int(finiteNonNegative(values[i]));
         if (clean) return;
         uint64_t bad = 0, below = 0;
         for (uint32_t i = 0; i < 512; ++i) {
